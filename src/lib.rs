@@ -1,0 +1,14 @@
+//! uavmec: a pure-Rust autodiff and multi-agent RL engine reproducing
+//! "Energy Efficient Task Offloading in UAV-Enabled MEC Using a Fully
+//! Decentralized Deep Reinforcement Learning Approach" (GAT-based EPS-PPO).
+//!
+//! Layers, bottom to top (dependencies run one way):
+//! - [`tensor`]: n-d tensors and an arena tape for reverse-mode autodiff;
+//! - [`nn`]: layers, heads, optimiser, parameter store (uses only `tensor`);
+//! - [`env`]: the UAV-MEC simulator (plain numbers, no autodiff);
+//! - [`algo`]: learners and heuristics joining `nn` and `env`.
+
+pub mod algo;
+pub mod env;
+pub mod nn;
+pub mod tensor;
