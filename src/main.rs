@@ -1,1 +1,40 @@
-fn main() {}
+//! The `uavmec` command line: parses arguments, calls the library, prints.
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+mod cli;
+
+/// uavmec: decentralised GAT-EPS-PPO for UAV-enabled MEC, in pure Rust.
+#[derive(Parser)]
+#[command(name = "uavmec", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Show the resolved configuration (defaults merged with a config file).
+    Config(cli::config::Args),
+    /// Run a heuristic policy in the simulator and print episode metrics.
+    Simulate(cli::simulate::Args),
+    /// Micro-benchmarks, reported under the names of ../shared/bench.
+    Bench(cli::bench::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Config(a) => cli::config::run(a),
+        Command::Simulate(a) => cli::simulate::run(a),
+        Command::Bench(a) => cli::bench::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {}", e.message);
+            ExitCode::from(e.code)
+        }
+    }
+}

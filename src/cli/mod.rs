@@ -1,0 +1,24 @@
+//! One file per subcommand. Each has `Args` (clap) and `run(Args) -> Result<(), CliError>`.
+
+pub mod bench;
+pub mod config;
+pub mod simulate;
+
+/// An error to print and exit with: code 2 for bad input (config, arguments),
+/// 1 for failures while running.
+#[derive(Debug)]
+pub struct CliError {
+    pub message: String,
+    pub code: u8,
+}
+
+impl CliError {
+    /// Bad input from the user (exit code 2).
+    pub fn usage(message: impl Into<String>) -> Self {
+        CliError { message: message.into(), code: 2 }
+    }
+    /// A failure while running (exit code 1).
+    pub fn failure(message: impl Into<String>) -> Self {
+        CliError { message: message.into(), code: 1 }
+    }
+}
