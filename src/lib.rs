@@ -6,9 +6,11 @@
 //! - [`tensor`]: n-d tensors and an arena tape for reverse-mode autodiff;
 //! - [`nn`]: layers, heads, optimiser, parameter store (uses only `tensor`);
 //! - [`env`]: the UAV-MEC simulator (plain numbers, no autodiff);
-//! - [`algo`]: learners and heuristics joining `nn` and `env`.
+//! - [`algo`]: learners and heuristics joining `nn` and `env`;
+//! - [`report`]: what a run writes (run dirs, CSV metrics, stats, SVG figures).
 
 pub mod algo;
 pub mod env;
 pub mod nn;
+pub mod report;
 pub mod tensor;

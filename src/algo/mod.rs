@@ -1,1 +1,9 @@
-//! placeholder
+//! Learners and the plain-number pieces they share.
+//!
+//! - [`gae`]: generalised advantage estimation (PPO, EPS-PPO);
+//! - [`gossip`]: parameter averaging across UAVs (Algorithm 1, SPEC §4);
+//! - [`real`]: the small float trait both are generic over (f32 / f64).
+
+pub mod gae;
+pub mod gossip;
+pub mod real;

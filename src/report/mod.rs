@@ -1,0 +1,9 @@
+//! What a training run writes to disk: run directories and manifests
+//! ([`files`]), metric tables ([`csv`]), seed statistics ([`stats`]) and
+//! figures as self-written SVG ([`svg`]). Plain numbers; knows no learner.
+//! The layout of a run directory is described in `docs/RUNS.md`.
+
+pub mod csv;
+pub mod files;
+pub mod stats;
+pub mod svg;
