@@ -61,7 +61,11 @@ impl CommGraph {
 
     /// Like [`from_padded`](Self::from_padded), reusing this graph's buffers.
     pub fn set_from_padded(&mut self, index: &Array2<usize>, mask: &Array2<bool>) {
-        assert_eq!(index.dim(), mask.dim(), "CommGraph: index and mask shapes differ");
+        assert_eq!(
+            index.dim(),
+            mask.dim(),
+            "CommGraph: index and mask shapes differ"
+        );
         let m = index.nrows();
         self.neighbours.resize_with(m, Vec::new);
         for (i, list) in self.neighbours.iter_mut().enumerate() {
@@ -171,28 +175,23 @@ impl<T: Real> Gossip<T> {
         }
         for i in 0..m {
             let row = &mut self.weights[i * m..(i + 1) * m];
-            match kind {
-                GossipWeights::Uniform => {
-                    let w = 1.0 / (1.0 + self.deg[i] as f64);
-                    for j in 0..m {
-                        if self.adj[i * m + j] {
-                            row[j] = w;
-                        }
-                    }
-                    row[i] = if self.deg[i] == 0 { 1.0 } else { w };
-                }
-                GossipWeights::Metropolis => {
-                    let mut off = 0.0;
-                    for j in 0..m {
-                        if self.adj[i * m + j] {
-                            let w = 1.0 / (1.0 + self.deg[i].max(self.deg[j]) as f64);
-                            row[j] = w;
-                            off += w;
-                        }
-                    }
-                    row[i] = 1.0 - off;
+            let adj = &self.adj[i * m..(i + 1) * m];
+            let deg_i = self.deg[i];
+            let mut off = 0.0;
+            for ((w, &a), &deg_j) in row.iter_mut().zip(adj).zip(&self.deg) {
+                if a {
+                    *w = match kind {
+                        GossipWeights::Uniform => 1.0 / (1.0 + deg_i as f64),
+                        GossipWeights::Metropolis => 1.0 / (1.0 + deg_i.max(deg_j) as f64),
+                    };
+                    off += *w;
                 }
             }
+            row[i] = match kind {
+                // Exactly the same value as the neighbours' weight.
+                GossipWeights::Uniform => 1.0 / (1.0 + deg_i as f64),
+                GossipWeights::Metropolis => 1.0 - off,
+            };
         }
     }
 
@@ -207,7 +206,11 @@ impl<T: Real> Gossip<T> {
         }
         let p = params[0].as_flat().len();
         for (i, x) in params.iter().enumerate() {
-            assert_eq!(x.as_flat().len(), p, "gossip: agent {i} has a different parameter count");
+            assert_eq!(
+                x.as_flat().len(),
+                p,
+                "gossip: agent {i} has a different parameter count"
+            );
         }
         self.snapshot.clear();
         for x in params.iter() {
@@ -310,8 +313,8 @@ mod tests {
     #[test]
     fn from_padded_drops_self_and_masked() {
         let idx = Array2::from_shape_vec((3, 2), vec![1, 0, 0, 1, 2, 2]).unwrap();
-        let mask = Array2::from_shape_vec((3, 2), vec![true, true, true, false, false, false])
-            .unwrap();
+        let mask =
+            Array2::from_shape_vec((3, 2), vec![true, true, true, false, false, false]).unwrap();
         let g = CommGraph::from_padded(&idx, &mask);
         assert_eq!(g.neighbours(0), &[1]);
         assert_eq!(g.neighbours(1), &[0]);

@@ -90,8 +90,14 @@ impl CartPole {
     /// `(obs, reward, terminated, truncated)`. Panics on a bad action or when
     /// called after the episode ended (call a reset first).
     pub fn step(&mut self, action: usize) -> ([f64; 4], f64, bool, bool) {
-        assert!(action < NUM_ACTIONS, "CartPole: action {action} not in {{0, 1}}");
-        assert!(!self.done, "CartPole: step after the episode ended; call reset");
+        assert!(
+            action < NUM_ACTIONS,
+            "CartPole: action {action} not in {{0, 1}}"
+        );
+        assert!(
+            !self.done,
+            "CartPole: step after the episode ended; call reset"
+        );
         let [x, x_dot, theta, theta_dot] = self.state;
         let force = if action == 1 { FORCE_MAG } else { -FORCE_MAG };
         let (sin, cos) = theta.sin_cos();

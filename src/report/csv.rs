@@ -169,7 +169,11 @@ impl CsvWriter {
         let mut out = BufWriter::new(File::create(path)?);
         out.write_all(header_line(header).as_bytes())?;
         out.flush()?;
-        Ok(Self { out, columns: header.len(), line: String::new() })
+        Ok(Self {
+            out,
+            columns: header.len(),
+            line: String::new(),
+        })
     }
 
     /// Open `path` for appending (for `--resume`). A missing or empty file is
@@ -177,7 +181,12 @@ impl CsvWriter {
     /// (else `InvalidData`). A torn final line (no `\n`, from a crash) is cut.
     pub fn append(path: &Path, header: &[&str]) -> io::Result<Self> {
         let want = header_line(header);
-        let mut f = OpenOptions::new().read(true).write(true).create(true).truncate(false).open(path)?;
+        let mut f = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(path)?;
         let mut text = String::new();
         f.read_to_string(&mut text)?;
         if text.is_empty() {
@@ -200,7 +209,11 @@ impl CsvWriter {
         }
         let mut out = BufWriter::new(f);
         out.flush()?;
-        Ok(Self { out, columns: header.len(), line: String::new() })
+        Ok(Self {
+            out,
+            columns: header.len(),
+            line: String::new(),
+        })
     }
 
     /// Number of columns in the header.
@@ -213,7 +226,11 @@ impl CsvWriter {
         if fields.len() != self.columns {
             return Err(io::Error::new(
                 io::ErrorKind::InvalidInput,
-                format!("CSV row has {} fields, header has {}", fields.len(), self.columns),
+                format!(
+                    "CSV row has {} fields, header has {}",
+                    fields.len(),
+                    self.columns
+                ),
             ));
         }
         self.line.clear();
@@ -351,8 +368,13 @@ impl CsvTable {
             .iter()
             .enumerate()
             .map(|(i, r)| {
-                r[c].parse::<f64>()
-                    .map_err(|_| invalid(format!("row {}: `{name}` = `{}` is not a number", i + 1, r[c])))
+                r[c].parse::<f64>().map_err(|_| {
+                    invalid(format!(
+                        "row {}: `{name}` = `{}` is not a number",
+                        i + 1,
+                        r[c]
+                    ))
+                })
             })
             .collect()
     }

@@ -93,7 +93,10 @@ pub fn require_run_dir(path: &Path) -> io::Result<()> {
     } else {
         Err(io::Error::new(
             io::ErrorKind::NotFound,
-            format!("{} is not a run directory (no {MANIFEST_FILE})", path.display()),
+            format!(
+                "{} is not a run directory (no {MANIFEST_FILE})",
+                path.display()
+            ),
         ))
     }
 }
@@ -117,7 +120,12 @@ fn git_in(dir: &Path, args: &[&str]) -> Option<String> {
     if !dir.is_dir() {
         return None;
     }
-    let out = Command::new("git").arg("-C").arg(dir).args(args).output().ok()?;
+    let out = Command::new("git")
+        .arg("-C")
+        .arg(dir)
+        .args(args)
+        .output()
+        .ok()?;
     if !out.status.success() {
         return None;
     }

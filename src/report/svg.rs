@@ -36,7 +36,12 @@ pub struct Series {
 impl Series {
     /// A series without a band.
     pub fn new(name: impl Into<String>, x: Vec<f64>, y: Vec<f64>) -> Self {
-        Self { name: name.into(), x, y, band: None }
+        Self {
+            name: name.into(),
+            x,
+            y,
+            band: None,
+        }
     }
 
     /// Add the band `y ± spread` (`spread` `[n]`, e.g. the std over seeds).
@@ -75,7 +80,11 @@ pub struct Chart {
 
 impl Chart {
     /// An empty 760×440 chart.
-    pub fn new(title: impl Into<String>, x_label: impl Into<String>, y_label: impl Into<String>) -> Self {
+    pub fn new(
+        title: impl Into<String>,
+        x_label: impl Into<String>,
+        y_label: impl Into<String>,
+    ) -> Self {
         Self {
             title: title.into(),
             x_label: x_label.into(),
@@ -146,7 +155,11 @@ pub struct ScatterChart {
 
 impl ScatterChart {
     /// An empty 640×560 plot with equal aspect.
-    pub fn new(title: impl Into<String>, x_label: impl Into<String>, y_label: impl Into<String>) -> Self {
+    pub fn new(
+        title: impl Into<String>,
+        x_label: impl Into<String>,
+        y_label: impl Into<String>,
+    ) -> Self {
         Self {
             title: title.into(),
             x_label: x_label.into(),
@@ -190,7 +203,12 @@ pub struct HeatMap {
 
 impl HeatMap {
     /// A 640×540 heat map of `values` over `x_range` × `y_range`.
-    pub fn new(title: impl Into<String>, values: Array2<f64>, x_range: (f64, f64), y_range: (f64, f64)) -> Self {
+    pub fn new(
+        title: impl Into<String>,
+        values: Array2<f64>,
+        x_range: (f64, f64),
+        y_range: (f64, f64),
+    ) -> Self {
         Self {
             title: title.into(),
             x_label: "x".into(),
@@ -302,7 +320,12 @@ impl Axis {
         for k in first..=last {
             ticks.push(k as f64 * step);
         }
-        Self { lo, hi, ticks, step }
+        Self {
+            lo,
+            hi,
+            ticks,
+            step,
+        }
     }
 
     /// Tick label text for `v`, with as many decimals as the step needs.
@@ -318,7 +341,10 @@ impl Axis {
             decimals
         };
         let s = format!("{v:.decimals$}");
-        if s.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') {
+        if s.trim_start_matches('-')
+            .chars()
+            .all(|c| c == '0' || c == '.')
+        {
             format!("{:.decimals$}", 0.0)
         } else {
             s
@@ -375,11 +401,23 @@ fn axes(out: &mut String, f: &Frame, x_label: &str, y_label: &str, clip_id: &str
     out.push_str("<g stroke=\"#dddddd\" stroke-width=\"1\">\n");
     for &t in &f.xa.ticks {
         let x = f.px(t);
-        let _ = writeln!(out, "<line x1=\"{0}\" y1=\"{1}\" x2=\"{0}\" y2=\"{2}\"/>", n(x), n(y0), n(y0 + h));
+        let _ = writeln!(
+            out,
+            "<line x1=\"{0}\" y1=\"{1}\" x2=\"{0}\" y2=\"{2}\"/>",
+            n(x),
+            n(y0),
+            n(y0 + h)
+        );
     }
     for &t in &f.ya.ticks {
         let y = f.py(t);
-        let _ = writeln!(out, "<line x1=\"{1}\" y1=\"{0}\" x2=\"{2}\" y2=\"{0}\"/>", n(y), n(x0), n(x0 + w));
+        let _ = writeln!(
+            out,
+            "<line x1=\"{1}\" y1=\"{0}\" x2=\"{2}\" y2=\"{0}\"/>",
+            n(y),
+            n(x0),
+            n(x0 + w)
+        );
     }
     out.push_str("</g>\n");
     let _ = writeln!(
@@ -458,9 +496,21 @@ fn legend(out: &mut String, x: f64, y: f64, entries: &[(String, &str, bool)]) {
                 colour
             );
         } else {
-            let _ = write!(out, "<circle cx=\"{}\" cy=\"{}\" r=\"4\" fill=\"{}\"/>", n(x + 11.0), n(yy), colour);
+            let _ = write!(
+                out,
+                "<circle cx=\"{}\" cy=\"{}\" r=\"4\" fill=\"{}\"/>",
+                n(x + 11.0),
+                n(yy),
+                colour
+            );
         }
-        let _ = writeln!(out, "<text x=\"{}\" y=\"{}\">{}</text>", n(x + 28.0), n(yy + 4.0), escape(name));
+        let _ = writeln!(
+            out,
+            "<text x=\"{}\" y=\"{}\">{}</text>",
+            n(x + 28.0),
+            n(yy + 4.0),
+            escape(name)
+        );
     }
     out.push_str("</g>\n");
 }
@@ -485,21 +535,30 @@ fn runs(len: usize, ok: impl Fn(usize) -> bool) -> Vec<(usize, usize)> {
 
 fn extent(vals: impl Iterator<Item = f64>) -> (f64, f64) {
     vals.filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        })
 }
 
 /// The SVG text of a line chart (see [`line_chart`]).
 pub fn render_line_chart(c: &Chart) -> String {
     let len = |s: &Series| s.x.len().min(s.y.len());
     let finite = |s: &Series, i: usize| s.x[i].is_finite() && s.y[i].is_finite();
-    let (xl, xh) = extent(c.series.iter().flat_map(|s| (0..len(s)).filter(|&i| finite(s, i)).map(|i| s.x[i])));
+    let (xl, xh) = extent(
+        c.series
+            .iter()
+            .flat_map(|s| (0..len(s)).filter(|&i| finite(s, i)).map(|i| s.x[i])),
+    );
     let ys = c.series.iter().flat_map(|s| {
         let band = s.band.iter().flat_map(move |(lo, hi)| {
             (0..len(s).min(lo.len()).min(hi.len()))
                 .filter(move |&i| s.x[i].is_finite())
                 .flat_map(move |i| [lo[i], hi[i]])
         });
-        (0..len(s)).filter(move |&i| finite(s, i)).map(move |i| s.y[i]).chain(band)
+        (0..len(s))
+            .filter(move |&i| finite(s, i))
+            .map(move |i| s.y[i])
+            .chain(band)
     });
     let (yl, yh) = extent(ys);
     let xa = Axis::fixed(xl, xh);
@@ -526,11 +585,11 @@ pub fn render_line_chart(c: &Chart) -> String {
             let ok = |i: usize| s.x[i].is_finite() && lo[i].is_finite() && hi[i].is_finite();
             for (a, b) in runs(m, ok) {
                 let mut pts = String::new();
-                for i in a..b {
-                    let _ = write!(pts, "{},{} ", n(f.px(s.x[i])), n(f.py(hi[i])));
+                for (x, h) in s.x[a..b].iter().zip(&hi[a..b]) {
+                    let _ = write!(pts, "{},{} ", n(f.px(*x)), n(f.py(*h)));
                 }
-                for i in (a..b).rev() {
-                    let _ = write!(pts, "{},{} ", n(f.px(s.x[i])), n(f.py(lo[i])));
+                for (x, l) in s.x[a..b].iter().zip(&lo[a..b]).rev() {
+                    let _ = write!(pts, "{},{} ", n(f.px(*x)), n(f.py(*l)));
                 }
                 let _ = writeln!(
                     out,
@@ -607,7 +666,14 @@ pub fn render_scatter_chart(c: &ScatterChart) -> String {
         w = s * (xa.hi - xa.lo);
         h = s * (ya.hi - ya.lo);
     }
-    let f = Frame { x0: LEFT, y0: TOP, w, h, xa, ya };
+    let f = Frame {
+        x0: LEFT,
+        y0: TOP,
+        w,
+        h,
+        xa,
+        ya,
+    };
     let scale = f.w / (f.xa.hi - f.xa.lo);
     let mut out = String::new();
     header(&mut out, c.width, c.height, &c.title);
@@ -674,7 +740,11 @@ pub fn colour_scale(t: f64) -> String {
         [170.0, 220.0, 50.0],
         [253.0, 231.0, 37.0],
     ];
-    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let pos = t * (STOPS.len() - 1) as f64;
     let i = (pos.floor() as usize).min(STOPS.len() - 2);
     let fr = pos - i as f64;
@@ -698,7 +768,14 @@ pub fn render_heat_map(m: &HeatMap) -> String {
     let s = (w / (xa.hi - xa.lo)).min(h / (ya.hi - ya.lo));
     w = s * (xa.hi - xa.lo);
     h = s * (ya.hi - ya.lo);
-    let f = Frame { x0: LEFT, y0: TOP, w, h, xa, ya };
+    let f = Frame {
+        x0: LEFT,
+        y0: TOP,
+        w,
+        h,
+        xa,
+        ya,
+    };
     let mut out = String::new();
     header(&mut out, m.width, m.height, &m.title);
     out.push_str("<g shape-rendering=\"crispEdges\">\n");
