@@ -98,7 +98,7 @@ impl<T: CsvField + ?Sized> CsvField for &T {
     }
 }
 
-/// A row type with fixed, named columns. Implement it with [`csv_record!`]
+/// A row type with fixed, named columns. Implement it with [`csv_record!`](crate::csv_record)
 /// (the header is then the struct's field names, in order).
 pub trait CsvRecord {
     /// Column names, in order.

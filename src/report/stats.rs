@@ -120,7 +120,7 @@ pub fn mean_std_across(curves: &[Vec<f64>]) -> (Vec<f64>, Vec<f64>) {
     (means, stds)
 }
 
-/// Trailing moving average `[n]`: out[i] = mean of xs[i+1−w ..= i] (fewer at
+/// Trailing moving average `[n]`: `out[i]` = mean of `xs[i+1−w ..= i]` (fewer at
 /// the start). `window = 0` is treated as 1.
 pub fn moving_average(xs: &[f64], window: usize) -> Vec<f64> {
     let w = window.max(1);
