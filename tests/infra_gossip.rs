@@ -3,7 +3,7 @@
 use ndarray::Array2;
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
-use uavmec::algo::gossip::{gossip_average, CommGraph, Gossip, GossipWeights};
+use uavmec::algo::gossip::{gossip_average, Gossip, GossipWeights, NeighbourLists};
 
 const M: usize = 10;
 
@@ -48,8 +48,8 @@ fn random_params<T: From<f32>>(seed: u64, p: usize) -> Vec<Vec<T>> {
 }
 
 /// Directed ring i <- i+1 plus i <- i+3: strongly connected, asymmetric.
-fn ring() -> CommGraph {
-    CommGraph::from_lists((0..M).map(|i| vec![(i + 1) % M, (i + 3) % M]).collect())
+fn ring() -> NeighbourLists {
+    NeighbourLists::from_lists((0..M).map(|i| vec![(i + 1) % M, (i + 3) % M]).collect())
 }
 
 fn max_dev(params: &[Vec<f64>]) -> f64 {
@@ -75,7 +75,7 @@ fn means(params: &[Vec<f64>]) -> Vec<f64> {
 #[test]
 fn identical_parameters_stay_bit_identical() {
     let (idx, mask) = knn_graph(1, 4, 120.0);
-    let graph = CommGraph::from_padded(&idx, &mask);
+    let graph = NeighbourLists::from_padded(&idx, &mask);
     let base: Vec<f32> = {
         let mut v = random_params::<f32>(2, 257).remove(0);
         v[0] = -0.0;
@@ -141,7 +141,7 @@ fn metropolis_preserves_the_mean() {
         let (idx, mask) = knn_graph(100 + round, 4, 90.0);
         gossip_average(
             &mut params,
-            &CommGraph::from_padded(&idx, &mask),
+            &NeighbourLists::from_padded(&idx, &mask),
             &[true; M],
             GossipWeights::Metropolis,
             &mut g,
@@ -165,7 +165,7 @@ fn uniform_on_an_asymmetric_graph_drifts_the_mean() {
     // Everyone listens to UAV 0, UAV 0 listens to nobody (a K-nearest graph
     // can be this lopsided). Algorithm 1's uniform average pulls the swarm to
     // θ_0; Metropolis on the symmetrised graph keeps the mean.
-    let graph = CommGraph::from_lists(
+    let graph = NeighbourLists::from_lists(
         (0..M)
             .map(|i| if i == 0 { vec![] } else { vec![0] })
             .collect(),
@@ -214,7 +214,7 @@ fn grounded_agents_keep_their_weights_and_influence_nobody() {
     let mut active = [true; M];
     active[4] = false;
     // Undirected-enough graph where 4 is everybody's neighbour.
-    let graph = CommGraph::from_lists(
+    let graph = NeighbourLists::from_lists(
         (0..M)
             .map(|i| vec![4, (i + 1) % M, (i + M - 1) % M])
             .collect(),
@@ -240,7 +240,7 @@ fn grounded_agents_keep_their_weights_and_influence_nobody() {
 fn synchronous_round_uses_pre_round_parameters() {
     // 0 <- 1 and 1 <- 0 with scalars 0 and 1: both must become 0.5 (a
     // sequential in-place update would give 0.5 and 0.75).
-    let graph = CommGraph::from_lists(vec![vec![1], vec![0]]);
+    let graph = NeighbourLists::from_lists(vec![vec![1], vec![0]]);
     let mut params = vec![vec![0.0f64], vec![1.0]];
     let mut g = Gossip::new(2);
     gossip_average(

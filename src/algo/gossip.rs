@@ -35,17 +35,20 @@ pub enum GossipWeights {
 /// Communication graph: `neighbours[m]` = the UAVs m receives from (N_m).
 /// Self-loops and duplicates are allowed in the input and ignored.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct CommGraph {
+pub struct NeighbourLists {
     neighbours: Vec<Vec<usize>>,
 }
 
-impl CommGraph {
+impl NeighbourLists {
     /// From neighbour lists, one per agent (`[M][≤K]`). Panics on an index ≥ M.
     pub fn from_lists(neighbours: Vec<Vec<usize>>) -> Self {
         let m = neighbours.len();
         for (i, list) in neighbours.iter().enumerate() {
             for &j in list {
-                assert!(j < m, "CommGraph: agent {i} lists neighbour {j} >= M = {m}");
+                assert!(
+                    j < m,
+                    "NeighbourLists: agent {i} lists neighbour {j} >= M = {m}"
+                );
             }
         }
         Self { neighbours }
@@ -64,7 +67,7 @@ impl CommGraph {
         assert_eq!(
             index.dim(),
             mask.dim(),
-            "CommGraph: index and mask shapes differ"
+            "NeighbourLists: index and mask shapes differ"
         );
         let m = index.nrows();
         self.neighbours.resize_with(m, Vec::new);
@@ -72,7 +75,10 @@ impl CommGraph {
             list.clear();
             for (&j, &on) in index.row(i).iter().zip(mask.row(i).iter()) {
                 if on && j != i {
-                    assert!(j < m, "CommGraph: agent {i} lists neighbour {j} >= M = {m}");
+                    assert!(
+                        j < m,
+                        "NeighbourLists: agent {i} lists neighbour {j} >= M = {m}"
+                    );
                     list.push(j);
                 }
             }
@@ -150,7 +156,7 @@ impl<T: Real> Gossip<T> {
     }
 
     /// Compute W from the graph, the active flags `[M]` and the weighting.
-    pub fn set_graph(&mut self, graph: &CommGraph, active: &[bool], kind: GossipWeights) {
+    pub fn set_graph(&mut self, graph: &NeighbourLists, active: &[bool], kind: GossipWeights) {
         let m = self.m;
         assert_eq!(graph.num_agents(), m, "gossip: graph has wrong M");
         assert_eq!(active.len(), m, "gossip: active has wrong M");
@@ -246,7 +252,7 @@ impl<T: Real> Gossip<T> {
 /// then average `params` `[M][P]` in place. `scratch` is reused across calls.
 pub fn gossip_average<T: Real, P: ParamVec<T>>(
     params: &mut [P],
-    graph: &CommGraph,
+    graph: &NeighbourLists,
     active: &[bool],
     kind: GossipWeights,
     scratch: &mut Gossip<T>,
@@ -259,9 +265,9 @@ pub fn gossip_average<T: Real, P: ParamVec<T>>(
 mod tests {
     use super::*;
 
-    fn graph() -> CommGraph {
+    fn graph() -> NeighbourLists {
         // 0 <- 1, 1 <- 2, 2 <- 0, 3 <- 0 (directed, asymmetric), 4 isolated.
-        CommGraph::from_lists(vec![vec![1, 0], vec![2], vec![0], vec![0, 0], vec![]])
+        NeighbourLists::from_lists(vec![vec![1, 0], vec![2], vec![0], vec![0, 0], vec![]])
     }
 
     #[test]
@@ -315,7 +321,7 @@ mod tests {
         let idx = Array2::from_shape_vec((3, 2), vec![1, 0, 0, 1, 2, 2]).unwrap();
         let mask =
             Array2::from_shape_vec((3, 2), vec![true, true, true, false, false, false]).unwrap();
-        let g = CommGraph::from_padded(&idx, &mask);
+        let g = NeighbourLists::from_padded(&idx, &mask);
         assert_eq!(g.neighbours(0), &[1]);
         assert_eq!(g.neighbours(1), &[0]);
         assert!(g.neighbours(2).is_empty());

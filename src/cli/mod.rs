@@ -14,6 +14,7 @@ pub struct CliError {
 
 impl CliError {
     /// Bad input from the user (exit code 2).
+    #[allow(dead_code)] // used by subcommands as they land
     pub fn usage(message: impl Into<String>) -> Self {
         CliError {
             message: message.into(),
