@@ -1,12 +1,37 @@
-//! `uavmec config` (not built yet).
+//! `uavmec config`: validates a config file and prints the resolved configuration.
 
 use super::CliError;
+use std::path::PathBuf;
+use uavmec::env::RunConfig;
 
 /// Arguments of `uavmec config`.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Print the resolved configuration (defaults merged with --config) as JSON.
+    #[arg(long)]
+    pub print: bool,
+    /// Config file (JSON, `{"env": {...}}`); omitted fields take their defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+}
+
+/// Loads `path` (or the defaults); a bad file or value is a usage error (exit 2).
+pub fn load(path: Option<&PathBuf>) -> Result<RunConfig, CliError> {
+    match path {
+        None => Ok(RunConfig::default()),
+        Some(p) => RunConfig::load(p).map_err(|e| CliError::usage(e.to_string())),
+    }
+}
 
 /// Runs the subcommand.
-pub fn run(_args: Args) -> Result<(), CliError> {
-    Err(CliError::failure("`config` is not built yet"))
+pub fn run(args: Args) -> Result<(), CliError> {
+    let cfg = load(args.config.as_ref())?;
+    if args.print {
+        let text = serde_json::to_string_pretty(&cfg)
+            .map_err(|e| CliError::failure(format!("cannot serialise config: {e}")))?;
+        println!("{text}");
+    } else {
+        println!("config ok (use --print to show it)");
+    }
+    Ok(())
 }

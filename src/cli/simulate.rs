@@ -1,12 +1,136 @@
-//! `uavmec simulate` (not built yet).
+//! `uavmec simulate`: runs a heuristic policy and prints SPEC §1 episode metrics.
 
 use super::CliError;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+use uavmec::env::heuristics::Heuristic;
+use uavmec::env::runner::{episode_seed, mean_metrics, run_episode, write_header, MeanMetrics};
+use uavmec::env::{Env, EpisodeMetrics};
 
 /// Arguments of `uavmec simulate`.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Policy: random | hover | greedy | oracle.
+    #[arg(long, default_value = "greedy")]
+    pub policy: String,
+    /// Config file (JSON, `{"env": {...}}`).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Base seed; episode k uses seed + k.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Number of episodes.
+    #[arg(long, default_value_t = 1)]
+    pub episodes: usize,
+    /// Write a JSON-lines trace (header, one line per slot, a summary per episode).
+    #[arg(long)]
+    pub trace: Option<PathBuf>,
+    /// Print metrics as JSON lines instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
 
 /// Runs the subcommand.
-pub fn run(_args: Args) -> Result<(), CliError> {
-    Err(CliError::failure("`simulate` is not built yet"))
+pub fn run(args: Args) -> Result<(), CliError> {
+    let kind = Heuristic::parse(&args.policy).ok_or_else(|| {
+        CliError::usage(format!(
+            "--policy must be one of random, hover, greedy, oracle; got `{}`",
+            args.policy
+        ))
+    })?;
+    if args.episodes == 0 {
+        return Err(CliError::usage("--episodes must be at least 1"));
+    }
+    let run_cfg = super::config::load(args.config.as_ref())?;
+    let mut env = Env::new(run_cfg.env).map_err(|e| CliError::usage(e.to_string()))?;
+    let mut policy = kind.build();
+    let io_err = |e: std::io::Error| CliError::failure(format!("trace: {e}"));
+    let mut trace = match &args.trace {
+        Some(p) => {
+            let f =
+                File::create(p).map_err(|e| CliError::failure(format!("{}: {e}", p.display())))?;
+            Some(BufWriter::new(f))
+        }
+        None => None,
+    };
+    let mut all = Vec::with_capacity(args.episodes);
+    for k in 0..args.episodes {
+        let seed = episode_seed(args.seed, k as u64);
+        if k == 0 {
+            if let Some(w) = trace.as_mut() {
+                env.reset(seed);
+                write_header(w, &env).map_err(io_err)?;
+            }
+        }
+        let w = trace.as_mut().map(|w| w as &mut dyn Write);
+        let m = run_episode(&mut env, policy.as_mut(), seed, k, w).map_err(io_err)?;
+        print_episode(k, seed, &m, args.json);
+        all.push(m);
+    }
+    if let Some(mut w) = trace {
+        w.flush().map_err(io_err)?;
+    }
+    print_mean(kind.name(), &mean_metrics(&all), args.json);
+    Ok(())
+}
+
+fn print_episode(k: usize, seed: u64, m: &EpisodeMetrics, json: bool) {
+    if json {
+        let v = serde_json::json!({"kind": "episode", "episode": k, "seed": seed, "metrics": m});
+        println!("{v}");
+        return;
+    }
+    let ept = m
+        .energy_per_task_j
+        .map_or("-".into(), |e| format!("{e:.2}"));
+    let s = &m.energy_split;
+    println!(
+        "episode {k:3} seed {seed}: return {:.3} (disc {:.3}, per UAV {:.3}) processed {:.1}% ({}/{}) \
+         collisions {} border {} energy {:.1} J ({ept} J/task; hover {:.1} fly {:.1} rx {:.3e} proc {:.3e}) slots {}",
+        m.return_sum,
+        m.return_discounted,
+        m.return_per_uav,
+        m.processed_pct,
+        m.processed,
+        m.tasks_total,
+        m.collisions,
+        m.border_violations,
+        m.energy_j,
+        s.hover,
+        s.fly,
+        s.receive,
+        s.process,
+        m.slots
+    );
+}
+
+fn print_mean(policy: &str, m: &MeanMetrics, json: bool) {
+    if json {
+        let v = serde_json::json!({"kind": "mean", "policy": policy, "metrics": m});
+        println!("{v}");
+        return;
+    }
+    let ept = m
+        .energy_per_task_j
+        .map_or("-".into(), |e| format!("{e:.2}"));
+    let s = &m.energy_split;
+    println!(
+        "mean of {} ({policy}): return {:.3} (disc {:.3}, per UAV {:.3}) processed {:.2}% (sd {:.2}) \
+         collisions {:.2} border {:.2} energy {:.1} J ({ept} J/task; hover {:.1} fly {:.1} rx {:.3e} proc {:.3e}) slots {:.1}",
+        m.episodes,
+        m.return_sum,
+        m.return_discounted,
+        m.return_per_uav,
+        m.processed_pct,
+        m.processed_pct_std,
+        m.collisions,
+        m.border_violations,
+        m.energy_j,
+        s.hover,
+        s.fly,
+        s.receive,
+        s.process,
+        m.slots
+    );
 }

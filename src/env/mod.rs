@@ -1,1 +1,26 @@
-//! placeholder
+//! The UAV-MEC simulator of paper §II as `../shared/SPEC.md` §1–2 resolves it,
+//! plus the heuristic reference policies of SPEC §4 (plain numbers: no autodiff).
+//!
+//! - [`config`]: [`EnvConfig`] (every Table II value and SPEC choice) and [`RunConfig`];
+//! - [`physics`]: the equations (3)–(15) as functions;
+//! - [`sim`]: [`Env`], the parallel multi-agent API (`reset(seed)`, `step(&[Action])`);
+//! - [`types`]: actions, observations, graph, infos, metrics;
+//! - [`heuristics`]: random, hover, greedy (local), oracle (global);
+//! - [`runner`]: episode loop, JSON-lines trace;
+//! - [`bench`]: UAV-slots per second.
+
+pub mod bench;
+pub mod config;
+pub mod grid;
+pub mod heuristics;
+pub mod physics;
+pub mod runner;
+pub mod sim;
+pub mod types;
+
+pub use config::{
+    ConfigError, EnvConfig, FaultConfig, Grounding, MapFrame, MobilityConfig, MobilityModel,
+    ObsConfig, RewardConfig, RewardCredit, RewardScale, RunConfig, TaskConfig,
+};
+pub use sim::{Env, StateOverride};
+pub use types::*;

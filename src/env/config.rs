@@ -1,0 +1,567 @@
+//! Environment configuration: every Table II value and every SPEC §1–2 choice
+//! as a field, in SI-named units, with range checks and field-naming errors.
+//!
+//! A config file is `{"env": {...}}` ([`RunConfig`]); every field is optional
+//! and defaults to Table II / SPEC. Unknown fields are errors.
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use std::fmt;
+
+/// A bad config value: which field, and what is allowed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfigError {
+    /// Dotted path of the field, e.g. `env.obs.max_users`.
+    pub field: String,
+    /// What is wrong and the allowed range.
+    pub message: String,
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "config field `{}`: {}", self.field, self.message)
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+fn err(field: &str, message: impl Into<String>) -> ConfigError {
+    ConfigError {
+        field: format!("env.{field}"),
+        message: message.into(),
+    }
+}
+
+/// Tasks per user and task sizes (SPEC §1 "Tasks per user").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TaskConfig {
+    /// U_n is drawn uniformly from `per_user_min..=per_user_max` (default 3..=3).
+    pub per_user_min: u32,
+    /// Upper end of U_n; also U_n_max, the observation's normaliser.
+    pub per_user_max: u32,
+    /// S ∈ U[bits_min, bits_max] bits (Table II: 100–200 kbit).
+    pub bits_min: f64,
+    /// Upper end of S, bits.
+    pub bits_max: f64,
+    /// C ∈ U[min, max] CPU cycles per bit (Table II: 150–200); a task needs C·S cycles.
+    pub cycles_per_bit_min: f64,
+    /// Upper end of C, cycles/bit.
+    pub cycles_per_bit_max: f64,
+}
+
+impl Default for TaskConfig {
+    fn default() -> Self {
+        TaskConfig {
+            per_user_min: 3,
+            per_user_max: 3,
+            bits_min: 100e3,
+            bits_max: 200e3,
+            cycles_per_bit_min: 150.0,
+            cycles_per_bit_max: 200.0,
+        }
+    }
+}
+
+/// How users move (eq. 1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MobilityModel {
+    /// Each slot, with probability `turn_prob`, draw a new heading U[0,2π) and speed (SPEC default).
+    RandomTurn,
+    /// Keep the first heading and speed all episode (only bounces change them).
+    Constant,
+    /// Users never move.
+    Static,
+}
+
+/// User mobility (SPEC §1 "User mobility").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MobilityConfig {
+    /// Mobility model.
+    pub model: MobilityModel,
+    /// Per-slot probability of a turn (`random_turn`).
+    pub turn_prob: f64,
+    /// Speed ∈ U[speed_min_mps, speed_max_mps], m/s.
+    pub speed_min_mps: f64,
+    /// Upper end of the user speed, m/s.
+    pub speed_max_mps: f64,
+}
+
+impl Default for MobilityConfig {
+    fn default() -> Self {
+        MobilityConfig {
+            model: MobilityModel::RandomTurn,
+            turn_prob: 0.1,
+            speed_min_mps: 0.0,
+            speed_max_mps: 1.0,
+        }
+    }
+}
+
+/// Units of the reward (SPEC §1 "Reward").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RewardScale {
+    /// Ψ = w1·E/E_ref − w2·L_pt·T/L_total, penalty λ/E_ref (default).
+    Normalized,
+    /// Eq. (18)–(19) literally: Ψ = w1·E − w2·L_pt, penalty λ.
+    Paper,
+}
+
+/// Who gets which share of Ψ (SPEC §1 "Credit").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RewardCredit {
+    /// UAV m gets −M·ψ_m plus its own penalty (default).
+    Own,
+    /// Every UAV gets −Ψ plus its own penalty (eq. 19 as printed).
+    Team,
+}
+
+/// Reward (eq. 18–19).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardConfig {
+    /// Units: `normalized` or `paper`.
+    pub scale: RewardScale,
+    /// Credit: `own` or `team`.
+    pub credit: RewardCredit,
+    /// Energy weight w1 (default 0.2; the paper's 0.5 is available).
+    pub w1: f64,
+    /// Task weight w2 (default 0.8).
+    pub w2: f64,
+    /// Penalty λ for a border or distance violation (paper units; normalized divides by E_ref).
+    pub lambda: f64,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        RewardConfig {
+            scale: RewardScale::Normalized,
+            credit: RewardCredit::Own,
+            w1: 0.2,
+            w2: 0.8,
+            lambda: 500.0,
+        }
+    }
+}
+
+/// Frame of the G×G map (SPEC §2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MapFrame {
+    /// Window around the UAV's cell: ch 0 visited (outside = visited), ch 1 outside-the-area (default).
+    Ego,
+    /// Whole area: ch 0 visited, ch 1 own cell one-hot (the paper's).
+    Absolute,
+}
+
+/// Observation layout (SPEC §2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObsConfig {
+    /// K: neighbour slots (Table II: 4).
+    pub num_neighbours: usize,
+    /// U_max: user slots (SPEC: 8).
+    pub max_users: usize,
+    /// Include dx, dy of each neighbour (5 features per neighbour) or not (3).
+    pub neighbour_offset: bool,
+    /// `ego` or `absolute`.
+    pub map_frame: MapFrame,
+    /// G: the map is G×G cells of size L/G (even).
+    pub grid_size: usize,
+}
+
+impl Default for ObsConfig {
+    fn default() -> Self {
+        ObsConfig {
+            num_neighbours: 4,
+            max_users: 8,
+            neighbour_offset: true,
+            map_frame: MapFrame::Ego,
+            grid_size: 16,
+        }
+    }
+}
+
+/// Ground UAV `uav` at the start of slot `slot`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Grounding {
+    /// UAV index, 0-based.
+    pub uav: usize,
+    /// Slot index, 0-based (0 = grounded from the start).
+    pub slot: usize,
+}
+
+/// Faults for the robustness experiments (SPEC §1 "Faults").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct FaultConfig {
+    /// Listed groundings.
+    pub grounded: Vec<Grounding>,
+    /// Per-slot probability that each active UAV is grounded (for good).
+    pub ground_rate: f64,
+    /// Per-slot probability that each communication link (unordered pair) is dropped.
+    pub link_drop_prob: f64,
+}
+
+/// The environment: Table II values (SI units) and SPEC choices.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnvConfig {
+    /// M, number of UAVs.
+    pub num_uavs: usize,
+    /// N, number of users.
+    pub num_users: usize,
+    /// T, slots per episode.
+    pub num_slots: usize,
+    /// Δt, s.
+    pub dt_s: f64,
+    /// L, side of the square area, m.
+    pub area_m: f64,
+    /// H, UAV altitude, m.
+    pub altitude_m: f64,
+    /// d_min, minimum UAV separation, m.
+    pub d_min_m: f64,
+    /// R_cov, coverage radius (horizontal), m.
+    pub r_cov_m: f64,
+    /// R_com, communication radius, m.
+    pub r_com_m: f64,
+    /// B, bandwidth, Hz.
+    pub bandwidth_hz: f64,
+    /// G0, channel gain at 1 m, dB.
+    pub g0_db: f64,
+    /// σ², noise power, dBm.
+    pub noise_dbm: f64,
+    /// P_n, user transmit power, W.
+    pub p_user_w: f64,
+    /// P_r, UAV receive power, W.
+    pub p_rx_w: f64,
+    /// κ, energy per CPU cycle, J.
+    pub kappa_j_per_cycle: f64,
+    /// V_max, m/s.
+    pub v_max_mps: f64,
+    /// P_h, hovering power, W.
+    pub p_hover_w: f64,
+    /// P_f, flying power; eq. (14) literally: E_f = P_f·‖Δq‖ (J per m).
+    pub p_fly_w: f64,
+    /// b(0), initial battery, J.
+    pub battery_j: f64,
+    /// γ for the discounted-return metric.
+    pub gamma: f64,
+    /// Tasks.
+    pub tasks: TaskConfig,
+    /// User mobility.
+    pub mobility: MobilityConfig,
+    /// Reward.
+    pub reward: RewardConfig,
+    /// Observation layout.
+    pub obs: ObsConfig,
+    /// Faults.
+    pub faults: FaultConfig,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        EnvConfig {
+            num_uavs: 10,
+            num_users: 50,
+            num_slots: 80,
+            dt_s: 1.0,
+            area_m: 250.0,
+            altitude_m: 100.0,
+            d_min_m: 10.0,
+            r_cov_m: 25.0,
+            r_com_m: 60.0,
+            bandwidth_hz: 10e6,
+            g0_db: -50.0,
+            noise_dbm: -90.0,
+            p_user_w: 0.1,
+            p_rx_w: 0.1,
+            kappa_j_per_cycle: 1e-27,
+            v_max_mps: 2.0,
+            p_hover_w: 1.0,
+            p_fly_w: 10.0,
+            battery_j: 100e3,
+            gamma: 0.99,
+            tasks: TaskConfig::default(),
+            mobility: MobilityConfig::default(),
+            reward: RewardConfig::default(),
+            obs: ObsConfig::default(),
+            faults: FaultConfig::default(),
+        }
+    }
+}
+
+fn check_range(field: &str, v: f64, lo: f64, hi: f64, lo_open: bool) -> Result<(), ConfigError> {
+    let ok = v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && v <= hi;
+    if ok {
+        Ok(())
+    } else {
+        let l = if lo_open { "(" } else { "[" };
+        Err(err(field, format!("must be in {l}{lo}, {hi}], got {v}")))
+    }
+}
+
+fn check_count(field: &str, v: usize, lo: usize, hi: usize) -> Result<(), ConfigError> {
+    if (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(err(
+            field,
+            format!("must be an integer in {lo}..={hi}, got {v}"),
+        ))
+    }
+}
+
+impl EnvConfig {
+    /// Checks every field against its allowed range; the error names the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let big = f64::MAX;
+        check_count("num_uavs", self.num_uavs, 1, 100_000)?;
+        check_count("num_users", self.num_users, 1, 1_000_000)?;
+        check_count("num_slots", self.num_slots, 1, 1_000_000)?;
+        check_range("dt_s", self.dt_s, 0.0, 1e6, true)?;
+        check_range("area_m", self.area_m, 0.0, 1e7, true)?;
+        check_range("altitude_m", self.altitude_m, 0.0, 1e6, false)?;
+        check_range("d_min_m", self.d_min_m, 0.0, 1e7, false)?;
+        check_range("r_cov_m", self.r_cov_m, 0.0, 1e7, true)?;
+        check_range("r_com_m", self.r_com_m, 0.0, 1e7, false)?;
+        check_range("bandwidth_hz", self.bandwidth_hz, 0.0, 1e15, true)?;
+        check_range("g0_db", self.g0_db, -300.0, 300.0, false)?;
+        check_range("noise_dbm", self.noise_dbm, -300.0, 300.0, false)?;
+        check_range("p_user_w", self.p_user_w, 0.0, 1e9, true)?;
+        check_range("p_rx_w", self.p_rx_w, 0.0, 1e9, false)?;
+        check_range("kappa_j_per_cycle", self.kappa_j_per_cycle, 0.0, 1.0, false)?;
+        check_range("v_max_mps", self.v_max_mps, 0.0, 1e6, false)?;
+        check_range("p_hover_w", self.p_hover_w, 0.0, 1e9, false)?;
+        check_range("p_fly_w", self.p_fly_w, 0.0, 1e9, false)?;
+        check_range("battery_j", self.battery_j, 0.0, big, true)?;
+        check_range("gamma", self.gamma, 0.0, 1.0, false)?;
+        let t = &self.tasks;
+        check_count("tasks.per_user_min", t.per_user_min as usize, 1, 1_000_000)?;
+        check_count(
+            "tasks.per_user_max",
+            t.per_user_max as usize,
+            t.per_user_min as usize,
+            1_000_000,
+        )?;
+        check_range("tasks.bits_min", t.bits_min, 0.0, 1e15, true)?;
+        check_range("tasks.bits_max", t.bits_max, t.bits_min, 1e15, false)?;
+        check_range(
+            "tasks.cycles_per_bit_min",
+            t.cycles_per_bit_min,
+            0.0,
+            1e15,
+            true,
+        )?;
+        check_range(
+            "tasks.cycles_per_bit_max",
+            t.cycles_per_bit_max,
+            t.cycles_per_bit_min,
+            1e15,
+            false,
+        )?;
+        let mo = &self.mobility;
+        check_range("mobility.turn_prob", mo.turn_prob, 0.0, 1.0, false)?;
+        check_range("mobility.speed_min_mps", mo.speed_min_mps, 0.0, 1e6, false)?;
+        check_range(
+            "mobility.speed_max_mps",
+            mo.speed_max_mps,
+            mo.speed_min_mps,
+            1e6,
+            false,
+        )?;
+        let r = &self.reward;
+        check_range("reward.w1", r.w1, 0.0, big, false)?;
+        check_range("reward.w2", r.w2, 0.0, big, false)?;
+        check_range("reward.lambda", r.lambda, 0.0, big, false)?;
+        if r.scale == RewardScale::Normalized && self.e_ref_j() <= 0.0 {
+            return Err(err(
+                "reward.scale",
+                "`normalized` needs E_ref = M·(P_h + P_f·V_max)·Δt > 0; set p_hover_w, p_fly_w or v_max_mps > 0, or use `paper`",
+            ));
+        }
+        let o = &self.obs;
+        check_count("obs.num_neighbours", o.num_neighbours, 0, 1024)?;
+        check_count("obs.max_users", o.max_users, 1, 1024)?;
+        check_count("obs.grid_size", o.grid_size, 2, 512)?;
+        if !o.grid_size.is_multiple_of(2) {
+            return Err(err(
+                "obs.grid_size",
+                format!("must be even (ego window −G/2…G/2−1), got {}", o.grid_size),
+            ));
+        }
+        let f = &self.faults;
+        for (i, g) in f.grounded.iter().enumerate() {
+            check_count(
+                &format!("faults.grounded[{i}].uav"),
+                g.uav,
+                0,
+                self.num_uavs - 1,
+            )?;
+            check_count(
+                &format!("faults.grounded[{i}].slot"),
+                g.slot,
+                0,
+                self.num_slots - 1,
+            )?;
+        }
+        check_range("faults.ground_rate", f.ground_rate, 0.0, 1.0, false)?;
+        check_range("faults.link_drop_prob", f.link_drop_prob, 0.0, 1.0, false)?;
+        // Random sequential placement jams near 55 % disk coverage; stay well below.
+        let disk = std::f64::consts::PI * (self.d_min_m / 2.0).powi(2);
+        let limit = 0.3 * self.area_m * self.area_m;
+        if self.num_uavs as f64 * disk > limit {
+            let dmax = 2.0 * (limit / (self.num_uavs as f64 * std::f64::consts::PI)).sqrt();
+            return Err(err(
+                "d_min_m",
+                format!(
+                    "cannot place {} UAVs at ≥ {} m apart in {} m²; must be in [0, {dmax:.3}]",
+                    self.num_uavs, self.d_min_m, self.area_m
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// E_ref = M·(P_h + P_f·V_max)·Δt, J: the swarm's per-slot energy budget (SPEC §1).
+    pub fn e_ref_j(&self) -> f64 {
+        self.num_uavs as f64 * (self.p_hover_w + self.p_fly_w * self.v_max_mps) * self.dt_s
+    }
+
+    /// F, the length of one UAV's feature vector: 5 + (5 or 3)·K + 4·U_max (SPEC §2).
+    pub fn feature_dim(&self) -> usize {
+        let per_nb = if self.obs.neighbour_offset { 5 } else { 3 };
+        5 + per_nb * self.obs.num_neighbours + 4 * self.obs.max_users
+    }
+
+    /// Length of the global state: 4M + 3N (SPEC §2).
+    pub fn global_state_dim(&self) -> usize {
+        4 * self.num_uavs + 3 * self.num_users
+    }
+
+    /// Parses an env section (a JSON object) over the defaults, naming the bad field on error.
+    pub fn from_json_value(v: &Value) -> Result<EnvConfig, ConfigError> {
+        let base = serde_json::to_value(EnvConfig::default()).expect("default serialises");
+        let merged = merge_named::<EnvConfig>(base, v, "env")?;
+        let cfg: EnvConfig = serde_json::from_value(merged).map_err(|e| ConfigError {
+            field: "env".into(),
+            message: e.to_string(),
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
+
+/// Overlays `user` onto `base` leaf by leaf, checking after every leaf that the
+/// result still deserialises as `T`, so that a type error names its field.
+fn merge_named<T: serde::de::DeserializeOwned>(
+    mut base: Value,
+    user: &Value,
+    root: &str,
+) -> Result<Value, ConfigError> {
+    let mut leaves = Vec::new();
+    collect_leaves(&base, user, root, &mut Vec::new(), &mut leaves)?;
+    for (path, value) in leaves {
+        let mut slot = &mut base;
+        for k in &path {
+            slot = slot.get_mut(k.as_str()).expect("checked by collect_leaves");
+        }
+        *slot = value;
+        if let Err(e) = serde_json::from_value::<T>(base.clone()) {
+            let msg = e.to_string();
+            return Err(ConfigError {
+                field: format!("{root}.{}", path.join(".")),
+                message: msg,
+            });
+        }
+    }
+    Ok(base)
+}
+
+fn collect_leaves(
+    base: &Value,
+    user: &Value,
+    root: &str,
+    path: &mut Vec<String>,
+    out: &mut Vec<(Vec<String>, Value)>,
+) -> Result<(), ConfigError> {
+    let here = if path.is_empty() {
+        root.to_string()
+    } else {
+        format!("{root}.{}", path.join("."))
+    };
+    let Some(bobj) = base.as_object() else {
+        out.push((path.clone(), user.clone()));
+        return Ok(());
+    };
+    let Some(uobj) = user.as_object() else {
+        return Err(ConfigError {
+            field: here.clone(),
+            message: format!("must be a JSON object, got {user}"),
+        });
+    };
+    for (k, v) in uobj {
+        let Some(b) = bobj.get(k) else {
+            let allowed: Vec<&str> = bobj.keys().map(|s| s.as_str()).collect();
+            return Err(ConfigError {
+                field: format!("{here}.{k}"),
+                message: format!("unknown field; allowed: {}", allowed.join(", ")),
+            });
+        };
+        path.push(k.clone());
+        collect_leaves(b, v, root, path, out)?;
+        path.pop();
+    }
+    Ok(())
+}
+
+/// A whole run's configuration file: `{"env": {...}}`. Other sections (e.g.
+/// `algo`) are added beside `env` here.
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+pub struct RunConfig {
+    /// The environment section.
+    pub env: EnvConfig,
+}
+
+impl RunConfig {
+    /// Parses a config file's text; every error names its field.
+    pub fn from_json_str(text: &str) -> Result<RunConfig, ConfigError> {
+        let v: Value = serde_json::from_str(text).map_err(|e| ConfigError {
+            field: "<file>".into(),
+            message: format!("not valid JSON: {e}"),
+        })?;
+        let Some(obj) = v.as_object() else {
+            return Err(ConfigError {
+                field: "<file>".into(),
+                message: "must be a JSON object like {\"env\": {...}}".into(),
+            });
+        };
+        let mut run = RunConfig::default();
+        for (k, section) in obj {
+            match k.as_str() {
+                "env" => run.env = EnvConfig::from_json_value(section)?,
+                other => {
+                    return Err(ConfigError {
+                        field: other.into(),
+                        message: "unknown top-level section; allowed: env".into(),
+                    })
+                }
+            }
+        }
+        Ok(run)
+    }
+
+    /// Reads and parses a config file.
+    pub fn load(path: &std::path::Path) -> Result<RunConfig, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+            field: "<file>".into(),
+            message: format!("cannot read {}: {e}", path.display()),
+        })?;
+        Self::from_json_str(&text)
+    }
+}

@@ -1,0 +1,951 @@
+//! The UAV-MEC world (paper §II, SPEC §1): a multi-agent parallel environment
+//! with PettingZoo-shaped `reset(seed)` / `step(actions)`. All physics in f64;
+//! observations written as f32 into buffers owned by the env (no per-slot allocation).
+
+// The state is struct-of-arrays indexed by UAV/user id; index loops read best.
+#![allow(clippy::needless_range_loop)]
+
+use super::config::{EnvConfig, MapFrame, MobilityModel, RewardCredit, RewardScale};
+use super::grid::SpatialGrid;
+use super::physics as ph;
+use super::types::*;
+use ndarray::{Array1, Array2, Array4};
+use rand::rngs::SmallRng;
+use rand::{Rng, SeedableRng};
+
+/// RNG stream ids, so that e.g. enabling link drops leaves user motion unchanged.
+mod stream {
+    pub const UAV_PLACEMENT: u64 = 1;
+    pub const USER_PLACEMENT: u64 = 2;
+    pub const TASKS: u64 = 3;
+    pub const MOBILITY: u64 = 4;
+    pub const FAULTS: u64 = 5;
+    pub const LINKS: u64 = 6;
+}
+
+const NONE: u32 = u32::MAX;
+
+/// The environment. Read outputs by reference after `reset`/`step`:
+/// [`Env::observations`], [`Env::graph`], [`Env::rewards`], [`Env::infos`].
+pub struct Env {
+    cfg: EnvConfig,
+    // Derived constants.
+    m: usize,
+    n: usize,
+    k: usize,
+    umax: usize,
+    g: usize,
+    words: usize,
+    cell_m: f64,
+    g0: f64,
+    noise_w: f64,
+    e_ref: f64,
+    // Episode state.
+    t: usize,
+    done: bool,
+    uav_x: Vec<f64>,
+    uav_y: Vec<f64>,
+    battery: Vec<f64>,
+    active: Vec<bool>,
+    user_x: Vec<f64>,
+    user_y: Vec<f64>,
+    user_vx: Vec<f64>,
+    user_vy: Vec<f64>,
+    remaining: Vec<u32>,
+    tasks_of: Vec<u32>,
+    task_offset: Vec<usize>,
+    task_bits: Vec<f64>,
+    task_cpb: Vec<f64>,
+    tasks_total: usize,
+    tasks_left: usize,
+    visited: Vec<u64>,
+    visited_prev: Vec<u64>,
+    mobility_rng: SmallRng,
+    fault_rng: SmallRng,
+    link_seed: u64,
+    // Spatial indices.
+    user_grid: SpatialGrid,
+    uav_grid: SpatialGrid,
+    // Outputs.
+    obs: Observations,
+    graph: CommGraph,
+    slot_users: Array2<usize>,
+    slot_count: Vec<usize>,
+    rewards: Vec<f64>,
+    infos: Vec<UavInfo>,
+    slot_info: SlotInfo,
+    terminations: Vec<bool>,
+    truncations: Vec<bool>,
+    // Scratch.
+    claim: Vec<u32>,
+    claim_rate: Vec<f64>,
+    touched: Vec<u32>,
+    psi: Vec<f64>,
+    best: Vec<(f64, usize)>,
+    // Episode accumulators.
+    acc_return: f64,
+    acc_disc: f64,
+    acc_processed: usize,
+    acc_collisions: usize,
+    acc_border: usize,
+    acc_energy: Vec<EnergySplit>,
+}
+
+impl Env {
+    /// Builds an environment (validates the config). Call [`Env::reset`] before stepping.
+    pub fn new(cfg: EnvConfig) -> Result<Env, super::ConfigError> {
+        cfg.validate()?;
+        let (m, n) = (cfg.num_uavs, cfg.num_users);
+        let (k, umax, g) = (cfg.obs.num_neighbours, cfg.obs.max_users, cfg.obs.grid_size);
+        let words = (g * g).div_ceil(64);
+        let f = cfg.feature_dim();
+        let uav_cell = cfg.r_com_m.max(cfg.d_min_m).max(cfg.area_m / 256.0);
+        let cap_tasks = n * cfg.tasks.per_user_max as usize;
+        let mut env = Env {
+            m,
+            n,
+            k,
+            umax,
+            g,
+            words,
+            cell_m: cfg.area_m / g as f64,
+            g0: ph::db_to_linear(cfg.g0_db),
+            noise_w: ph::dbm_to_watts(cfg.noise_dbm),
+            e_ref: cfg.e_ref_j(),
+            t: 0,
+            done: true,
+            uav_x: vec![0.0; m],
+            uav_y: vec![0.0; m],
+            battery: vec![0.0; m],
+            active: vec![false; m],
+            user_x: vec![0.0; n],
+            user_y: vec![0.0; n],
+            user_vx: vec![0.0; n],
+            user_vy: vec![0.0; n],
+            remaining: vec![0; n],
+            tasks_of: vec![0; n],
+            task_offset: vec![0; n + 1],
+            task_bits: Vec::with_capacity(cap_tasks),
+            task_cpb: Vec::with_capacity(cap_tasks),
+            tasks_total: 0,
+            tasks_left: 0,
+            visited: vec![0; m * words],
+            visited_prev: vec![0; m * words],
+            mobility_rng: SmallRng::seed_from_u64(0),
+            fault_rng: SmallRng::seed_from_u64(0),
+            link_seed: 0,
+            user_grid: SpatialGrid::new(cfg.area_m, cfg.r_cov_m.max(cfg.area_m / 256.0), n),
+            uav_grid: SpatialGrid::new(cfg.area_m, uav_cell, m),
+            obs: Observations {
+                feats: Array2::zeros((m, f)),
+                maps: Array4::zeros((m, 2, g, g)),
+                action_mask: Array2::from_elem((m, umax + 1), false),
+                global_state: Array1::zeros(cfg.global_state_dim()),
+            },
+            graph: CommGraph {
+                neighbours: Array2::zeros((m, k)),
+                mask: Array2::from_elem((m, k), false),
+            },
+            slot_users: Array2::from_elem((m, umax), NO_USER),
+            slot_count: vec![0; m],
+            rewards: vec![0.0; m],
+            infos: vec![UavInfo::default(); m],
+            slot_info: SlotInfo::default(),
+            terminations: vec![false; m],
+            truncations: vec![false; m],
+            claim: vec![NONE; n],
+            claim_rate: vec![0.0; n],
+            touched: Vec::with_capacity(m),
+            psi: vec![0.0; m],
+            best: Vec::with_capacity(k.max(umax) + 1),
+            acc_return: 0.0,
+            acc_disc: 0.0,
+            acc_processed: 0,
+            acc_collisions: 0,
+            acc_border: 0,
+            acc_energy: vec![EnergySplit::default(); m],
+            cfg,
+        };
+        env.reset(0);
+        Ok(env)
+    }
+
+    /// Starts an episode (SPEC §1 "Episode start"): UAVs uniform with pairwise
+    /// distance ≥ d_min (redrawn), users uniform with a first heading and speed,
+    /// tasks drawn, batteries full, maps marked and shared once, faults of slot 0.
+    pub fn reset(&mut self, seed: u64) {
+        let cfg = &self.cfg;
+        let l = cfg.area_m;
+        self.t = 0;
+        self.done = false;
+        // UAVs: sequential rejection against those already placed.
+        let mut rng = SmallRng::seed_from_u64(ph::derive_seed(seed, stream::UAV_PLACEMENT));
+        let dmin2 = cfg.d_min_m * cfg.d_min_m;
+        for i in 0..self.m {
+            let mut tries = 0usize;
+            loop {
+                let (x, y) = (rng.random::<f64>() * l, rng.random::<f64>() * l);
+                let ok = (0..i).all(|j| {
+                    let (dx, dy) = (self.uav_x[j] - x, self.uav_y[j] - y);
+                    dx * dx + dy * dy >= dmin2
+                });
+                if ok {
+                    self.uav_x[i] = x;
+                    self.uav_y[i] = y;
+                    break;
+                }
+                tries += 1;
+                assert!(tries < 10_000_000, "cannot place UAV {i} at ≥ d_min");
+            }
+        }
+        self.battery.iter_mut().for_each(|b| *b = cfg.battery_j);
+        self.active.iter_mut().for_each(|a| *a = true);
+        // Users and their first velocity (a "turn").
+        let mut rng = SmallRng::seed_from_u64(ph::derive_seed(seed, stream::USER_PLACEMENT));
+        for u in 0..self.n {
+            self.user_x[u] = rng.random::<f64>() * l;
+            self.user_y[u] = rng.random::<f64>() * l;
+            let (vx, vy) = draw_velocity(&mut rng, cfg);
+            self.user_vx[u] = vx;
+            self.user_vy[u] = vy;
+        }
+        // Tasks.
+        let tc = &cfg.tasks;
+        let mut rng = SmallRng::seed_from_u64(ph::derive_seed(seed, stream::TASKS));
+        self.task_bits.clear();
+        self.task_cpb.clear();
+        for u in 0..self.n {
+            let un = if tc.per_user_max > tc.per_user_min {
+                rng.random_range(tc.per_user_min..=tc.per_user_max)
+            } else {
+                tc.per_user_min
+            };
+            self.task_offset[u] = self.task_bits.len();
+            self.tasks_of[u] = un;
+            self.remaining[u] = un;
+            for _ in 0..un {
+                self.task_bits
+                    .push(uniform(&mut rng, tc.bits_min, tc.bits_max));
+                self.task_cpb.push(uniform(
+                    &mut rng,
+                    tc.cycles_per_bit_min,
+                    tc.cycles_per_bit_max,
+                ));
+            }
+        }
+        self.task_offset[self.n] = self.task_bits.len();
+        self.tasks_total = self.task_bits.len();
+        self.tasks_left = self.tasks_total;
+        self.mobility_rng = SmallRng::seed_from_u64(ph::derive_seed(seed, stream::MOBILITY));
+        self.fault_rng = SmallRng::seed_from_u64(ph::derive_seed(seed, stream::FAULTS));
+        self.link_seed = ph::derive_seed(seed, stream::LINKS);
+        self.visited.iter_mut().for_each(|w| *w = 0);
+        // Outputs and accumulators.
+        self.rewards.iter_mut().for_each(|r| *r = 0.0);
+        self.infos.iter_mut().for_each(|i| *i = UavInfo::default());
+        self.slot_info = SlotInfo::default();
+        self.terminations.iter_mut().for_each(|x| *x = false);
+        self.truncations.iter_mut().for_each(|x| *x = false);
+        self.acc_return = 0.0;
+        self.acc_disc = 0.0;
+        self.acc_processed = 0;
+        self.acc_collisions = 0;
+        self.acc_border = 0;
+        self.acc_energy
+            .iter_mut()
+            .for_each(|e| *e = EnergySplit::default());
+        self.apply_faults();
+        self.uav_grid.rebuild(&self.uav_x, &self.uav_y, |_| true);
+        self.refresh_view();
+    }
+
+    /// Plays slot t (SPEC §1 "Slot order"): offload and process at q(t) (conflicts
+    /// to the best rate), move UAVs (border rule), check d_min, charge energy,
+    /// reward (eq. 19), move users, then build the graph, maps and observations at
+    /// q(t+1). `actions` is `[M]`; grounded UAVs' actions are ignored.
+    ///
+    /// Panics if the episode is over (call [`Env::reset`]) or `actions.len() != M`.
+    pub fn step(&mut self, actions: &[Action]) -> StepOutcome {
+        assert!(!self.done, "step after the episode ended; call reset");
+        assert_eq!(actions.len(), self.m, "one action per UAV");
+        let cfg = &self.cfg;
+        let h = cfg.altitude_m;
+        // 1. Association (constraints b–d, g): best rate wins a contested user.
+        for m in 0..self.m {
+            self.infos[m] = UavInfo {
+                active: self.active[m],
+                ..UavInfo::default()
+            };
+            if !self.active[m] {
+                continue;
+            }
+            let j = actions[m].serve;
+            if j == 0 || j > self.slot_count[m] {
+                continue;
+            }
+            let u = self.slot_users[[m, j - 1]];
+            self.infos[m].serve = Some(u);
+            let d2 = ph::distance3_sq(
+                self.user_x[u] - self.uav_x[m],
+                self.user_y[u] - self.uav_y[m],
+                h,
+            );
+            let r = ph::rate_bps(cfg.bandwidth_hz, cfg.p_user_w, self.g0, self.noise_w, d2);
+            if self.claim[u] == NONE {
+                self.claim[u] = m as u32;
+                self.claim_rate[u] = r;
+                self.touched.push(u as u32);
+            } else if r > self.claim_rate[u] {
+                self.claim[u] = m as u32;
+                self.claim_rate[u] = r;
+            }
+        }
+        let mut processed = 0;
+        for &u in &self.touched {
+            let u = u as usize;
+            let m = self.claim[u] as usize;
+            let idx = self.task_offset[u] + (self.tasks_of[u] - self.remaining[u]) as usize;
+            let (bits, rate) = (self.task_bits[idx], self.claim_rate[u]);
+            let cycles = bits * self.task_cpb[idx];
+            let info = &mut self.infos[m];
+            info.served = Some(u);
+            info.task_bits = Some(bits);
+            info.task_cycles = Some(cycles);
+            info.rate_bps = Some(rate);
+            info.e_rx = ph::receive_energy_j(cfg.p_rx_w, bits, rate);
+            info.e_proc = ph::process_energy_j(cfg.kappa_j_per_cycle, cycles);
+            self.remaining[u] -= 1;
+            self.claim[u] = NONE;
+            processed += 1;
+        }
+        self.touched.clear();
+        self.tasks_left -= processed;
+        // 2. Moves (constraint a, f): a move leaving [0, L]² is not made.
+        let l = cfg.area_m;
+        let mut border = 0;
+        for m in 0..self.m {
+            if !self.active[m] {
+                continue;
+            }
+            let [dx, dy] = ph::uav_displacement(actions[m].mv, cfg.v_max_mps, cfg.dt_s);
+            let (nx, ny) = (self.uav_x[m] + dx, self.uav_y[m] + dy);
+            let info = &mut self.infos[m];
+            if !(0.0..=l).contains(&nx) || !(0.0..=l).contains(&ny) {
+                info.border = true;
+                border += 1;
+            } else {
+                self.uav_x[m] = nx;
+                self.uav_y[m] = ny;
+                info.e_fly = ph::fly_energy_j(cfg.p_fly_w, (dx * dx + dy * dy).sqrt());
+            }
+            info.e_hover = ph::hover_energy_j(cfg.p_hover_w, cfg.dt_s);
+        }
+        // 3. Distance rule (constraint e) at q(t+1), counted as unordered pairs.
+        self.uav_grid.rebuild(&self.uav_x, &self.uav_y, |_| true);
+        let dmin2 = cfg.d_min_m * cfg.d_min_m;
+        let mut collisions = 0;
+        for i in 0..self.m {
+            if !self.active[i] {
+                continue;
+            }
+            let (xi, yi) = (self.uav_x[i], self.uav_y[i]);
+            let (ux, uy, act) = (&self.uav_x, &self.uav_y, &self.active);
+            let infos = &mut self.infos;
+            self.uav_grid.for_each_near(xi, yi, cfg.d_min_m, |j| {
+                if j > i && act[j] {
+                    let (dx, dy) = (ux[j] - xi, uy[j] - yi);
+                    if dx * dx + dy * dy < dmin2 {
+                        collisions += 1;
+                        infos[i].collision = true;
+                        infos[j].collision = true;
+                    }
+                }
+            });
+        }
+        // 4. Energy (eq. 16), battery, reward (eq. 18–19).
+        let (w1, w2) = (cfg.reward.w1, cfg.reward.w2);
+        let (e_scale, l_scale, penalty) = match cfg.reward.scale {
+            RewardScale::Normalized => (
+                1.0 / self.e_ref,
+                cfg.num_slots as f64 / self.tasks_total.max(1) as f64,
+                cfg.reward.lambda / self.e_ref,
+            ),
+            RewardScale::Paper => (1.0, 1.0, cfg.reward.lambda),
+        };
+        let mut e_total = 0.0;
+        let mut psi_sum = 0.0;
+        for m in 0..self.m {
+            let info = &mut self.infos[m];
+            info.penalized = info.border || info.collision;
+            let e = info.e_hover + info.e_fly + info.e_rx + info.e_proc;
+            e_total += e;
+            let acc = &mut self.acc_energy[m];
+            acc.hover += info.e_hover;
+            acc.fly += info.e_fly;
+            acc.receive += info.e_rx;
+            acc.process += info.e_proc;
+            if info.active {
+                self.battery[m] -= e;
+                if self.battery[m] <= 0.0 {
+                    self.battery[m] = 0.0;
+                    self.active[m] = false;
+                }
+            }
+            let lm = if info.served.is_some() { 1.0 } else { 0.0 };
+            self.psi[m] = w1 * e * e_scale - w2 * lm * l_scale;
+            psi_sum += self.psi[m];
+        }
+        let mut r_sum = 0.0;
+        for m in 0..self.m {
+            let pen = if self.infos[m].penalized {
+                penalty
+            } else {
+                0.0
+            };
+            let r = match cfg.reward.credit {
+                RewardCredit::Team => -psi_sum - pen,
+                RewardCredit::Own => -(self.m as f64) * self.psi[m] - pen,
+            };
+            self.rewards[m] = r;
+            self.infos[m].reward = r;
+            r_sum += r;
+        }
+        // 5. Users move (eq. 1) with a simple bounce.
+        let dt = cfg.dt_s;
+        for u in 0..self.n {
+            if cfg.mobility.model == MobilityModel::RandomTurn
+                && self.mobility_rng.random::<f64>() < cfg.mobility.turn_prob
+            {
+                let (vx, vy) = draw_velocity(&mut self.mobility_rng, cfg);
+                self.user_vx[u] = vx;
+                self.user_vy[u] = vy;
+            }
+            self.user_x[u] += self.user_vx[u] * dt;
+            self.user_y[u] += self.user_vy[u] * dt;
+            ph::bounce(&mut self.user_x[u], &mut self.user_vx[u], l);
+            ph::bounce(&mut self.user_y[u], &mut self.user_vy[u], l);
+        }
+        // 6. Book-keeping.
+        self.acc_return += r_sum;
+        self.acc_disc += cfg.gamma.powi(self.t as i32) * r_sum;
+        self.acc_processed += processed;
+        self.acc_collisions += collisions;
+        self.acc_border += border;
+        self.slot_info = SlotInfo {
+            t: self.t,
+            e_total,
+            processed,
+            collisions,
+            border_violations: border,
+        };
+        self.t += 1;
+        let terminated = self.tasks_left == 0;
+        let truncated = !terminated && self.t >= cfg.num_slots;
+        self.done = terminated || truncated;
+        self.terminations.iter_mut().for_each(|x| *x = terminated);
+        self.truncations.iter_mut().for_each(|x| *x = truncated);
+        // 7. Faults of slot t+1, graph, maps and observations at q(t+1).
+        if self.t < self.cfg.num_slots {
+            self.apply_faults();
+        }
+        self.refresh_view();
+        StepOutcome {
+            terminated,
+            truncated,
+        }
+    }
+
+    /// Grounds the UAVs listed for slot `t` and, at `faults.ground_rate`, random active ones.
+    fn apply_faults(&mut self) {
+        let f = &self.cfg.faults;
+        for g in &f.grounded {
+            if g.slot == self.t {
+                self.active[g.uav] = false;
+            }
+        }
+        if f.ground_rate > 0.0 {
+            for m in 0..self.m {
+                if self.active[m] && self.fault_rng.random::<f64>() < f.ground_rate {
+                    self.active[m] = false;
+                }
+            }
+        }
+    }
+
+    /// Graph, map marking and sharing, observations — all at the current positions.
+    fn refresh_view(&mut self) {
+        self.build_graph();
+        self.update_maps();
+        self.build_observations();
+    }
+
+    /// K nearest active neighbours within R_com whose link survived this slot's drops.
+    fn build_graph(&mut self) {
+        let rc = self.cfg.r_com_m;
+        let rc2 = rc * rc;
+        let p_drop = self.cfg.faults.link_drop_prob;
+        let t = self.t as u64;
+        for i in 0..self.m {
+            self.best.clear();
+            if self.active[i] && self.k > 0 {
+                let (xi, yi) = (self.uav_x[i], self.uav_y[i]);
+                let (ux, uy, act, seed, k) = (
+                    &self.uav_x,
+                    &self.uav_y,
+                    &self.active,
+                    self.link_seed,
+                    self.k,
+                );
+                let best = &mut self.best;
+                self.uav_grid.for_each_near(xi, yi, rc, |j| {
+                    if j == i || !act[j] {
+                        return;
+                    }
+                    let (dx, dy) = (ux[j] - xi, uy[j] - yi);
+                    let d2 = dx * dx + dy * dy;
+                    if d2 > rc2 {
+                        return;
+                    }
+                    if p_drop > 0.0 {
+                        let (a, b) = (i.min(j) as u64, i.max(j) as u64);
+                        if ph::hash_uniform(seed, t, a, b) < p_drop {
+                            return;
+                        }
+                    }
+                    insert_top(best, k, (d2, j));
+                });
+            }
+            for s in 0..self.k {
+                if let Some(&(_, j)) = self.best.get(s) {
+                    self.graph.neighbours[[i, s]] = j;
+                    self.graph.mask[[i, s]] = true;
+                } else {
+                    self.graph.neighbours[[i, s]] = i;
+                    self.graph.mask[[i, s]] = false;
+                }
+            }
+        }
+    }
+
+    /// Each active UAV marks the cells whose centre lies within R_cov, then ORs in
+    /// its graph neighbours' maps (one hop per slot; SPEC §2 map sharing).
+    fn update_maps(&mut self) {
+        let (g, w, c) = (self.g, self.words, self.cell_m);
+        let r = self.cfg.r_cov_m;
+        for m in 0..self.m {
+            if !self.active[m] {
+                continue;
+            }
+            let (x, y) = (self.uav_x[m], self.uav_y[m]);
+            let lo = |v: f64| (((v - r) / c - 0.5).ceil().max(0.0)) as usize;
+            let hi = |v: f64| ((((v + r) / c - 0.5).floor()).min(g as f64 - 1.0)).max(-1.0);
+            let (x0, x1, y0, y1) = (lo(x), hi(x), lo(y), hi(y));
+            if x1 < 0.0 || y1 < 0.0 {
+                continue;
+            }
+            let bits = &mut self.visited[m * w..(m + 1) * w];
+            for iy in y0..=y1 as usize {
+                let cy = (iy as f64 + 0.5) * c;
+                for ix in x0..=x1 as usize {
+                    let cx = (ix as f64 + 0.5) * c;
+                    if ph::covered(cx - x, cy - y, r) {
+                        let b = iy * g + ix;
+                        bits[b / 64] |= 1u64 << (b % 64);
+                    }
+                }
+            }
+        }
+        self.visited_prev.copy_from_slice(&self.visited);
+        for i in 0..self.m {
+            if !self.active[i] {
+                continue;
+            }
+            for s in 0..self.k {
+                if !self.graph.mask[[i, s]] {
+                    break;
+                }
+                let j = self.graph.neighbours[[i, s]];
+                for q in 0..w {
+                    self.visited[i * w + q] |= self.visited_prev[j * w + q];
+                }
+            }
+        }
+    }
+
+    /// Writes feats, maps, action masks, the user-slot table and the global state.
+    fn build_observations(&mut self) {
+        let cfg = &self.cfg;
+        let l = cfg.area_m;
+        let (rcov, rcom, b0) = (cfg.r_cov_m, cfg.r_com_m, cfg.battery_j);
+        let un_max = cfg.tasks.per_user_max as f64;
+        let offset = cfg.obs.neighbour_offset;
+        let per_nb = if offset { 5 } else { 3 };
+        let user_base = 5 + per_nb * self.k;
+        let (ux, uy, rem) = (&self.user_x, &self.user_y, &self.remaining);
+        self.user_grid.rebuild(ux, uy, |u| rem[u] > 0);
+        for m in 0..self.m {
+            let (x, y) = (self.uav_x[m], self.uav_y[m]);
+            let mut row = self.obs.feats.row_mut(m);
+            let row = row.as_slice_mut().expect("contiguous rows");
+            row.iter_mut().for_each(|v| *v = 0.0);
+            row[0] = (x / l) as f32;
+            row[1] = (y / l) as f32;
+            row[2] = (self.battery[m] / b0) as f32;
+            row[3] = (rcov / l) as f32;
+            row[4] = (rcom / l) as f32;
+            for s in 0..self.k {
+                if !self.graph.mask[[m, s]] {
+                    break;
+                }
+                let j = self.graph.neighbours[[m, s]];
+                let (dx, dy) = (self.uav_x[j] - x, self.uav_y[j] - y);
+                let d = (dx * dx + dy * dy).sqrt();
+                let o = 5 + per_nb * s;
+                let blk = &mut row[o..o + per_nb];
+                if offset {
+                    blk[0] = (dx / rcom) as f32;
+                    blk[1] = (dy / rcom) as f32;
+                }
+                let b = per_nb - 3;
+                blk[b] = (d / rcom) as f32;
+                blk[b + 1] = (self.battery[j] / b0) as f32;
+                blk[b + 2] = 1.0;
+            }
+            // The U_max nearest covered users that still have tasks (horizontal distance).
+            self.best.clear();
+            if self.active[m] {
+                let best = &mut self.best;
+                let umax = self.umax;
+                self.user_grid.for_each_near(x, y, rcov, |u| {
+                    let (dx, dy) = (ux[u] - x, uy[u] - y);
+                    if ph::covered(dx, dy, rcov) {
+                        insert_top(best, umax, (dx * dx + dy * dy, u));
+                    }
+                });
+            }
+            self.slot_count[m] = self.best.len();
+            self.obs.action_mask[[m, 0]] = true;
+            for s in 0..self.umax {
+                if let Some(&(_, u)) = self.best.get(s) {
+                    let o = user_base + 4 * s;
+                    row[o] = ((ux[u] - x) / rcov) as f32;
+                    row[o + 1] = ((uy[u] - y) / rcov) as f32;
+                    row[o + 2] = (rem[u] as f64 / un_max) as f32;
+                    row[o + 3] = 1.0;
+                    self.slot_users[[m, s]] = u;
+                    self.obs.action_mask[[m, s + 1]] = true;
+                } else {
+                    self.slot_users[[m, s]] = NO_USER;
+                    self.obs.action_mask[[m, s + 1]] = false;
+                }
+            }
+        }
+        // Global state (SPEC §2).
+        let gs = self.obs.global_state.as_slice_mut().expect("contiguous");
+        for m in 0..self.m {
+            gs[4 * m] = (self.uav_x[m] / l) as f32;
+            gs[4 * m + 1] = (self.uav_y[m] / l) as f32;
+            gs[4 * m + 2] = (self.battery[m] / b0) as f32;
+            gs[4 * m + 3] = if self.active[m] { 1.0 } else { 0.0 };
+        }
+        let o = 4 * self.m;
+        for u in 0..self.n {
+            gs[o + 3 * u] = (ux[u] / l) as f32;
+            gs[o + 3 * u + 1] = (uy[u] / l) as f32;
+            gs[o + 3 * u + 2] = (rem[u] as f64 / un_max) as f32;
+        }
+        self.write_maps();
+    }
+
+    /// The 2×G×G map of each UAV in the configured frame (SPEC §2).
+    fn write_maps(&mut self) {
+        let (g, w) = (self.g, self.words);
+        let frame = self.cfg.obs.map_frame;
+        let maps = self.obs.maps.as_slice_mut().expect("contiguous");
+        for m in 0..self.m {
+            let bits = &self.visited[m * w..(m + 1) * w];
+            let bit = |ix: usize, iy: usize| {
+                let b = iy * g + ix;
+                (bits[b / 64] >> (b % 64)) & 1 == 1
+            };
+            let cell = |v: f64| ((v / self.cell_m) as isize).clamp(0, g as isize - 1) as usize;
+            let (cx, cy) = (cell(self.uav_x[m]), cell(self.uav_y[m]));
+            let base = m * 2 * g * g;
+            let (ch0, ch1) = maps[base..base + 2 * g * g].split_at_mut(g * g);
+            match frame {
+                MapFrame::Absolute => {
+                    for iy in 0..g {
+                        for ix in 0..g {
+                            ch0[iy * g + ix] = if bit(ix, iy) { 1.0 } else { 0.0 };
+                            ch1[iy * g + ix] = 0.0;
+                        }
+                    }
+                    ch1[cy * g + cx] = 1.0;
+                }
+                MapFrame::Ego => {
+                    let half = (g / 2) as isize;
+                    for wy in 0..g {
+                        let ay = cy as isize + wy as isize - half;
+                        for wx in 0..g {
+                            let ax = cx as isize + wx as isize - half;
+                            let outside = ax < 0 || ay < 0 || ax >= g as isize || ay >= g as isize;
+                            let v = outside || bit(ax as usize, ay as usize);
+                            ch0[wy * g + wx] = if v { 1.0 } else { 0.0 };
+                            ch1[wy * g + wx] = if outside { 1.0 } else { 0.0 };
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Map cell index (0..G) of a coordinate, m.
+    pub fn cell_of(&self, v: f64) -> usize {
+        ((v / self.cell_m) as isize).clamp(0, self.g as isize - 1) as usize
+    }
+
+    // ---- Accessors ----
+
+    /// The resolved config.
+    pub fn config(&self) -> &EnvConfig {
+        &self.cfg
+    }
+    /// M.
+    pub fn num_uavs(&self) -> usize {
+        self.m
+    }
+    /// N.
+    pub fn num_users(&self) -> usize {
+        self.n
+    }
+    /// F, the feature length of one UAV (57 at defaults).
+    pub fn feature_dim(&self) -> usize {
+        self.obs.feats.ncols()
+    }
+    /// Index of the next slot to play (0 after reset).
+    pub fn t(&self) -> usize {
+        self.t
+    }
+    /// Whether the episode has ended.
+    pub fn is_done(&self) -> bool {
+        self.done
+    }
+    /// Observations at q(t).
+    pub fn observations(&self) -> &Observations {
+        &self.obs
+    }
+    /// Communication graph at q(t) (the one used for messages in slot t).
+    pub fn graph(&self) -> &CommGraph {
+        &self.graph
+    }
+    /// `[M, U_max]` user id of each observation user slot (slot j of the action is column j−1); [`NO_USER`] when empty.
+    pub fn slot_users(&self) -> &Array2<usize> {
+        &self.slot_users
+    }
+    /// Rewards of the last slot, `[M]`.
+    pub fn rewards(&self) -> &[f64] {
+        &self.rewards
+    }
+    /// Per-UAV infos of the last slot, `[M]`.
+    pub fn infos(&self) -> &[UavInfo] {
+        &self.infos
+    }
+    /// Swarm totals of the last slot.
+    pub fn slot_info(&self) -> &SlotInfo {
+        &self.slot_info
+    }
+    /// `[M]` terminated flags of the last step (all equal).
+    pub fn terminations(&self) -> &[bool] {
+        &self.terminations
+    }
+    /// `[M]` truncated flags of the last step (all equal).
+    pub fn truncations(&self) -> &[bool] {
+        &self.truncations
+    }
+    /// UAV x positions, m, `[M]`.
+    pub fn uav_x(&self) -> &[f64] {
+        &self.uav_x
+    }
+    /// UAV y positions, m, `[M]`.
+    pub fn uav_y(&self) -> &[f64] {
+        &self.uav_y
+    }
+    /// Batteries, J, `[M]`.
+    pub fn battery(&self) -> &[f64] {
+        &self.battery
+    }
+    /// Active (not grounded) flags, `[M]`.
+    pub fn active(&self) -> &[bool] {
+        &self.active
+    }
+    /// User x positions, m, `[N]`.
+    pub fn user_x(&self) -> &[f64] {
+        &self.user_x
+    }
+    /// User y positions, m, `[N]`.
+    pub fn user_y(&self) -> &[f64] {
+        &self.user_y
+    }
+    /// User velocities (vx, vy), m/s, `[N]` each.
+    pub fn user_velocity(&self) -> (&[f64], &[f64]) {
+        (&self.user_vx, &self.user_vy)
+    }
+    /// Remaining tasks per user, `[N]`.
+    pub fn remaining(&self) -> &[u32] {
+        &self.remaining
+    }
+    /// U_n per user, `[N]`.
+    pub fn tasks_per_user(&self) -> &[u32] {
+        &self.tasks_of
+    }
+    /// (S bits, C cycles/bit) of the next task of user `u`, if any.
+    pub fn next_task(&self, u: usize) -> Option<(f64, f64)> {
+        (self.remaining[u] > 0).then(|| {
+            let i = self.task_offset[u] + (self.tasks_of[u] - self.remaining[u]) as usize;
+            (self.task_bits[i], self.task_cpb[i])
+        })
+    }
+    /// L_total = Σ_n U_n of this episode.
+    pub fn tasks_total(&self) -> usize {
+        self.tasks_total
+    }
+    /// Tasks not yet processed.
+    pub fn tasks_left(&self) -> usize {
+        self.tasks_left
+    }
+    /// E_ref = M·(P_h + P_f·V_max)·Δt, J.
+    pub fn e_ref_j(&self) -> f64 {
+        self.e_ref
+    }
+    /// G0, linear.
+    pub fn g0_linear(&self) -> f64 {
+        self.g0
+    }
+    /// σ², W.
+    pub fn noise_w(&self) -> f64 {
+        self.noise_w
+    }
+    /// UAV m's visited-cell bitset over the absolute G×G grid (bit iy·G+ix).
+    pub fn visited_bits(&self, m: usize) -> &[u64] {
+        &self.visited[m * self.words..(m + 1) * self.words]
+    }
+    /// Whether UAV m's map marks absolute cell (ix, iy) visited.
+    pub fn visited(&self, m: usize, ix: usize, iy: usize) -> bool {
+        let b = iy * self.g + ix;
+        (self.visited_bits(m)[b / 64] >> (b % 64)) & 1 == 1
+    }
+
+    /// Metrics of the episode so far (SPEC §1).
+    pub fn metrics(&self) -> EpisodeMetrics {
+        let mut split = EnergySplit::default();
+        for e in &self.acc_energy {
+            split.hover += e.hover;
+            split.fly += e.fly;
+            split.receive += e.receive;
+            split.process += e.process;
+        }
+        let energy = split.total();
+        EpisodeMetrics {
+            slots: self.t,
+            return_sum: self.acc_return,
+            return_discounted: self.acc_disc,
+            return_per_uav: self.acc_return / self.m as f64,
+            processed: self.acc_processed,
+            tasks_total: self.tasks_total,
+            processed_pct: 100.0 * self.acc_processed as f64 / self.tasks_total.max(1) as f64,
+            collisions: self.acc_collisions,
+            border_violations: self.acc_border,
+            energy_j: energy,
+            energy_per_task_j: (self.acc_processed > 0).then(|| energy / self.acc_processed as f64),
+            energy_split: split,
+            uav_energy: self.acc_energy.clone(),
+        }
+    }
+
+    /// Overrides positions, batteries and user state (for tests and replays);
+    /// rebuilds the graph, maps and observations at the new state.
+    pub fn set_state(&mut self, state: &StateOverride<'_>) {
+        if let Some((x, y)) = state.uavs {
+            self.uav_x.copy_from_slice(x);
+            self.uav_y.copy_from_slice(y);
+        }
+        if let Some((x, y)) = state.users {
+            self.user_x.copy_from_slice(x);
+            self.user_y.copy_from_slice(y);
+        }
+        if let Some((vx, vy)) = state.user_velocity {
+            self.user_vx.copy_from_slice(vx);
+            self.user_vy.copy_from_slice(vy);
+        }
+        if let Some(b) = state.battery {
+            self.battery.copy_from_slice(b);
+        }
+        self.uav_grid.rebuild(&self.uav_x, &self.uav_y, |_| true);
+        self.refresh_view();
+    }
+}
+
+/// Positions/velocities/batteries to impose with [`Env::set_state`]; `None` keeps the current ones.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StateOverride<'a> {
+    /// UAV (x, y), m, `[M]` each.
+    pub uavs: Option<(&'a [f64], &'a [f64])>,
+    /// User (x, y), m, `[N]` each.
+    pub users: Option<(&'a [f64], &'a [f64])>,
+    /// User (vx, vy), m/s, `[N]` each.
+    pub user_velocity: Option<(&'a [f64], &'a [f64])>,
+    /// Batteries, J, `[M]`.
+    pub battery: Option<&'a [f64]>,
+}
+
+/// Keeps the `k` smallest `(d², id)` in ascending order (ties by id).
+#[inline]
+fn insert_top(best: &mut Vec<(f64, usize)>, k: usize, item: (f64, usize)) {
+    let less = |a: &(f64, usize), b: &(f64, usize)| a.0 < b.0 || (a.0 == b.0 && a.1 < b.1);
+    if best.len() == k {
+        if k == 0 || !less(&item, &best[k - 1]) {
+            return;
+        }
+        best.pop();
+    }
+    let mut i = best.len();
+    best.push(item);
+    while i > 0 && less(&item, &best[i - 1]) {
+        best[i] = best[i - 1];
+        i -= 1;
+    }
+    best[i] = item;
+}
+
+fn uniform(rng: &mut SmallRng, lo: f64, hi: f64) -> f64 {
+    if hi > lo {
+        lo + rng.random::<f64>() * (hi - lo)
+    } else {
+        lo
+    }
+}
+
+/// A "turn": heading U[0, 2π), speed U[speed_min, speed_max] (zero for `static`).
+fn draw_velocity(rng: &mut SmallRng, cfg: &EnvConfig) -> (f64, f64) {
+    let mo = &cfg.mobility;
+    let heading = rng.random::<f64>() * std::f64::consts::TAU;
+    let speed = uniform(rng, mo.speed_min_mps, mo.speed_max_mps);
+    if mo.model == MobilityModel::Static {
+        return (0.0, 0.0);
+    }
+    (speed * heading.cos(), speed * heading.sin())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn insert_top_keeps_k_smallest() {
+        let mut b = Vec::new();
+        for (i, d) in [5.0, 1.0, 3.0, 1.0, 0.5, 9.0].iter().enumerate() {
+            insert_top(&mut b, 3, (*d, i));
+        }
+        assert_eq!(b, vec![(0.5, 4), (1.0, 1), (1.0, 3)]);
+    }
+}
