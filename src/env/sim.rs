@@ -35,6 +35,8 @@ pub struct Env {
     k: usize,
     umax: usize,
     g: usize,
+    /// u64 words per map row (G.div_ceil(64)); a UAV's map is G·row_words words.
+    row_words: usize,
     words: usize,
     cell_m: f64,
     g0: f64,
@@ -97,7 +99,8 @@ impl Env {
         cfg.validate()?;
         let (m, n) = (cfg.num_uavs, cfg.num_users);
         let (k, umax, g) = (cfg.obs.num_neighbours, cfg.obs.max_users, cfg.obs.grid_size);
-        let words = (g * g).div_ceil(64);
+        let row_words = g.div_ceil(64);
+        let words = g * row_words;
         let f = cfg.feature_dim();
         let uav_cell = cfg.r_com_m.max(cfg.d_min_m).max(cfg.area_m / 256.0);
         let cap_tasks = n * cfg.tasks.per_user_max as usize;
@@ -107,6 +110,7 @@ impl Env {
             k,
             umax,
             g,
+            row_words,
             words,
             cell_m: cfg.area_m / g as f64,
             g0: ph::db_to_linear(cfg.g0_db),
@@ -530,7 +534,7 @@ impl Env {
     /// Each active UAV marks the cells whose centre lies within R_cov, then ORs in
     /// its graph neighbours' maps (one hop per slot; SPEC §2 map sharing).
     fn update_maps(&mut self) {
-        let (g, w, c) = (self.g, self.words, self.cell_m);
+        let (g, w, rw, c) = (self.g, self.words, self.row_words, self.cell_m);
         let r = self.cfg.r_cov_m;
         for m in 0..self.m {
             if !self.active[m] {
@@ -549,8 +553,7 @@ impl Env {
                 for ix in x0..=x1 as usize {
                     let cx = (ix as f64 + 0.5) * c;
                     if ph::covered(cx - x, cy - y, r) {
-                        let b = iy * g + ix;
-                        bits[b / 64] |= 1u64 << (b % 64);
+                        bits[iy * rw + ix / 64] |= 1u64 << (ix % 64);
                     }
                 }
             }
@@ -657,17 +660,15 @@ impl Env {
         self.write_maps();
     }
 
-    /// The 2×G×G map of each UAV in the configured frame (SPEC §2).
+    /// The 2×G×G map of each UAV in the configured frame (SPEC §2), row by row
+    /// from the row-padded bitset.
     fn write_maps(&mut self) {
-        let (g, w) = (self.g, self.words);
+        let (g, w, rw) = (self.g, self.words, self.row_words);
         let frame = self.cfg.obs.map_frame;
         let maps = self.obs.maps.as_slice_mut().expect("contiguous");
+        let bit = |row: &[u64], ix: usize| ((row[ix / 64] >> (ix % 64)) & 1) as f32;
         for m in 0..self.m {
             let bits = &self.visited[m * w..(m + 1) * w];
-            let bit = |ix: usize, iy: usize| {
-                let b = iy * g + ix;
-                (bits[b / 64] >> (b % 64)) & 1 == 1
-            };
             let cell = |v: f64| ((v / self.cell_m) as isize).clamp(0, g as isize - 1) as usize;
             let (cx, cy) = (cell(self.uav_x[m]), cell(self.uav_y[m]));
             let base = m * 2 * g * g;
@@ -675,21 +676,55 @@ impl Env {
             match frame {
                 MapFrame::Absolute => {
                     for iy in 0..g {
-                        for ix in 0..g {
-                            ch0[iy * g + ix] = if bit(ix, iy) { 1.0 } else { 0.0 };
-                            ch1[iy * g + ix] = 0.0;
+                        let row = &bits[iy * rw..(iy + 1) * rw];
+                        let out = &mut ch0[iy * g..(iy + 1) * g];
+                        for (ix, v) in out.iter_mut().enumerate() {
+                            *v = bit(row, ix);
                         }
                     }
+                    ch1.fill(0.0);
                     ch1[cy * g + cx] = 1.0;
                 }
-                MapFrame::Ego => {
-                    let half = (g / 2) as isize;
+                MapFrame::Ego if rw == 1 => {
+                    // G ≤ 64: build each window row as a u64 and expand it with a LUT.
+                    let half = g / 2;
+                    let lo = half.saturating_sub(cx);
+                    let hi = (g + half - cx).min(g);
+                    let inside = low_mask(hi) & !low_mask(lo);
+                    let outside = low_mask(g) & !inside;
+                    let shift = (lo + cx) as isize - half as isize; // ax of window column lo
                     for wy in 0..g {
-                        let ay = cy as isize + wy as isize - half;
+                        let (r0, r1) = (
+                            &mut ch0[wy * g..(wy + 1) * g],
+                            &mut ch1[wy * g..(wy + 1) * g],
+                        );
+                        if cy + wy < half || cy + wy - half >= g {
+                            r0.fill(1.0);
+                            r1.fill(1.0);
+                            continue;
+                        }
+                        let word = bits[cy + wy - half];
+                        let moved = if shift >= 0 {
+                            word >> shift
+                        } else {
+                            word << -shift
+                        };
+                        let win = ((moved << lo) & inside) | outside;
+                        expand_bits(r0, win);
+                        expand_bits(r1, outside);
+                    }
+                }
+                MapFrame::Ego => {
+                    let half = g / 2;
+                    for wy in 0..g {
+                        let ay = cy as isize + wy as isize - half as isize;
                         for wx in 0..g {
-                            let ax = cx as isize + wx as isize - half;
+                            let ax = cx as isize + wx as isize - half as isize;
                             let outside = ax < 0 || ay < 0 || ax >= g as isize || ay >= g as isize;
-                            let v = outside || bit(ax as usize, ay as usize);
+                            let v = outside || {
+                                let row = &bits[ay as usize * rw..];
+                                bit(row, ax as usize) == 1.0
+                            };
                             ch0[wy * g + wx] = if v { 1.0 } else { 0.0 };
                             ch1[wy * g + wx] = if outside { 1.0 } else { 0.0 };
                         }
@@ -825,14 +860,10 @@ impl Env {
     pub fn noise_w(&self) -> f64 {
         self.noise_w
     }
-    /// UAV m's visited-cell bitset over the absolute G×G grid (bit iy·G+ix).
-    pub fn visited_bits(&self, m: usize) -> &[u64] {
-        &self.visited[m * self.words..(m + 1) * self.words]
-    }
-    /// Whether UAV m's map marks absolute cell (ix, iy) visited.
+    /// Whether UAV m's map marks absolute cell (ix, iy) visited (iy = row = y cell).
     pub fn visited(&self, m: usize, ix: usize, iy: usize) -> bool {
-        let b = iy * self.g + ix;
-        (self.visited_bits(m)[b / 64] >> (b % 64)) & 1 == 1
+        let row = &self.visited[m * self.words + iy * self.row_words..];
+        (row[ix / 64] >> (ix % 64)) & 1 == 1
     }
 
     /// Metrics of the episode so far (SPEC §1).
@@ -896,6 +927,48 @@ pub struct StateOverride<'a> {
     pub user_velocity: Option<(&'a [f64], &'a [f64])>,
     /// Batteries, J, `[M]`.
     pub battery: Option<&'a [f64]>,
+}
+
+/// Bits 0..n set (n ≤ 64).
+fn low_mask(n: usize) -> u64 {
+    if n >= 64 {
+        u64::MAX
+    } else {
+        (1u64 << n) - 1
+    }
+}
+
+/// Byte → 8 floats (bit i → 0.0/1.0).
+static BYTE_LUT: [[f32; 8]; 256] = {
+    let mut t = [[0.0f32; 8]; 256];
+    let mut b = 0;
+    while b < 256 {
+        let mut i = 0;
+        while i < 8 {
+            if (b >> i) & 1 == 1 {
+                t[b][i] = 1.0;
+            }
+            i += 1;
+        }
+        b += 1;
+    }
+    t
+};
+
+/// Writes bit i of `bits` as 0.0/1.0 into `out[i]` (`out.len()` ≤ 64).
+#[inline]
+fn expand_bits(out: &mut [f32], bits: u64) {
+    let mut chunks = out.chunks_exact_mut(8);
+    let mut i = 0;
+    for chunk in &mut chunks {
+        let b = ((bits >> (8 * i)) & 0xff) as usize;
+        let chunk: &mut [f32; 8] = chunk.try_into().expect("8 floats");
+        *chunk = BYTE_LUT[b];
+        i += 1;
+    }
+    for (j, v) in chunks.into_remainder().iter_mut().enumerate() {
+        *v = ((bits >> (8 * i + j)) & 1) as f32;
+    }
 }
 
 /// Keeps the `k` smallest `(d², id)` in ascending order (ties by id).
