@@ -1,0 +1,106 @@
+//! Config loading and validation: every error names its field; the CLI exits 2.
+
+use std::process::Command;
+use uavmec::env::{EnvConfig, RunConfig};
+
+fn field_of(text: &str) -> String {
+    RunConfig::from_json_str(text).unwrap_err().field
+}
+
+#[test]
+fn defaults_roundtrip_and_ship_in_the_repo() {
+    let shipped =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/default.json"))
+            .unwrap();
+    let cfg = RunConfig::from_json_str(&shipped).unwrap();
+    assert_eq!(cfg.env, EnvConfig::default());
+    let printed = serde_json::to_string_pretty(&RunConfig::default()).unwrap();
+    assert_eq!(
+        printed.trim(),
+        shipped.trim(),
+        "configs/default.json holds every field"
+    );
+    assert_eq!(EnvConfig::default().feature_dim(), 57);
+    assert!((EnvConfig::default().e_ref_j() - 210.0).abs() < 1e-12);
+}
+
+#[test]
+fn partial_files_override_only_their_fields() {
+    let c = RunConfig::from_json_str(r#"{"env": {"num_uavs": 7, "reward": {"w1": 0.5}}}"#).unwrap();
+    assert_eq!(c.env.num_uavs, 7);
+    assert_eq!(c.env.reward.w1, 0.5);
+    assert_eq!(c.env.reward.w2, 0.8);
+    assert_eq!(
+        RunConfig::from_json_str("{}").unwrap(),
+        RunConfig::default()
+    );
+}
+
+#[test]
+fn bad_values_name_the_field_and_range() {
+    assert_eq!(field_of(r#"{"env": {"r_cov_m": -1}}"#), "env.r_cov_m");
+    assert_eq!(field_of(r#"{"env": {"num_uavs": 0}}"#), "env.num_uavs");
+    assert_eq!(
+        field_of(r#"{"env": {"obs": {"max_users": 0}}}"#),
+        "env.obs.max_users"
+    );
+    assert_eq!(
+        field_of(r#"{"env": {"obs": {"grid_size": 15}}}"#),
+        "env.obs.grid_size"
+    );
+    assert_eq!(
+        field_of(r#"{"env": {"tasks": {"per_user_min": 4}}}"#),
+        "env.tasks.per_user_max"
+    );
+    assert_eq!(
+        field_of(r#"{"env": {"faults": {"link_drop_prob": 1.5}}}"#),
+        "env.faults.link_drop_prob"
+    );
+    assert_eq!(
+        field_of(r#"{"env": {"faults": {"grounded": [{"uav": 10, "slot": 0}]}}}"#),
+        "env.faults.grounded[0].uav"
+    );
+    assert_eq!(field_of(r#"{"env": {"d_min_m": 100}}"#), "env.d_min_m");
+    let e = RunConfig::from_json_str(r#"{"env": {"obs": {"max_users": 0}}}"#).unwrap_err();
+    assert!(e.to_string().contains("1..=1024"), "{e}");
+}
+
+#[test]
+fn unknown_fields_and_bad_types_name_the_field() {
+    assert_eq!(field_of(r#"{"env": {"foo": 1}}"#), "env.foo");
+    assert_eq!(field_of(r#"{"env": {"obs": {"k": 4}}}"#), "env.obs.k");
+    assert_eq!(field_of(r#"{"algo": {}}"#), "algo");
+    assert_eq!(field_of(r#"{"env": {"r_com_m": "far"}}"#), "env.r_com_m");
+    assert_eq!(
+        field_of(r#"{"env": {"reward": {"scale": "big"}}}"#),
+        "env.reward.scale"
+    );
+    assert_eq!(field_of(r#"{"env": {"reward": 3}}"#), "env.reward");
+}
+
+#[test]
+fn cli_exits_2_on_a_bad_config() {
+    let dir = std::env::temp_dir().join(format!("uavmec-env-cfg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, r#"{"env": {"r_cov_m": -5}}"#).unwrap();
+    let bin = env!("CARGO_BIN_EXE_uavmec");
+    for sub in ["config", "simulate"] {
+        let out = Command::new(bin)
+            .args([sub, "--config"])
+            .arg(&bad)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{sub}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("env.r_cov_m"), "{err}");
+    }
+    let out = Command::new(bin)
+        .args(["config", "--print"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["env"]["num_uavs"], 10);
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -1,0 +1,130 @@
+//! Reward (eq. 18–19) under both scales and both credits.
+
+use uavmec::env::{
+    Action, Env, EnvConfig, MobilityModel, RewardCredit, RewardScale, StateOverride,
+};
+
+fn world(scale: RewardScale, credit: RewardCredit) -> Env {
+    let mut c = EnvConfig {
+        num_uavs: 3,
+        num_users: 4,
+        ..EnvConfig::default()
+    };
+    c.mobility.model = MobilityModel::Static;
+    c.reward.scale = scale;
+    c.reward.credit = credit;
+    let mut env = Env::new(c).unwrap();
+    env.reset(7);
+    // UAV 0 serves user 0 and hovers; UAV 1 flies 2 m; UAVs 2 breaks the border.
+    env.set_state(&StateOverride {
+        uavs: Some((&[100.0, 50.0, 249.0], &[100.0, 50.0, 200.0])),
+        users: Some((&[105.0, 200.0, 10.0, 20.0], &[100.0, 10.0, 240.0, 240.0])),
+        ..Default::default()
+    });
+    env
+}
+
+fn actions() -> [Action; 3] {
+    [
+        Action {
+            mv: [0.0, 0.0],
+            serve: 1,
+        },
+        Action {
+            mv: [0.0, 1.0],
+            serve: 0,
+        },
+        Action {
+            mv: [1.0, 0.0],
+            serve: 0,
+        },
+    ]
+}
+
+/// Per-UAV energies E_m of the slot, J.
+fn energies(env: &Env) -> Vec<f64> {
+    env.infos()
+        .iter()
+        .map(|i| i.e_hover + i.e_fly + i.e_rx + i.e_proc)
+        .collect()
+}
+
+#[test]
+fn normalized_own_credit_by_hand() {
+    let mut env = world(RewardScale::Normalized, RewardCredit::Own);
+    env.step(&actions());
+    let e = energies(&env);
+    assert!((e[1] - 21.0).abs() < 1e-9 && e[2] == 1.0 && e[0] > 1.0);
+    let (e_ref, t, l_total, m) = (3.0 * 21.0, 80.0, 12.0, 3.0);
+    let psi = |em: f64, lm: f64| 0.2 * em / e_ref - 0.8 * lm * t / l_total;
+    let want = [
+        -m * psi(e[0], 1.0),
+        -m * psi(e[1], 0.0),
+        -m * psi(e[2], 0.0) - 500.0 / e_ref,
+    ];
+    for k in 0..3 {
+        assert!((env.rewards()[k] - want[k]).abs() < 1e-12, "uav {k}");
+    }
+}
+
+#[test]
+fn paper_team_credit_by_hand() {
+    let mut env = world(RewardScale::Paper, RewardCredit::Team);
+    env.step(&actions());
+    let e = energies(&env);
+    let psi_total = 0.2 * (e[0] + e[1] + e[2]) - 0.8 * 1.0;
+    assert!((env.rewards()[0] + psi_total).abs() < 1e-12);
+    assert!((env.rewards()[1] + psi_total).abs() < 1e-12);
+    assert!((env.rewards()[2] + psi_total + 500.0).abs() < 1e-12);
+}
+
+#[test]
+fn own_rewards_sum_to_the_teams_for_both_scales() {
+    for scale in [RewardScale::Normalized, RewardScale::Paper] {
+        let mut own = world(scale, RewardCredit::Own);
+        let mut team = world(scale, RewardCredit::Team);
+        for _ in 0..5 {
+            own.step(&actions());
+            team.step(&actions());
+            let (a, b): (f64, f64) = (own.rewards().iter().sum(), team.rewards().iter().sum());
+            assert!(
+                (a - b).abs() < 1e-9 * b.abs().max(1.0),
+                "{scale:?}: {a} vs {b}"
+            );
+            assert_ne!(own.rewards(), team.rewards());
+        }
+        assert!((own.metrics().return_sum - team.metrics().return_sum).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn episode_return_is_the_budget_identity() {
+    // Normalized, no penalties: Σ_m Σ_t r / M = T·(w2·processed fraction − w1·E/(T·E_ref)).
+    let mut c = EnvConfig::default();
+    c.reward.credit = RewardCredit::Team;
+    let mut env = Env::new(c).unwrap();
+    env.reset(11);
+    // Hover and serve the nearest user: no moves, so no penalties.
+    loop {
+        let a: Vec<Action> = (0..10)
+            .map(|m| Action {
+                mv: [0.0, 0.0],
+                serve: usize::from(env.observations().action_mask[[m, 1]]),
+            })
+            .collect();
+        if env.step(&a).done() {
+            break;
+        }
+    }
+    let mm = env.metrics();
+    assert_eq!(mm.collisions + mm.border_violations, 0);
+    let t = env.config().num_slots as f64;
+    let want =
+        t * (0.8 * mm.processed as f64 / mm.tasks_total as f64) - 0.2 * mm.energy_j / env.e_ref_j();
+    assert!(
+        (mm.return_per_uav - want).abs() < 1e-9,
+        "{} vs {want}",
+        mm.return_per_uav
+    );
+    assert!(mm.return_sum > 0.0 && mm.return_discounted < mm.return_sum);
+}
