@@ -62,8 +62,8 @@ fn normalized_own_credit_by_hand() {
         -m * psi(e[1], 0.0),
         -m * psi(e[2], 0.0) - 500.0 / e_ref,
     ];
-    for k in 0..3 {
-        assert!((env.rewards()[k] - want[k]).abs() < 1e-12, "uav {k}");
+    for (k, (got, w)) in env.rewards().iter().zip(want).enumerate() {
+        assert!((got - w).abs() < 1e-12, "uav {k}");
     }
 }
 
