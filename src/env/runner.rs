@@ -194,7 +194,8 @@ fn write_slot(w: &mut dyn Write, env: &Env, s: &Snapshot, episode: usize) -> io:
     w.write_all(b"\n")
 }
 
-/// The physical constants of the trace header, linear SI units.
+/// The physical constants of the trace header, linear SI units (fields named as in the config;
+/// `g0`, `noise_w` converted from dB/dBm; `kappa` in J/cycle).
 #[derive(Debug, Clone, Serialize)]
 pub struct TraceConstants {
     pub area_m: f64,
@@ -276,7 +277,7 @@ pub fn write_header(w: &mut dyn Write, env: &Env) -> io::Result<()> {
     w.write_all(b"\n")
 }
 
-/// Means of episode metrics over several episodes.
+/// Means of episode metrics over several episodes (fields as in [`EpisodeMetrics`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Default)]
 pub struct MeanMetrics {
     pub episodes: usize,
