@@ -1,0 +1,417 @@
+//! The clipped PPO loss and one PPO update of one agent (SPEC §4, Algorithm 1
+//! lines "update θ_m, φ_m"; CleanRL's `ppo_continuous_action.py` conventions).
+//!
+//! `ratio = exp(log π(a|s) − log π_old(a|s))`,
+//! `L = −mean(min(ratio·Â, clip(ratio, 1−ε, 1+ε)·Â)) − c_ent·mean(H) + c_v·½·mean((V − R)²)`,
+//! `Â` normalised per minibatch. Samples hold raw observations and the received
+//! messages, so `z` is recomputed with the current weights every minibatch.
+
+use crate::nn::{
+    clip_grad_norm, collect_grads, dist, Adam, AdamConfig, ActorCritic, ActorCriticConfig, GatForm, ParamStore,
+    PolicyInputs,
+};
+use crate::tensor::{Array, Scalar, Tape, Var};
+use ndarray::{ArrayD, IxDyn};
+use rand::rngs::SmallRng;
+use rand::Rng;
+
+/// Every PPO hyper-parameter once, with SPEC §4 defaults.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct PpoConfig {
+    /// Passes over the buffer per update.
+    pub epochs: usize,
+    /// Minibatches per epoch.
+    pub minibatches: usize,
+    /// Clip range ε of the ratio.
+    pub clip: f64,
+    /// Entropy bonus coefficient.
+    pub ent_coef: f64,
+    /// Value-loss coefficient (on top of the ½ in the value loss).
+    pub vf_coef: f64,
+    /// Global grad-norm clip.
+    pub max_grad_norm: f64,
+    /// Adam step size.
+    pub lr: f64,
+    /// Adam epsilon.
+    pub adam_eps: f64,
+    /// Normalise advantages per minibatch.
+    pub norm_adv: bool,
+    /// Discount γ and GAE λ (used by the learners' GAE, kept here with the rest).
+    pub gamma: f64,
+    pub gae_lambda: f64,
+    /// GAT form used in the update (same function either way).
+    pub factored_gat: bool,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        PpoConfig {
+            epochs: 4,
+            minibatches: 4,
+            clip: 0.2,
+            ent_coef: 0.01,
+            vf_coef: 0.5,
+            max_grad_norm: 0.5,
+            lr: 3e-4,
+            adam_eps: 1e-5,
+            norm_adv: true,
+            gamma: 0.99,
+            gae_lambda: 0.95,
+            factored_gat: true,
+        }
+    }
+}
+
+impl PpoConfig {
+    /// The Adam settings of this config.
+    pub fn adam(&self) -> AdamConfig {
+        AdamConfig { lr: self.lr, eps: self.adam_eps, ..AdamConfig::default() }
+    }
+    /// GAT form of the update.
+    pub fn gat_form(&self) -> GatForm {
+        if self.factored_gat {
+            GatForm::Factored
+        } else {
+            GatForm::Direct
+        }
+    }
+}
+
+/// One sample as slices (what a rollout hands to [`PpoBuffer::push`]).
+#[derive(Clone, Copy, Debug)]
+pub struct SampleRef<'a, F> {
+    /// Own map `[2*G*G]`.
+    pub map: &'a [F],
+    /// Own features `[n_feat]`.
+    pub feats: &'a [F],
+    /// Allowed categorical choices `[n_cat]`.
+    pub cat_mask: &'a [bool],
+    /// Round-1 messages received `[K*d_g]`, round-2 `[K*gat_width]`, slot mask `[K]`.
+    pub msg1: &'a [F],
+    pub msg2: &'a [F],
+    pub nb_mask: &'a [bool],
+    /// Move action `[n_move]` and user choice.
+    pub a_move: &'a [F],
+    pub a_cat: usize,
+    /// Log-probability under the sampler's policy.
+    pub logp_old: F,
+    /// Advantage and return (from the sampler's critic).
+    pub adv: F,
+    pub ret: F,
+}
+
+/// Column-wise sample buffer of one agent (`D_m`).
+#[derive(Clone, Debug)]
+pub struct PpoBuffer<F> {
+    cfg: ActorCriticConfig,
+    maps: Vec<F>,
+    feats: Vec<F>,
+    cat_mask: Vec<bool>,
+    msg1: Vec<F>,
+    msg2: Vec<F>,
+    nb_mask: Vec<bool>,
+    a_move: Vec<F>,
+    a_cat: Vec<usize>,
+    logp_old: Vec<F>,
+    adv: Vec<F>,
+    ret: Vec<F>,
+}
+
+/// One minibatch gathered from a [`PpoBuffer`].
+#[derive(Clone, Debug)]
+pub struct Minibatch<F: Scalar> {
+    pub inputs: PolicyInputs<F>,
+    /// `[B, n_cat]`.
+    pub cat_mask: ArrayD<bool>,
+    /// `[B, n_move]`.
+    pub a_move: Array<F>,
+    /// `[B]`.
+    pub a_cat: Vec<usize>,
+    pub logp_old: Array<F>,
+    pub adv: Array<F>,
+    pub ret: Array<F>,
+}
+
+impl<F: Scalar> PpoBuffer<F> {
+    /// Empty buffer for a network of widths `cfg`.
+    pub fn new(cfg: &ActorCriticConfig) -> Self {
+        PpoBuffer {
+            cfg: cfg.clone(),
+            maps: Vec::new(),
+            feats: Vec::new(),
+            cat_mask: Vec::new(),
+            msg1: Vec::new(),
+            msg2: Vec::new(),
+            nb_mask: Vec::new(),
+            a_move: Vec::new(),
+            a_cat: Vec::new(),
+            logp_old: Vec::new(),
+            adv: Vec::new(),
+            ret: Vec::new(),
+        }
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.a_cat.len()
+    }
+
+    /// True when empty.
+    pub fn is_empty(&self) -> bool {
+        self.a_cat.is_empty()
+    }
+
+    /// Drops all samples, keeps capacity.
+    pub fn clear(&mut self) {
+        self.maps.clear();
+        self.feats.clear();
+        self.cat_mask.clear();
+        self.msg1.clear();
+        self.msg2.clear();
+        self.nb_mask.clear();
+        self.a_move.clear();
+        self.a_cat.clear();
+        self.logp_old.clear();
+        self.adv.clear();
+        self.ret.clear();
+    }
+
+    /// Appends one sample (panics on a slice of the wrong length).
+    pub fn push(&mut self, s: &SampleRef<'_, F>) {
+        let c = &self.cfg;
+        assert_eq!(s.map.len(), c.map_len(), "map length");
+        assert_eq!(s.feats.len(), c.n_feat, "feats length");
+        assert_eq!(s.cat_mask.len(), c.n_cat, "cat_mask length");
+        assert_eq!(s.msg1.len(), c.k_nb * c.d_g(), "msg1 length");
+        assert_eq!(s.msg2.len(), c.k_nb * c.gat_width, "msg2 length");
+        assert_eq!(s.nb_mask.len(), c.k_nb, "nb_mask length");
+        assert_eq!(s.a_move.len(), c.n_move, "a_move length");
+        assert!(s.a_cat < c.n_cat && s.cat_mask[s.a_cat], "choice must be allowed");
+        self.maps.extend_from_slice(s.map);
+        self.feats.extend_from_slice(s.feats);
+        self.cat_mask.extend_from_slice(s.cat_mask);
+        self.msg1.extend_from_slice(s.msg1);
+        self.msg2.extend_from_slice(s.msg2);
+        self.nb_mask.extend_from_slice(s.nb_mask);
+        self.a_move.extend_from_slice(s.a_move);
+        self.a_cat.push(s.a_cat);
+        self.logp_old.push(s.logp_old);
+        self.adv.push(s.adv);
+        self.ret.push(s.ret);
+    }
+
+    /// Advantages, writable (set after GAE).
+    pub fn adv_mut(&mut self) -> &mut [F] {
+        &mut self.adv
+    }
+
+    /// Returns, writable (set after GAE).
+    pub fn ret_mut(&mut self) -> &mut [F] {
+        &mut self.ret
+    }
+
+    /// Gathers samples `idx`; advantages normalised over them when `norm_adv`
+    /// (`(A − mean) / (std + 1e-8)`, unbiased std as torch).
+    pub fn minibatch(&self, idx: &[usize], norm_adv: bool) -> Minibatch<F> {
+        let c = &self.cfg;
+        let b = idx.len();
+        fn take<T: Copy>(src: &[T], w: usize, idx: &[usize]) -> Vec<T> {
+            let mut out = Vec::with_capacity(w * idx.len());
+            for &i in idx {
+                out.extend_from_slice(&src[i * w..(i + 1) * w]);
+            }
+            out
+        }
+        let arr = |v: Vec<F>, shape: &[usize]| Array::from_shape_vec(IxDyn(shape), v).expect("gathered shape");
+        let barr = |v: Vec<bool>, shape: &[usize]| ArrayD::from_shape_vec(IxDyn(shape), v).expect("gathered shape");
+        let (g, kn) = (c.grid, c.k_nb);
+        let inputs = PolicyInputs {
+            maps: arr(take(&self.maps, c.map_len(), idx), &[b, c.map_channels, g, g]),
+            feats: arr(take(&self.feats, c.n_feat, idx), &[b, c.n_feat]),
+            msg1: arr(take(&self.msg1, kn * c.d_g(), idx), &[b, kn, c.d_g()]),
+            msg2: arr(take(&self.msg2, kn * c.gat_width, idx), &[b, kn, c.gat_width]),
+            nb_mask: barr(take(&self.nb_mask, kn, idx), &[b, kn]),
+        };
+        let mut adv = take(&self.adv, 1, idx);
+        if norm_adv {
+            let n = b as f64;
+            let mean = adv.iter().map(|x| x.to_f64()).sum::<f64>() / n;
+            let var = if b > 1 {
+                adv.iter().map(|x| (x.to_f64() - mean).powi(2)).sum::<f64>() / (n - 1.0)
+            } else {
+                0.0
+            };
+            let denom = var.sqrt() + 1e-8;
+            for a in &mut adv {
+                *a = F::from_f64((a.to_f64() - mean) / denom);
+            }
+        }
+        Minibatch {
+            inputs,
+            cat_mask: barr(take(&self.cat_mask, c.n_cat, idx), &[b, c.n_cat]),
+            a_move: arr(take(&self.a_move, c.n_move, idx), &[b, c.n_move]),
+            a_cat: take(&self.a_cat, 1, idx),
+            logp_old: arr(take(&self.logp_old, 1, idx), &[b]),
+            adv: arr(adv, &[b]),
+            ret: arr(take(&self.ret, 1, idx), &[b]),
+        }
+    }
+}
+
+/// Loss terms of one minibatch (values, for logging).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct PpoLossParts {
+    pub loss: f64,
+    pub policy_loss: f64,
+    pub value_loss: f64,
+    pub entropy: f64,
+    /// CleanRL's `mean((ratio − 1) − log ratio)`.
+    pub approx_kl: f64,
+    /// Fraction of samples with `|ratio − 1| > ε`.
+    pub clip_frac: f64,
+}
+
+/// Builds the PPO loss of minibatch `mb` on `tape` (`vars` = the store's leaves).
+/// Returns the scalar loss var and its parts.
+pub fn ppo_loss_tape<F: Scalar>(
+    tape: &mut Tape<F>,
+    net: &ActorCritic,
+    vars: &[Var],
+    mb: Minibatch<F>,
+    cfg: &PpoConfig,
+) -> (Var, PpoLossParts) {
+    let Minibatch { inputs, cat_mask, a_move, a_cat, logp_old, adv, ret } = mb;
+    let out = net.forward_tape(tape, vars, inputs, cfg.gat_form());
+    let a_move = tape.constant(a_move);
+    let logp_old = tape.constant(logp_old);
+    let adv = tape.constant(adv);
+    let ret = tape.constant(ret);
+    // new log-probability of the stored joint action
+    let lp_move = dist::gaussian_log_prob_tape(tape, out.mu, out.log_std, a_move);
+    let cat = dist::MaskedCategoricalTape::new(tape, out.logits, &cat_mask);
+    let lp_cat = cat.log_prob(tape, &a_cat);
+    let logp = tape.add(lp_move, lp_cat);
+    // entropy (Gaussian part is state-independent: a scalar)
+    let ent_g = dist::gaussian_entropy_tape(tape, out.log_std);
+    let ent_c = cat.entropy(tape);
+    let ent_c = tape.mean_all(ent_c);
+    let ent = tape.add(ent_g, ent_c);
+    // clipped surrogate; the ratio is used twice
+    let log_ratio = tape.sub(logp, logp_old);
+    let ratio = tape.exp(log_ratio);
+    let surr1 = tape.mul(ratio, adv);
+    let eps = cfg.clip;
+    let clipped = tape.clamp(ratio, F::from_f64(1.0 - eps), F::from_f64(1.0 + eps));
+    let surr2 = tape.mul(clipped, adv);
+    let surr = tape.minimum(surr1, surr2);
+    let pg = tape.mean_all(surr);
+    let pg = tape.neg(pg);
+    // value loss ½ (V − R)²
+    let dv = tape.sub(out.value, ret);
+    let dv2 = tape.square(dv);
+    let vl = tape.mean_all(dv2);
+    let vl = tape.mul_scalar(vl, F::from_f64(0.5));
+    // total
+    let ent_term = tape.mul_scalar(ent, F::from_f64(-cfg.ent_coef));
+    let v_term = tape.mul_scalar(vl, F::from_f64(cfg.vf_coef));
+    let l = tape.add(pg, ent_term);
+    let loss = tape.add(l, v_term);
+    // diagnostics from values
+    let (mut kl, mut cf) = (0.0, 0.0);
+    let lr_vals = tape.value(log_ratio);
+    for &x in lr_vals.iter() {
+        let x = x.to_f64();
+        kl += x.exp() - 1.0 - x;
+        if (x.exp() - 1.0).abs() > eps {
+            cf += 1.0;
+        }
+    }
+    let n = lr_vals.len().max(1) as f64;
+    let parts = PpoLossParts {
+        loss: tape.scalar(loss).to_f64(),
+        policy_loss: tape.scalar(pg).to_f64(),
+        value_loss: tape.scalar(vl).to_f64(),
+        entropy: tape.scalar(ent).to_f64(),
+        approx_kl: kl / n,
+        clip_frac: cf / n,
+    };
+    (loss, parts)
+}
+
+/// Averages over all minibatches of one update.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct PpoStats {
+    pub loss: f64,
+    pub policy_loss: f64,
+    pub value_loss: f64,
+    pub entropy: f64,
+    pub approx_kl: f64,
+    pub clip_frac: f64,
+    /// Mean global grad norm before clipping.
+    pub grad_norm: f64,
+    /// Minibatches processed.
+    pub steps: usize,
+}
+
+/// A uniformly random permutation of `0..n` (Fisher–Yates).
+pub fn permutation(n: usize, rng: &mut SmallRng, out: &mut Vec<usize>) {
+    out.clear();
+    out.extend(0..n);
+    for i in (1..n).rev() {
+        let j = rng.random_range(0..=i);
+        out.swap(i, j);
+    }
+}
+
+/// One PPO update of one agent on `buf`: `cfg.epochs` passes, each over a fresh
+/// permutation cut into `cfg.minibatches` near-equal minibatches; per minibatch:
+/// forward on `tape` (cleared and reused), backward, grad-norm clip, Adam step.
+/// Deterministic given `rng`'s state.
+pub fn ppo_update<F: Scalar>(
+    net: &ActorCritic,
+    store: &mut ParamStore<F>,
+    adam: &mut Adam<F>,
+    buf: &PpoBuffer<F>,
+    cfg: &PpoConfig,
+    rng: &mut SmallRng,
+    tape: &mut Tape<F>,
+) -> PpoStats {
+    let n = buf.len();
+    let mut st = PpoStats::default();
+    if n == 0 {
+        return st;
+    }
+    let mut perm = Vec::with_capacity(n);
+    for _ in 0..cfg.epochs {
+        permutation(n, rng, &mut perm);
+        let nmb = cfg.minibatches.clamp(1, n);
+        for k in 0..nmb {
+            let idx = &perm[k * n / nmb..(k + 1) * n / nmb];
+            let mb = buf.minibatch(idx, cfg.norm_adv);
+            tape.clear();
+            let vars = store.to_tape(tape);
+            let (loss, parts) = ppo_loss_tape(tape, net, &vars, mb, cfg);
+            let mut grads = tape.backward(loss);
+            let mut g = collect_grads(&mut grads, &vars, store);
+            st.grad_norm += clip_grad_norm(&mut g, cfg.max_grad_norm);
+            adam.step(store, &g);
+            st.loss += parts.loss;
+            st.policy_loss += parts.policy_loss;
+            st.value_loss += parts.value_loss;
+            st.entropy += parts.entropy;
+            st.approx_kl += parts.approx_kl;
+            st.clip_frac += parts.clip_frac;
+            st.steps += 1;
+        }
+    }
+    let s = st.steps as f64;
+    st.loss /= s;
+    st.policy_loss /= s;
+    st.value_loss /= s;
+    st.entropy /= s;
+    st.approx_kl /= s;
+    st.clip_frac /= s;
+    st.grad_norm /= s;
+    st
+}

@@ -1,0 +1,172 @@
+//! Adam (Kingma & Ba; PyTorch's update order) with global grad-norm clipping
+//! (`torch.nn.utils.clip_grad_norm_`). Defaults of SPEC §4: lr 3e-4, eps 1e-5.
+
+use super::params::ParamStore;
+use crate::tensor::{Array, Grads, Scalar, Var};
+
+/// Adam hyper-parameters.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct AdamConfig {
+    /// Step size.
+    pub lr: f64,
+    /// First-moment decay.
+    pub beta1: f64,
+    /// Second-moment decay.
+    pub beta2: f64,
+    /// Added to `sqrt(v_hat)` (SPEC §4: 1e-5, as CleanRL's PPO).
+    pub eps: f64,
+}
+
+impl Default for AdamConfig {
+    fn default() -> Self {
+        AdamConfig { lr: 3e-4, beta1: 0.9, beta2: 0.999, eps: 1e-5 }
+    }
+}
+
+/// Adam state for one [`ParamStore`]: moments `m`, `v` of the same layout and the step count.
+#[derive(Clone, Debug)]
+pub struct Adam<F: Scalar> {
+    /// Hyper-parameters (may be changed between steps, e.g. lr annealing).
+    pub cfg: AdamConfig,
+    m: Vec<Array<F>>,
+    v: Vec<Array<F>>,
+    t: u64,
+}
+
+impl<F: Scalar> Adam<F> {
+    /// Zero moments shaped like `store`.
+    pub fn new(cfg: AdamConfig, store: &ParamStore<F>) -> Self {
+        let z: Vec<Array<F>> = store.arrays().iter().map(|a| Array::zeros(a.raw_dim())).collect();
+        Adam { cfg, m: z.clone(), v: z, t: 0 }
+    }
+
+    /// Steps taken so far.
+    pub fn steps(&self) -> u64 {
+        self.t
+    }
+
+    /// Resets the moments and the step count.
+    pub fn reset(&mut self) {
+        for a in self.m.iter_mut().chain(self.v.iter_mut()) {
+            a.fill(F::zero());
+        }
+        self.t = 0;
+    }
+
+    /// One Adam step: for every tensor, `m = b1 m + (1-b1) g`, `v = b2 v + (1-b2) g^2`,
+    /// `p -= lr/(1-b1^t) * m / (sqrt(v)/sqrt(1-b2^t) + eps)`.
+    /// `grads[i]` is the gradient of tensor `i` (same shape).
+    pub fn step(&mut self, store: &mut ParamStore<F>, grads: &[Array<F>]) {
+        assert_eq!(grads.len(), store.len(), "one gradient per parameter tensor");
+        self.t += 1;
+        let c = self.cfg;
+        let t = self.t as i32;
+        let bc1 = 1.0 - c.beta1.powi(t);
+        let bc2_sqrt = (1.0 - c.beta2.powi(t)).sqrt();
+        let (b1, b2) = (F::from_f64(c.beta1), F::from_f64(c.beta2));
+        let (ob1, ob2) = (F::from_f64(1.0 - c.beta1), F::from_f64(1.0 - c.beta2));
+        let step = F::from_f64(c.lr / bc1);
+        let inv_bc2 = F::from_f64(1.0 / bc2_sqrt);
+        let eps = F::from_f64(c.eps);
+        for (i, g) in grads.iter().enumerate() {
+            let p = store.get_mut(i);
+            assert_eq!(p.shape(), g.shape(), "gradient shape of tensor {i}");
+            let (ps, gs) = (p.as_slice_mut().expect("contiguous"), g.as_slice().expect("contiguous"));
+            let ms = self.m[i].as_slice_mut().expect("contiguous");
+            let vs = self.v[i].as_slice_mut().expect("contiguous");
+            for j in 0..ps.len() {
+                let gj = gs[j];
+                let m = b1 * ms[j] + ob1 * gj;
+                let v = b2 * vs[j] + ob2 * gj * gj;
+                ms[j] = m;
+                vs[j] = v;
+                ps[j] -= step * m / (v.sqrt() * inv_bc2 + eps);
+            }
+        }
+    }
+}
+
+/// Global L2 norm of all gradients, then scales them by `max_norm / (norm + 1e-6)`
+/// when that is below 1 (PyTorch's `clip_grad_norm_`). Returns the norm before clipping.
+pub fn clip_grad_norm<F: Scalar>(grads: &mut [Array<F>], max_norm: f64) -> f64 {
+    let sq: f64 = grads.iter().flat_map(|g| g.iter()).map(|&x| {
+        let x = x.to_f64();
+        x * x
+    }).sum();
+    let norm = sq.sqrt();
+    let coef = max_norm / (norm + 1e-6);
+    if coef < 1.0 {
+        let c = F::from_f64(coef);
+        for g in grads.iter_mut() {
+            g.mapv_inplace(|x| x * c);
+        }
+    }
+    norm
+}
+
+/// Takes the gradient of every parameter leaf (`vars` from [`ParamStore::to_tape`])
+/// out of `grads`, in store order; a parameter no gradient reached gets zeros.
+pub fn collect_grads<F: Scalar>(grads: &mut Grads<F>, vars: &[Var], store: &ParamStore<F>) -> Vec<Array<F>> {
+    vars.iter()
+        .zip(store.arrays())
+        .map(|(&v, a)| match grads.take(v) {
+            Some(g) => {
+                assert_eq!(g.shape(), a.shape(), "gradient shape");
+                g.as_standard_layout().into_owned()
+            }
+            None => Array::zeros(a.raw_dim()),
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::{arr1, IxDyn};
+
+    #[test]
+    fn first_step_moves_by_lr_times_sign() {
+        // t=1: m_hat = g, v_hat = g^2, step = lr * g / (|g| + eps) ~ lr * sign(g)
+        let mut store = ParamStore::<f64>::new();
+        store.add("p", arr1(&[1.0, -2.0, 0.5]).into_dyn());
+        let mut adam = Adam::new(AdamConfig { lr: 0.1, eps: 1e-8, ..Default::default() }, &store);
+        let g = vec![arr1(&[3.0, -0.5, 0.0]).into_dyn()];
+        adam.step(&mut store, &g);
+        let p = store.get(0);
+        assert!((p[0] - 0.9).abs() < 1e-8);
+        assert!((p[1] - (-1.9)).abs() < 1e-8);
+        assert_eq!(p[2], 0.5);
+    }
+
+    #[test]
+    fn matches_hand_computed_second_step() {
+        let mut store = ParamStore::<f64>::new();
+        store.add("p", Array::from_elem(IxDyn(&[1]), 0.0));
+        let cfg = AdamConfig { lr: 0.01, beta1: 0.9, beta2: 0.999, eps: 1e-5 };
+        let mut adam = Adam::new(cfg, &store);
+        adam.step(&mut store, &[arr1(&[1.0]).into_dyn()]);
+        adam.step(&mut store, &[arr1(&[-2.0]).into_dyn()]);
+        // by hand
+        let (mut p, mut m, mut v) = (0.0f64, 0.0f64, 0.0f64);
+        for (t, g) in [(1, 1.0f64), (2, -2.0)] {
+            m = 0.9 * m + 0.1 * g;
+            v = 0.999 * v + 0.001 * g * g;
+            let mh = m / (1.0 - 0.9f64.powi(t));
+            let vh = v / (1.0 - 0.999f64.powi(t));
+            p -= 0.01 * mh / (vh.sqrt() + 1e-5);
+        }
+        assert!((store.get(0)[0] - p).abs() < 1e-10, "{} vs {p}", store.get(0)[0]);
+    }
+
+    #[test]
+    fn clip_scales_to_max_norm_and_leaves_small_alone() {
+        let mut g = vec![arr1(&[3.0f64, 0.0]).into_dyn(), arr1(&[4.0f64]).into_dyn()];
+        let n = clip_grad_norm(&mut g, 0.5);
+        assert!((n - 5.0).abs() < 1e-12);
+        let after: f64 = g.iter().flat_map(|a| a.iter()).map(|x| x * x).sum::<f64>().sqrt();
+        assert!((after - 0.5 * 5.0 / (5.0 + 1e-6)).abs() < 1e-12);
+        let mut small = vec![arr1(&[0.1f64]).into_dyn()];
+        clip_grad_norm(&mut small, 0.5);
+        assert_eq!(small[0][0], 0.1);
+    }
+}
