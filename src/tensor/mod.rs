@@ -1,1 +1,32 @@
-//! placeholder
+//! n-dimensional tensors (ndarray, generic over `f32`/`f64`) and a
+//! reverse-mode autodiff tape (see `docs/AUTODIFF.md`).
+//!
+//! - [`Tape`]: arena of nodes, `Copy` handles [`Var`], one closed [`Op`] enum
+//!   and one exhaustive backward `match`;
+//! - one file per op family, holding its forward and its backward rule:
+//!   `elementwise`, `unary`, `matmul`, `conv`, `reduce`, `softmax`, `shape`, `index`;
+//! - [`kernels`]: the same forward kernels without a tape (rollouts);
+//! - [`gradcheck`]: finite-difference gradient checks (used by tests);
+//! - [`bench_gemm`]: gemm throughput through the tape vs raw `matrixmultiply`.
+
+mod bench;
+mod conv;
+mod elementwise;
+pub mod gradcheck;
+mod index;
+pub mod kernels;
+mod matmul;
+mod reduce;
+mod scalar;
+mod shape;
+mod softmax;
+mod tape;
+mod unary;
+
+pub use bench::{bench_gemm, GemmResult};
+pub use scalar::Scalar;
+pub use softmax::MASKED_LOG_PROB;
+pub use tape::{Grads, Op, Tape, Var};
+
+/// Tensor values: dynamic-rank ndarray arrays (standard layout on the tape).
+pub type Array<F> = ndarray::ArrayD<F>;

@@ -1,0 +1,235 @@
+//! Matrix products through `matrixmultiply` (sgemm/dgemm): `matmul`
+//! (`[..., k]·[k, m]`) and batched `bmm`. Backward uses gemm on transposed
+//! stride views, never materialised transposes: `dA = dC·Bᵀ`, `dB = Aᵀ·dC`.
+
+use super::tape::{Acc, Op, Tape, Var};
+use super::{Array, Scalar};
+use ndarray::{Array2, ArrayView2, ArrayView3, ArrayViewMut2, Axis, Ix2, Ix3, IxDyn};
+
+/// `C ← α·A·B + β·C` for any strides (`A [m,k]`, `B [k,n]`, `C [m,n]`).
+/// No copies: strided and transposed views go straight to the gemm kernel.
+/// With `beta == 0`, `C` is overwritten without being read.
+pub fn gemm<F: Scalar>(
+    alpha: F,
+    a: ArrayView2<'_, F>,
+    b: ArrayView2<'_, F>,
+    beta: F,
+    mut c: ArrayViewMut2<'_, F>,
+) {
+    let (m, k) = a.dim();
+    let (k2, n) = b.dim();
+    assert_eq!(k, k2, "gemm: inner dimensions {m}x{k} · {k2}x{n}");
+    assert_eq!(c.dim(), (m, n), "gemm: output shape");
+    if m == 0 || n == 0 {
+        return;
+    }
+    if k == 0 {
+        if beta == F::zero() {
+            c.fill(F::zero());
+        } else {
+            c.mapv_inplace(|x| x * beta);
+        }
+        return;
+    }
+    let (sa, sb, sc) = (a.strides(), b.strides(), c.strides());
+    let (rsa, csa, rsb, csb, rsc, csc) = (sa[0], sa[1], sb[0], sb[1], sc[0], sc[1]);
+    let cp = c.as_mut_ptr();
+    // SAFETY: the views are valid for their shapes and strides, and `c` is a
+    // unique mutable borrow, so it cannot alias `a` or `b`.
+    unsafe {
+        F::gemm_raw(
+            m,
+            k,
+            n,
+            alpha,
+            a.as_ptr(),
+            rsa,
+            csa,
+            b.as_ptr(),
+            rsb,
+            csb,
+            beta,
+            cp,
+            rsc,
+            csc,
+        );
+    }
+}
+
+/// `out ← a·b + beta·out` (`a [n,k]`, `b [k,m]`, `out [n,m]`), the no-tape matmul.
+pub fn matmul_into<F: Scalar>(
+    a: ArrayView2<'_, F>,
+    b: ArrayView2<'_, F>,
+    out: ArrayViewMut2<'_, F>,
+    beta: F,
+) {
+    gemm(F::one(), a, b, beta, out);
+}
+
+/// Affine layer without a tape: `out ← x·w + b` (`x [n,k]`, `w [k,m]`,
+/// `b [m]`, `out [n,m]`).
+pub fn linear_into<F: Scalar>(
+    x: ArrayView2<'_, F>,
+    w: ArrayView2<'_, F>,
+    b: Option<ndarray::ArrayView1<'_, F>>,
+    mut out: ArrayViewMut2<'_, F>,
+) {
+    match b {
+        Some(b) => {
+            assert_eq!(b.len(), out.ncols(), "linear_into: bias length");
+            out.rows_mut().into_iter().for_each(|mut r| r.assign(&b));
+            gemm(F::one(), x, w, F::one(), out);
+        }
+        None => gemm(F::one(), x, w, F::zero(), out),
+    }
+}
+
+/// `a·b` into a new array (`[n,k]·[k,m] → [n,m]`).
+pub fn matmul<F: Scalar>(a: ArrayView2<'_, F>, b: ArrayView2<'_, F>) -> Array2<F> {
+    let mut out = Array2::zeros((a.nrows(), b.ncols()));
+    gemm(F::one(), a, b, F::zero(), out.view_mut());
+    out
+}
+
+/// Batched product `[B,n,k]·[B,k,m] → [B,n,m]` written into `out`
+/// (`out ← a·b + beta·out`).
+pub fn bmm_into<F: Scalar>(
+    a: ArrayView3<'_, F>,
+    b: ArrayView3<'_, F>,
+    mut out: ndarray::ArrayViewMut3<'_, F>,
+    beta: F,
+) {
+    assert_eq!(a.len_of(Axis(0)), b.len_of(Axis(0)), "bmm: batch sizes");
+    for ((ai, bi), oi) in a.outer_iter().zip(b.outer_iter()).zip(out.outer_iter_mut()) {
+        gemm(F::one(), ai, bi, beta, oi);
+    }
+}
+
+/// Views a standard-layout `[..., k]` array as `[rows, k]`.
+fn as_rows<F: Scalar>(x: &Array<F>, k: usize) -> ArrayView2<'_, F> {
+    let rows = x.shape()[..x.ndim() - 1].iter().product();
+    x.view()
+        .into_shape_with_order((rows, k))
+        .expect("standard layout")
+}
+
+fn as_rows_mut<F: Scalar>(x: &mut Array<F>, k: usize) -> ArrayViewMut2<'_, F> {
+    let rows = x.shape()[..x.ndim() - 1].iter().product();
+    x.view_mut()
+        .into_shape_with_order((rows, k))
+        .expect("standard layout")
+}
+
+impl<F: Scalar> Tape<F> {
+    /// Matrix product `a [..., k] · b [k, m] → [..., m]` (leading axes of `a`
+    /// are flattened into rows; `[n,k]·[k,m] → [n,m]` is the plain case).
+    pub fn matmul(&mut self, a: Var, b: Var) -> Var {
+        let (av, bv) = (self.value(a), self.value(b));
+        assert!(
+            av.ndim() >= 1 && bv.ndim() == 2,
+            "matmul: shapes {:?} · {:?}",
+            av.shape(),
+            bv.shape()
+        );
+        let (k, m) = (bv.shape()[0], bv.shape()[1]);
+        assert_eq!(
+            av.shape()[av.ndim() - 1],
+            k,
+            "matmul: shapes {:?} · {:?}",
+            av.shape(),
+            bv.shape()
+        );
+        let mut shape = av.shape().to_vec();
+        *shape.last_mut().expect("ndim >= 1") = m;
+        let mut out = Array::zeros(IxDyn(&shape));
+        let b2 = bv.view().into_dimensionality::<Ix2>().expect("2-D");
+        gemm(
+            F::one(),
+            as_rows(av, k),
+            b2,
+            F::zero(),
+            as_rows_mut(&mut out, m),
+        );
+        self.push(Op::Matmul { a, b }, out)
+    }
+
+    /// Batched matrix product `[B,n,k] · [B,k,m] → [B,n,m]`.
+    pub fn bmm(&mut self, a: Var, b: Var) -> Var {
+        let (av, bv) = (self.value(a), self.value(b));
+        let a3 = av
+            .view()
+            .into_dimensionality::<Ix3>()
+            .expect("bmm: a must be [B,n,k]");
+        let b3 = bv
+            .view()
+            .into_dimensionality::<Ix3>()
+            .expect("bmm: b must be [B,k,m]");
+        let (bs, n, k) = a3.dim();
+        let (bs2, k2, m) = b3.dim();
+        assert!(
+            bs == bs2 && k == k2,
+            "bmm: shapes {:?} · {:?}",
+            av.shape(),
+            bv.shape()
+        );
+        let mut out = Array::zeros(IxDyn(&[bs, n, m]));
+        bmm_into(
+            a3,
+            b3,
+            out.view_mut().into_dimensionality::<Ix3>().expect("3-D"),
+            F::zero(),
+        );
+        self.push(Op::Bmm { a, b }, out)
+    }
+}
+
+/// matmul: `dA = dC·Bᵀ`, `dB = Aᵀ·dC` (rows of `a` flattened).
+pub(crate) fn matmul_backward<F: Scalar>(acc: &mut Acc<'_, F>, g: Array<F>, a: Var, b: Var) {
+    let (av, bv) = (acc.val(a), acc.val(b));
+    let (k, m) = (bv.shape()[0], bv.shape()[1]);
+    let b2 = bv.view().into_dimensionality::<Ix2>().expect("2-D");
+    let g2 = as_rows(&g, m);
+    if acc.wants(b) {
+        let mut db = Array::zeros(IxDyn(&[k, m]));
+        let db2 = db.view_mut().into_dimensionality::<Ix2>().expect("2-D");
+        gemm(F::one(), as_rows(av, k).t(), g2, F::zero(), db2);
+        acc.add(b, db);
+    }
+    if acc.wants(a) {
+        let mut da = Array::zeros(av.raw_dim());
+        gemm(F::one(), g2, b2.t(), F::zero(), as_rows_mut(&mut da, k));
+        acc.add(a, da);
+    }
+}
+
+/// bmm: per batch `dA_i = dC_i·B_iᵀ`, `dB_i = A_iᵀ·dC_i`.
+pub(crate) fn bmm_backward<F: Scalar>(acc: &mut Acc<'_, F>, g: Array<F>, a: Var, b: Var) {
+    let (av, bv) = (acc.val(a), acc.val(b));
+    let a3 = av.view().into_dimensionality::<Ix3>().expect("3-D");
+    let b3 = bv.view().into_dimensionality::<Ix3>().expect("3-D");
+    let g3 = g.view().into_dimensionality::<Ix3>().expect("3-D");
+    if acc.wants(b) {
+        let mut db = Array::zeros(bv.raw_dim());
+        let mut db3 = db.view_mut().into_dimensionality::<Ix3>().expect("3-D");
+        for ((ai, gi), dbi) in a3
+            .outer_iter()
+            .zip(g3.outer_iter())
+            .zip(db3.outer_iter_mut())
+        {
+            gemm(F::one(), ai.t(), gi, F::zero(), dbi);
+        }
+        acc.add(b, db);
+    }
+    if acc.wants(a) {
+        let mut da = Array::zeros(av.raw_dim());
+        let mut da3 = da.view_mut().into_dimensionality::<Ix3>().expect("3-D");
+        for ((gi, bi), dai) in g3
+            .outer_iter()
+            .zip(b3.outer_iter())
+            .zip(da3.outer_iter_mut())
+        {
+            gemm(F::one(), gi, bi.t(), F::zero(), dai);
+        }
+        acc.add(a, da);
+    }
+}
