@@ -4,7 +4,7 @@
 use ndarray::{ArrayD, IxDyn};
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
-use uavmec::algo::bench::{synthetic_buffer, SwarmRollout, synthetic_slots};
+use uavmec::algo::bench::{synthetic_buffer, synthetic_slots, SwarmRollout};
 use uavmec::nn::init::normal_array;
 use uavmec::nn::{dist, ActorCritic, ActorCriticConfig, GatForm, GatLayer, ParamStore};
 use uavmec::tensor::{Scalar, Tape};
@@ -31,20 +31,33 @@ fn gat_direct_equals_factored_on_tape_and_in_inference() {
         let y = gat.forward_tape(&mut t, &v, a, n, &mask, form);
         outs.push(t.value(y).clone());
     }
-    let diff = (&outs[0] - &outs[1]).mapv(f64::abs).fold(0.0f64, |m, &x| m.max(x));
+    let diff = (&outs[0] - &outs[1])
+        .mapv(f64::abs)
+        .fold(0.0f64, |m, &x| m.max(x));
     assert!(diff < 1e-12, "tape direct vs factored: {diff}");
     // inference, both forms, per sample
     let pre = gat.precompute(&s);
     let mut sc = gat.scratch(k);
     for bi in 0..b {
-        let xsv: Vec<f64> = xs.index_axis(ndarray::Axis(0), bi).iter().copied().collect();
-        let xnv: Vec<f64> = xn.index_axis(ndarray::Axis(0), bi).iter().copied().collect();
+        let xsv: Vec<f64> = xs
+            .index_axis(ndarray::Axis(0), bi)
+            .iter()
+            .copied()
+            .collect();
+        let xnv: Vec<f64> = xn
+            .index_axis(ndarray::Axis(0), bi)
+            .iter()
+            .copied()
+            .collect();
         let m: Vec<bool> = (0..k).map(|j| mask[[bi, j]]).collect();
         for (form, p) in [(GatForm::Direct, None), (GatForm::Factored, Some(&pre))] {
             let mut out = vec![0.0; 64];
             gat.infer(&s, p, form, &xsv, &xnv, &m, &mut sc, &mut out);
             for c in 0..64 {
-                assert!((out[c] - outs[0][[bi, c]]).abs() < 1e-12, "{form:?} sample {bi} ch {c}");
+                assert!(
+                    (out[c] - outs[0][[bi, c]]).abs() < 1e-12,
+                    "{form:?} sample {bi} ch {c}"
+                );
             }
             // attention of masked neighbours is exactly 0, the rest sums to 1 per head
             for h in 0..4 {
@@ -101,11 +114,26 @@ fn tape_vs_infer<F: Scalar>(tol: f64) {
         let out = net.forward_tape(&mut t, &vars, inputs.clone(), form);
         let mut ws = net.workspace::<F>();
         for bi in 0..6 {
-            let row = |a: &ndarray::ArrayD<F>| -> Vec<F> { a.index_axis(ndarray::Axis(0), bi).iter().copied().collect() };
-            let (map, feats, m1, m2) = (row(&inputs.maps), row(&inputs.feats), row(&inputs.msg1), row(&inputs.msg2));
+            let row = |a: &ndarray::ArrayD<F>| -> Vec<F> {
+                a.index_axis(ndarray::Axis(0), bi).iter().copied().collect()
+            };
+            let (map, feats, m1, m2) = (
+                row(&inputs.maps),
+                row(&inputs.feats),
+                row(&inputs.msg1),
+                row(&inputs.msg2),
+            );
             let mask: Vec<bool> = (0..cfg.k_nb).map(|j| inputs.nb_mask[[bi, j]]).collect();
-            let (mut g, mut h1, mut h2) = (vec![F::zero(); 128], vec![F::zero(); 64], vec![F::zero(); 64]);
-            let p = if form == GatForm::Factored { Some(&pre) } else { None };
+            let (mut g, mut h1, mut h2) = (
+                vec![F::zero(); 128],
+                vec![F::zero(); 64],
+                vec![F::zero(); 64],
+            );
+            let p = if form == GatForm::Factored {
+                Some(&pre)
+            } else {
+                None
+            };
             net.encode_infer(&store, &mut ws, &map, &feats, &mut g);
             net.gat_infer(1, &store, p, &mut ws, &g, &m1, &mask, &mut h1);
             net.gat_infer(2, &store, p, &mut ws, &h1, &m2, &mask, &mut h2);
@@ -113,7 +141,10 @@ fn tape_vs_infer<F: Scalar>(tol: f64) {
             let v = net.heads_infer(&store, &mut ws, &g, &h2, &mut mu, &mut lg);
             let close = |a: F, b: F, what: &str| {
                 let (a, b) = (a.to_f64(), b.to_f64());
-                assert!((a - b).abs() <= tol * (1.0 + b.abs()), "{form:?} {what} sample {bi}: {a} vs {b}");
+                assert!(
+                    (a - b).abs() <= tol * (1.0 + b.abs()),
+                    "{form:?} {what} sample {bi}: {a} vs {b}"
+                );
             };
             for c in 0..128 {
                 close(g[c], t.value(out.g)[[bi, c]], "g");
@@ -149,7 +180,9 @@ fn act_infer_never_samples_a_masked_choice_and_reports_its_logp() {
     let (net, store) = ActorCritic::new::<f64>(cfg.clone(), 8);
     // sharper logits so masked choices would be likely if the mask were ignored
     let mut store = store;
-    store.get_mut(net.logits.b).assign(&ndarray::arr1(&[0.0, 5.0, 5.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]).into_dyn());
+    store
+        .get_mut(net.logits.b)
+        .assign(&ndarray::arr1(&[0.0, 5.0, 5.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]).into_dyn());
     let mut ws = net.workspace::<f64>();
     let g = vec![0.1; 128];
     let h2 = vec![0.2; 64];
@@ -160,7 +193,8 @@ fn act_infer_never_samples_a_masked_choice_and_reports_its_logp() {
     for _ in 0..2000 {
         let out = net.act_infer(&store, &mut ws, &g, &h2, &mask, &mut r, &mut mv);
         counts[out.choice] += 1;
-        let want = dist::gaussian_log_prob(&mv, ws.last_mu(), store.slice(net.log_std)) + ws.last_log_probs()[out.choice];
+        let want = dist::gaussian_log_prob(&mv, ws.last_mu(), store.slice(net.log_std))
+            + ws.last_log_probs()[out.choice];
         assert!((out.logp - want).abs() < 1e-12);
         assert_eq!(ws.last_log_probs()[1], f64::NEG_INFINITY);
     }

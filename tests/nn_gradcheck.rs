@@ -8,7 +8,8 @@ use uavmec::algo::ppo::{ppo_loss_tape, PpoBuffer, PpoConfig, SampleRef};
 use uavmec::nn::dist::{gaussian_entropy_tape, gaussian_log_prob_tape, MaskedCategoricalTape};
 use uavmec::nn::init::normal_array;
 use uavmec::nn::{
-    Activation, ActorCritic, ActorCriticConfig, Conv2d, GatForm, GatLayer, Linear, Mlp, ParamStore, PolicyInputs,
+    Activation, ActorCritic, ActorCriticConfig, Conv2d, GatForm, GatLayer, Linear, Mlp, ParamStore,
+    PolicyInputs,
 };
 use uavmec::tensor::gradcheck::check_gradients;
 use uavmec::tensor::{Array, Tape, Var};
@@ -55,7 +56,8 @@ fn tiny() -> ActorCriticConfig {
 fn linear_gradients() {
     let mut s = ParamStore::<f64>::new();
     let lin = Linear::new(&mut s, "l", 4, 3, 1.0, &mut rng(1));
-    s.get_mut(lin.b).assign(&normal_array(&[3], 0.5, &mut rng(2)));
+    s.get_mut(lin.b)
+        .assign(&normal_array(&[3], 0.5, &mut rng(2)));
     let x = normal_array(&[5, 4], 1.0, &mut rng(3));
     check_gradients(
         |t, v| {
@@ -71,7 +73,8 @@ fn linear_gradients() {
 fn conv2d_gradients() {
     let mut s = ParamStore::<f64>::new();
     let conv = Conv2d::new(&mut s, "c", 2, 3, 3, 2, 1, 1.0, &mut rng(1));
-    s.get_mut(conv.b).assign(&normal_array(&[3], 0.5, &mut rng(2)));
+    s.get_mut(conv.b)
+        .assign(&normal_array(&[3], 0.5, &mut rng(2)));
     let x = normal_array(&[2, 2, 5, 5], 1.0, &mut rng(3));
     check_gradients(
         |t, v| {
@@ -123,13 +126,16 @@ fn map_cnn_and_feature_mlp_gradients() {
 fn gat_case(form: GatForm) {
     let mut s = ParamStore::<f64>::new();
     let gat = GatLayer::new(&mut s, "gat", 5, 3, 4, &mut rng(7));
-    s.get_mut(gat.a).assign(&normal_array(&[3, 4], 1.0, &mut rng(8))); // sharper attention
+    s.get_mut(gat.a)
+        .assign(&normal_array(&[3, 4], 1.0, &mut rng(8))); // sharper attention
     let (b, k, d) = (3, 4, 5);
     let x_self = normal_array(&[b, d], 1.0, &mut rng(9));
     let x_nb = normal_array(&[b, k, d], 1.0, &mut rng(10));
     let mask = ArrayD::from_shape_vec(
         IxDyn(&[b, k]),
-        vec![true, false, true, false, false, false, false, false, true, true, true, true],
+        vec![
+            true, false, true, false, false, false, false, false, true, true, true, true,
+        ],
     )
     .unwrap();
     let loss = |t: &mut Tape<f64>, v: &[Var]| {
@@ -148,7 +154,10 @@ fn gat_case(form: GatForm) {
         for ki in 0..k {
             let row_abs: f64 = (0..d).map(|di| gnb[[bi, ki, di]].abs()).sum();
             if mask[[bi, ki]] {
-                assert!(row_abs > 0.0, "present neighbour ({bi},{ki}) has zero gradient");
+                assert!(
+                    row_abs > 0.0,
+                    "present neighbour ({bi},{ki}) has zero gradient"
+                );
             } else {
                 assert_eq!(row_abs, 0.0, "masked neighbour ({bi},{ki}) got gradient");
             }
@@ -190,7 +199,10 @@ fn masked_categorical_gradients_and_masked_choice_has_zero_probability() {
     let logits = normal_array(&[3, 5], 1.0, &mut rng(1));
     let mask = ArrayD::from_shape_vec(
         IxDyn(&[3, 5]),
-        vec![true, false, true, true, false, true, true, true, true, true, true, false, false, false, false],
+        vec![
+            true, false, true, true, false, true, true, true, true, true, true, false, false,
+            false, false,
+        ],
     )
     .unwrap();
     let choice = [3usize, 4, 0];
@@ -212,7 +224,12 @@ fn masked_categorical_gradients_and_masked_choice_has_zero_probability() {
     let p = t.exp(c.log_probs);
     let h = c.entropy(&mut t);
     let pv = t.value(p).clone();
-    for ((i, j), &m) in mask.view().into_dimensionality::<ndarray::Ix2>().unwrap().indexed_iter() {
+    for ((i, j), &m) in mask
+        .view()
+        .into_dimensionality::<ndarray::Ix2>()
+        .unwrap()
+        .indexed_iter()
+    {
         if !m {
             assert_eq!(pv[[i, j]], 0.0, "masked choice ({i},{j}) has probability");
         }
@@ -226,7 +243,12 @@ fn masked_categorical_gradients_and_masked_choice_has_zero_probability() {
     let hs = weighted_sum(&mut t, h, 1);
     let g = t.backward(hs);
     let gl = g.get(l).unwrap();
-    for ((i, j), &m) in mask.view().into_dimensionality::<ndarray::Ix2>().unwrap().indexed_iter() {
+    for ((i, j), &m) in mask
+        .view()
+        .into_dimensionality::<ndarray::Ix2>()
+        .unwrap()
+        .indexed_iter()
+    {
         if !m {
             assert_eq!(gl[[i, j]], 0.0, "masked logit ({i},{j}) got gradient");
         }
@@ -238,12 +260,20 @@ fn tiny_buffer(cfg: &ActorCriticConfig, n: usize, seed: u64) -> PpoBuffer<f64> {
     let mut r = rng(seed);
     let mut buf = PpoBuffer::new(cfg);
     for _ in 0..n {
-        let map: Vec<f64> = (0..cfg.map_len()).map(|_| if r.random::<f64>() < 0.3 { 1.0 } else { 0.0 }).collect();
-        let feats: Vec<f64> = (0..cfg.n_feat).map(|_| r.random::<f64>() * 2.0 - 1.0).collect();
+        let map: Vec<f64> = (0..cfg.map_len())
+            .map(|_| if r.random::<f64>() < 0.3 { 1.0 } else { 0.0 })
+            .collect();
+        let feats: Vec<f64> = (0..cfg.n_feat)
+            .map(|_| r.random::<f64>() * 2.0 - 1.0)
+            .collect();
         let mut cat: Vec<bool> = (0..cfg.n_cat).map(|_| r.random::<f64>() < 0.6).collect();
         cat[0] = true;
-        let msg1: Vec<f64> = (0..cfg.k_nb * cfg.d_g()).map(|_| r.random::<f64>()).collect();
-        let msg2: Vec<f64> = (0..cfg.k_nb * cfg.gat_width).map(|_| r.random::<f64>() - 0.3).collect();
+        let msg1: Vec<f64> = (0..cfg.k_nb * cfg.d_g())
+            .map(|_| r.random::<f64>())
+            .collect();
+        let msg2: Vec<f64> = (0..cfg.k_nb * cfg.gat_width)
+            .map(|_| r.random::<f64>() - 0.3)
+            .collect();
         let nbm: Vec<bool> = (0..cfg.k_nb).map(|_| r.random::<f64>() < 0.6).collect();
         let mv: Vec<f64> = (0..cfg.n_move).map(|_| r.random::<f64>() - 0.5).collect();
         let allowed: Vec<usize> = (0..cfg.n_cat).filter(|&c| cat[c]).collect();
@@ -258,7 +288,8 @@ fn tiny_buffer(cfg: &ActorCriticConfig, n: usize, seed: u64) -> PpoBuffer<f64> {
             a_move: &mv,
             a_cat,
             // near the initial policy's log-prob, so some ratios clip and some do not
-            logp_old: -1.84 * cfg.n_move as f64 - (allowed.len() as f64).ln() + 0.3 * (r.random::<f64>() - 0.5),
+            logp_old: -1.84 * cfg.n_move as f64 - (allowed.len() as f64).ln()
+                + 0.3 * (r.random::<f64>() - 0.5),
             adv: r.random::<f64>() * 2.0 - 1.0,
             ret: r.random::<f64>(),
         });
@@ -279,7 +310,10 @@ fn whole_actor_critic_ppo_loss_gradients_all_parameters_tiny() {
         }
         let buf = tiny_buffer(&cfg, 6, 13);
         let idx: Vec<usize> = (0..6).collect();
-        let ppo = PpoConfig { factored_gat: form == GatForm::Factored, ..PpoConfig::default() };
+        let ppo = PpoConfig {
+            factored_gat: form == GatForm::Factored,
+            ..PpoConfig::default()
+        };
         check_gradients(
             |t, v| ppo_loss_tape(t, &net, v, buf.minibatch(&idx, true), &ppo).0,
             s.arrays(),
@@ -299,7 +333,15 @@ fn full_size_ppo_loss_gradients_on_a_sample_of_parameters() {
     }
     let buf = tiny_buffer(&cfg, 3, 23);
     let idx = [0usize, 1, 2];
-    let checked = ["enc.conv1.b", "feat.fc2.b", "gat1.a", "gat2.a", "actor.logits.b", "actor.log_std", "critic.v.b"];
+    let checked = [
+        "enc.conv1.b",
+        "feat.fc2.b",
+        "gat1.a",
+        "gat2.a",
+        "actor.logits.b",
+        "actor.log_std",
+        "critic.v.b",
+    ];
     let ids: Vec<usize> = checked.iter().map(|n| s.id(n).unwrap()).collect();
     let inputs: Vec<Array<f64>> = ids.iter().map(|&i| s.get(i).clone()).collect();
     let ppo = PpoConfig::default();
@@ -333,5 +375,8 @@ fn received_messages_are_constants_on_the_tape() {
     // every parameter leaf on the value path gets a gradient; nothing else is a leaf
     assert!(g.get(vars[net.gat1.w]).is_some());
     assert!(g.get(vars[net.value.w]).is_some());
-    assert!(g.get(vars[net.mu.w]).is_none(), "the critic loss does not reach the actor head");
+    assert!(
+        g.get(vars[net.mu.w]).is_none(),
+        "the critic loss does not reach the actor head"
+    );
 }

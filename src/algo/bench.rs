@@ -5,7 +5,9 @@
 //! Synthetic data are shaped like torch_policy.py's `make_slots` / `make_buffer`.
 
 use super::ppo::{ppo_loss_tape, ppo_update as ppo_update_fn, PpoBuffer, PpoConfig, SampleRef};
-use crate::nn::{init::normal, ActorCritic, ActorCriticConfig, Adam, InferPre, InferWorkspace, ParamStore};
+use crate::nn::{
+    init::normal, ActorCritic, ActorCriticConfig, Adam, InferPre, InferWorkspace, ParamStore,
+};
 use crate::tensor::Tape;
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
@@ -35,12 +37,23 @@ pub struct BenchOptions {
 
 impl Default for BenchOptions {
     fn default() -> Self {
-        BenchOptions { repeats: 7, rollout_inner: 50, ppo_repeats: 5, threads: 2, seed: 0 }
+        BenchOptions {
+            repeats: 7,
+            rollout_inner: 50,
+            ppo_repeats: 5,
+            threads: 2,
+            seed: 0,
+        }
     }
 }
 
 /// Median, min and max of `repeats` measurements of `inner` back-to-back calls, seconds per call.
-pub fn time_call(mut f: impl FnMut(), warmup: usize, repeats: usize, inner: usize) -> (f64, f64, f64) {
+pub fn time_call(
+    mut f: impl FnMut(),
+    warmup: usize,
+    repeats: usize,
+    inner: usize,
+) -> (f64, f64, f64) {
     for _ in 0..warmup {
         f();
     }
@@ -73,7 +86,13 @@ pub struct SyntheticSlot {
     pub nb_mask: Vec<bool>,
 }
 
-fn fill_obs(cfg: &ActorCriticConfig, rng: &mut SmallRng, map: &mut [f32], feats: &mut [f32], cat: &mut [bool]) {
+fn fill_obs(
+    cfg: &ActorCriticConfig,
+    rng: &mut SmallRng,
+    map: &mut [f32],
+    feats: &mut [f32],
+    cat: &mut [bool],
+) {
     let gg = cfg.grid * cfg.grid;
     map.fill(0.0);
     for v in map[..gg].iter_mut() {
@@ -91,7 +110,12 @@ fn fill_obs(cfg: &ActorCriticConfig, rng: &mut SmallRng, map: &mut [f32], feats:
 
 /// `make_slots`: random observations; graph = each UAV's `K` nearest others
 /// within `R_com = 60` on a 150×150 square.
-pub fn synthetic_slots(cfg: &ActorCriticConfig, m: usize, n_slots: usize, rng: &mut SmallRng) -> Vec<SyntheticSlot> {
+pub fn synthetic_slots(
+    cfg: &ActorCriticConfig,
+    m: usize,
+    n_slots: usize,
+    rng: &mut SmallRng,
+) -> Vec<SyntheticSlot> {
     let k = cfg.k_nb;
     (0..n_slots)
         .map(|_| {
@@ -111,11 +135,18 @@ pub fn synthetic_slots(cfg: &ActorCriticConfig, m: usize, n_slots: usize, rng: &
                     &mut s.cat_mask[i * cfg.n_cat..(i + 1) * cfg.n_cat],
                 );
             }
-            let pos: Vec<(f64, f64)> = (0..m).map(|_| (rng.random::<f64>() * 150.0, rng.random::<f64>() * 150.0)).collect();
+            let pos: Vec<(f64, f64)> = (0..m)
+                .map(|_| (rng.random::<f64>() * 150.0, rng.random::<f64>() * 150.0))
+                .collect();
             for i in 0..m {
                 let mut d: Vec<(f64, usize)> = (0..m)
                     .filter(|&j| j != i)
-                    .map(|j| (((pos[i].0 - pos[j].0).powi(2) + (pos[i].1 - pos[j].1).powi(2)).sqrt(), j))
+                    .map(|j| {
+                        (
+                            ((pos[i].0 - pos[j].0).powi(2) + (pos[i].1 - pos[j].1).powi(2)).sqrt(),
+                            j,
+                        )
+                    })
                     .collect();
                 d.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
                 for slot in 0..k {
@@ -158,7 +189,9 @@ impl SwarmRollout {
     /// `m` agents, each initialised from its own seed (`seed + i`).
     pub fn new(cfg: ActorCriticConfig, m: usize, seed: u64) -> Self {
         let net = ActorCritic::layout(cfg.clone());
-        let stores: Vec<ParamStore<f32>> = (0..m).map(|i| ActorCritic::new(cfg.clone(), seed + i as u64).1).collect();
+        let stores: Vec<ParamStore<f32>> = (0..m)
+            .map(|i| ActorCritic::new(cfg.clone(), seed + i as u64).1)
+            .collect();
         let pres = stores.iter().map(|s| net.precompute(s)).collect();
         let ws = net.workspace();
         SwarmRollout {
@@ -194,7 +227,11 @@ impl SwarmRollout {
         }
         for (layer, d) in [(1usize, c.d_g), (2, c.gw)] {
             for i in 0..m {
-                let (src, dst) = if layer == 1 { (&self.g, &mut self.h1) } else { (&self.h1, &mut self.h2) };
+                let (src, dst) = if layer == 1 {
+                    (&self.g, &mut self.h1)
+                } else {
+                    (&self.h1, &mut self.h2)
+                };
                 for slot in 0..c.k {
                     let j = s.nb_idx[i * c.k + slot];
                     self.nb[slot * d..(slot + 1) * d].copy_from_slice(&src[j * d..(j + 1) * d]);
@@ -302,15 +339,29 @@ pub fn rollout_step(opts: &BenchOptions) -> RolloutResult {
 /// `make_buffer`: `n` synthetic samples for `store`'s network: random observations,
 /// messages `relu(N(0,1))` / `elu(0.5 N(0,1))`, 75 % neighbours present, actions
 /// sampled from the network itself, `A ~ N(0,1)`, `R = V + A`.
-pub fn synthetic_buffer(net: &ActorCritic, store: &ParamStore<f32>, n: usize, rng: &mut SmallRng) -> PpoBuffer<f32> {
+pub fn synthetic_buffer(
+    net: &ActorCritic,
+    store: &ParamStore<f32>,
+    n: usize,
+    rng: &mut SmallRng,
+) -> PpoBuffer<f32> {
     let c = dims(&net.cfg);
     let pre = net.precompute(store);
     let mut ws = net.workspace();
     let mut buf = PpoBuffer::new(&net.cfg);
-    let (mut map, mut feats, mut cat) = (vec![0.0; c.map_len], vec![0.0; c.n_feat], vec![false; c.n_cat]);
+    let (mut map, mut feats, mut cat) = (
+        vec![0.0; c.map_len],
+        vec![0.0; c.n_feat],
+        vec![false; c.n_cat],
+    );
     let (mut msg1, mut msg2) = (vec![0.0f32; c.k * c.d_g], vec![0.0f32; c.k * c.gw]);
     let mut nbm = vec![false; c.k];
-    let (mut g, mut h1, mut h2, mut mv) = (vec![0.0; c.d_g], vec![0.0; c.gw], vec![0.0; c.gw], vec![0.0; c.n_move]);
+    let (mut g, mut h1, mut h2, mut mv) = (
+        vec![0.0; c.d_g],
+        vec![0.0; c.gw],
+        vec![0.0; c.gw],
+        vec![0.0; c.n_move],
+    );
     for _ in 0..n {
         fill_obs(&net.cfg, rng, &mut map, &mut feats, &mut cat);
         for v in msg1.iter_mut() {
@@ -395,11 +446,25 @@ impl AgentLearner {
         let mut rng = SmallRng::seed_from_u64(seed ^ 0xb0ff);
         let buf = synthetic_buffer(net, &store, BUF, &mut rng);
         let adam = Adam::new(cfg.adam(), &store);
-        AgentLearner { store, adam, buf, rng, tape: Tape::new() }
+        AgentLearner {
+            store,
+            adam,
+            buf,
+            rng,
+            tape: Tape::new(),
+        }
     }
 
     fn update(&mut self, net: &ActorCritic, cfg: &PpoConfig) {
-        ppo_update_fn(net, &mut self.store, &mut self.adam, &self.buf, cfg, &mut self.rng, &mut self.tape);
+        ppo_update_fn(
+            net,
+            &mut self.store,
+            &mut self.adam,
+            &self.buf,
+            cfg,
+            &mut self.rng,
+            &mut self.tape,
+        );
     }
 }
 
@@ -448,10 +513,16 @@ pub fn ppo_update(opts: &BenchOptions) -> PpoResult {
 pub fn ppo_update_10(opts: &BenchOptions) -> Ppo10Result {
     let cfg = PpoConfig::default();
     let net = ActorCritic::layout(ActorCriticConfig::default());
-    let mut agents: Vec<AgentLearner> =
-        (0..M_UAVS).map(|i| AgentLearner::synthetic(&net, &cfg, opts.seed + 100 + i as u64)).collect();
+    let mut agents: Vec<AgentLearner> = (0..M_UAVS)
+        .map(|i| AgentLearner::synthetic(&net, &cfg, opts.seed + 100 + i as u64))
+        .collect();
     let reps = (opts.ppo_repeats / 2).max(2);
-    let (med, _, _) = time_call(|| update_all(&net, &cfg, &mut agents, opts.threads), 1, reps, 1);
+    let (med, _, _) = time_call(
+        || update_all(&net, &cfg, &mut agents, opts.threads),
+        1,
+        reps,
+        1,
+    );
     Ppo10Result {
         bench: "ppo_update",
         impl_name: "uavmec_10agents",
@@ -485,7 +556,12 @@ pub struct EpisodeResult {
 /// `80 × rollout_step + (10 agents' updates)` and the implied 900-episode time.
 /// `update_10_s` is the time of all 10 updates (per-agent × 10 for one thread,
 /// or the measured 10-agent figure).
-pub fn episode_estimate(impl_name: &str, threads: usize, slot_s: f64, update_10_s: f64) -> EpisodeResult {
+pub fn episode_estimate(
+    impl_name: &str,
+    threads: usize,
+    slot_s: f64,
+    update_10_s: f64,
+) -> EpisodeResult {
     let ep = T_SLOTS as f64 * slot_s + update_10_s;
     EpisodeResult {
         bench: "episode_estimate",
@@ -517,7 +593,10 @@ pub struct FwdBwdResult {
 
 /// Forward (PPO loss) + backward of the SPEC §3 network on a tape, µs per sample.
 pub fn network_fwd_bwd(batch: usize, factored: bool, opts: &BenchOptions) -> FwdBwdResult {
-    let cfg = PpoConfig { factored_gat: factored, ..PpoConfig::default() };
+    let cfg = PpoConfig {
+        factored_gat: factored,
+        ..PpoConfig::default()
+    };
     let (net, store) = ActorCritic::new::<f32>(ActorCriticConfig::default(), opts.seed + 3);
     let mut rng = SmallRng::seed_from_u64(opts.seed + 4);
     let buf = synthetic_buffer(&net, &store, batch, &mut rng);
@@ -553,7 +632,9 @@ pub fn network_fwd_bwd(batch: usize, factored: bool, opts: &BenchOptions) -> Fwd
 pub fn run_all(opts: &BenchOptions) -> Vec<serde_json::Value> {
     let mut out = Vec::new();
     let j = |v: &dyn erased::Ser| v.to_value();
-    let n_params = ActorCritic::new::<f32>(ActorCriticConfig::default(), 0).1.num_scalars();
+    let n_params = ActorCritic::new::<f32>(ActorCriticConfig::default(), 0)
+        .1
+        .num_scalars();
     out.push(serde_json::json!({"bench": "params", "impl": "uavmec", "total": n_params}));
     for (b, f) in [(10, false), (10, true), (100, false), (100, true)] {
         out.push(j(&network_fwd_bwd(b, f, opts)));
@@ -565,7 +646,12 @@ pub fn run_all(opts: &BenchOptions) -> Vec<serde_json::Value> {
     let pp10 = ppo_update_10(opts);
     out.push(j(&pp10));
     let slot_s = ro.us_per_slot * 1e-6;
-    out.push(j(&episode_estimate("uavmec_1thread", 1, slot_s, 10.0 * pp.ms_per_update * 1e-3)));
+    out.push(j(&episode_estimate(
+        "uavmec_1thread",
+        1,
+        slot_s,
+        10.0 * pp.ms_per_update * 1e-3,
+    )));
     out.push(j(&episode_estimate(
         "uavmec_updates_on_threads",
         opts.threads,

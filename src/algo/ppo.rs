@@ -7,8 +7,8 @@
 //! messages, so `z` is recomputed with the current weights every minibatch.
 
 use crate::nn::{
-    clip_grad_norm, collect_grads, dist, Adam, AdamConfig, ActorCritic, ActorCriticConfig, GatForm, ParamStore,
-    PolicyInputs,
+    clip_grad_norm, collect_grads, dist, ActorCritic, ActorCriticConfig, Adam, AdamConfig, GatForm,
+    ParamStore, PolicyInputs,
 };
 use crate::tensor::{Array, Scalar, Tape, Var};
 use ndarray::{ArrayD, IxDyn};
@@ -66,7 +66,11 @@ impl Default for PpoConfig {
 impl PpoConfig {
     /// The Adam settings of this config.
     pub fn adam(&self) -> AdamConfig {
-        AdamConfig { lr: self.lr, eps: self.adam_eps, ..AdamConfig::default() }
+        AdamConfig {
+            lr: self.lr,
+            eps: self.adam_eps,
+            ..AdamConfig::default()
+        }
     }
     /// GAT form of the update.
     pub fn gat_form(&self) -> GatForm {
@@ -187,7 +191,10 @@ impl<F: Scalar> PpoBuffer<F> {
         assert_eq!(s.msg2.len(), c.k_nb * c.gat_width, "msg2 length");
         assert_eq!(s.nb_mask.len(), c.k_nb, "nb_mask length");
         assert_eq!(s.a_move.len(), c.n_move, "a_move length");
-        assert!(s.a_cat < c.n_cat && s.cat_mask[s.a_cat], "choice must be allowed");
+        assert!(
+            s.a_cat < c.n_cat && s.cat_mask[s.a_cat],
+            "choice must be allowed"
+        );
         self.maps.extend_from_slice(s.map);
         self.feats.extend_from_slice(s.feats);
         self.cat_mask.extend_from_slice(s.cat_mask);
@@ -223,14 +230,24 @@ impl<F: Scalar> PpoBuffer<F> {
             }
             out
         }
-        let arr = |v: Vec<F>, shape: &[usize]| Array::from_shape_vec(IxDyn(shape), v).expect("gathered shape");
-        let barr = |v: Vec<bool>, shape: &[usize]| ArrayD::from_shape_vec(IxDyn(shape), v).expect("gathered shape");
+        let arr = |v: Vec<F>, shape: &[usize]| {
+            Array::from_shape_vec(IxDyn(shape), v).expect("gathered shape")
+        };
+        let barr = |v: Vec<bool>, shape: &[usize]| {
+            ArrayD::from_shape_vec(IxDyn(shape), v).expect("gathered shape")
+        };
         let (g, kn) = (c.grid, c.k_nb);
         let inputs = PolicyInputs {
-            maps: arr(take(&self.maps, c.map_len(), idx), &[b, c.map_channels, g, g]),
+            maps: arr(
+                take(&self.maps, c.map_len(), idx),
+                &[b, c.map_channels, g, g],
+            ),
             feats: arr(take(&self.feats, c.n_feat, idx), &[b, c.n_feat]),
             msg1: arr(take(&self.msg1, kn * c.d_g(), idx), &[b, kn, c.d_g()]),
-            msg2: arr(take(&self.msg2, kn * c.gat_width, idx), &[b, kn, c.gat_width]),
+            msg2: arr(
+                take(&self.msg2, kn * c.gat_width, idx),
+                &[b, kn, c.gat_width],
+            ),
             nb_mask: barr(take(&self.nb_mask, kn, idx), &[b, kn]),
         };
         let mut adv = take(&self.adv, 1, idx);
@@ -281,7 +298,15 @@ pub fn ppo_loss_tape<F: Scalar>(
     mb: Minibatch<F>,
     cfg: &PpoConfig,
 ) -> (Var, PpoLossParts) {
-    let Minibatch { inputs, cat_mask, a_move, a_cat, logp_old, adv, ret } = mb;
+    let Minibatch {
+        inputs,
+        cat_mask,
+        a_move,
+        a_cat,
+        logp_old,
+        adv,
+        ret,
+    } = mb;
     let out = net.forward_tape(tape, vars, inputs, cfg.gat_form());
     let a_move = tape.constant(a_move);
     let logp_old = tape.constant(logp_old);

@@ -156,21 +156,95 @@ impl ActorCritic {
         let mut s = ParamStore::new();
         let r = &mut rng;
         let (_, s2) = cfg.conv_sides();
-        let conv1 = Conv2d::new(&mut s, "enc.conv1", cfg.map_channels, cfg.conv1, 3, 2, 1, GAIN_HIDDEN, r);
-        let conv2 = Conv2d::new(&mut s, "enc.conv2", cfg.conv1, cfg.conv2, 3, 2, 1, GAIN_HIDDEN, r);
-        let cnn_fc = Linear::new(&mut s, "enc.fc", cfg.conv2 * s2 * s2, cfg.cnn_out, GAIN_HIDDEN, r);
-        let feat_mlp = Mlp::new(&mut s, "feat", &[cfg.n_feat, cfg.mlp, cfg.mlp], Activation::Relu, GAIN_HIDDEN, r);
+        let conv1 = Conv2d::new(
+            &mut s,
+            "enc.conv1",
+            cfg.map_channels,
+            cfg.conv1,
+            3,
+            2,
+            1,
+            GAIN_HIDDEN,
+            r,
+        );
+        let conv2 = Conv2d::new(
+            &mut s,
+            "enc.conv2",
+            cfg.conv1,
+            cfg.conv2,
+            3,
+            2,
+            1,
+            GAIN_HIDDEN,
+            r,
+        );
+        let cnn_fc = Linear::new(
+            &mut s,
+            "enc.fc",
+            cfg.conv2 * s2 * s2,
+            cfg.cnn_out,
+            GAIN_HIDDEN,
+            r,
+        );
+        let feat_mlp = Mlp::new(
+            &mut s,
+            "feat",
+            &[cfg.n_feat, cfg.mlp, cfg.mlp],
+            Activation::Relu,
+            GAIN_HIDDEN,
+            r,
+        );
         let gat1 = GatLayer::new(&mut s, "gat1", cfg.d_g(), cfg.gat_heads, cfg.gat_width, r);
-        let gat2 = GatLayer::new(&mut s, "gat2", cfg.gat_width, cfg.gat_heads, cfg.gat_width, r);
-        let actor = Mlp::new(&mut s, "actor", &[cfg.d_z(), cfg.hidden, cfg.hidden], Activation::Tanh, GAIN_HIDDEN, r);
+        let gat2 = GatLayer::new(
+            &mut s,
+            "gat2",
+            cfg.gat_width,
+            cfg.gat_heads,
+            cfg.gat_width,
+            r,
+        );
+        let actor = Mlp::new(
+            &mut s,
+            "actor",
+            &[cfg.d_z(), cfg.hidden, cfg.hidden],
+            Activation::Tanh,
+            GAIN_HIDDEN,
+            r,
+        );
         let mu = Linear::new(&mut s, "actor.mu", cfg.hidden, cfg.n_move, GAIN_POLICY, r);
-        let logits = Linear::new(&mut s, "actor.logits", cfg.hidden, cfg.n_cat, GAIN_POLICY, r);
+        let logits = Linear::new(
+            &mut s,
+            "actor.logits",
+            cfg.hidden,
+            cfg.n_cat,
+            GAIN_POLICY,
+            r,
+        );
         let log_std = s.add("actor.log_std", Array::zeros(IxDyn(&[cfg.n_move])));
-        let critic =
-            Mlp::new(&mut s, "critic", &[cfg.d_z(), cfg.hidden, cfg.hidden], Activation::Tanh, GAIN_HIDDEN, r);
+        let critic = Mlp::new(
+            &mut s,
+            "critic",
+            &[cfg.d_z(), cfg.hidden, cfg.hidden],
+            Activation::Tanh,
+            GAIN_HIDDEN,
+            r,
+        );
         let value = Linear::new(&mut s, "critic.v", cfg.hidden, 1, GAIN_VALUE, r);
-        let net =
-            ActorCritic { cfg, conv1, conv2, cnn_fc, feat_mlp, gat1, gat2, actor, mu, logits, log_std, critic, value };
+        let net = ActorCritic {
+            cfg,
+            conv1,
+            conv2,
+            cnn_fc,
+            feat_mlp,
+            gat1,
+            gat2,
+            actor,
+            mu,
+            logits,
+            log_std,
+            critic,
+            value,
+        };
         (net, s)
     }
 
@@ -182,7 +256,13 @@ impl ActorCritic {
     // ------------------------------------------------------------ tape path
 
     /// Encoder on the tape: `maps [B,2,G,G]`, `feats [B,n_feat]` -> `g [B, d_g]`.
-    pub fn encode_tape<F: Scalar>(&self, tape: &mut Tape<F>, vars: &[Var], maps: Var, feats: Var) -> Var {
+    pub fn encode_tape<F: Scalar>(
+        &self,
+        tape: &mut Tape<F>,
+        vars: &[Var],
+        maps: Var,
+        feats: Var,
+    ) -> Var {
         let b = tape.shape(maps)[0];
         let c = self.conv1.forward_tape(tape, vars, maps);
         let c = tape.relu(c);
@@ -196,7 +276,12 @@ impl ActorCritic {
     }
 
     /// Actor and critic heads on the tape: `z [B, d_z]` -> `(mu [B,2], logits [B,9], value [B])`.
-    pub fn heads_tape<F: Scalar>(&self, tape: &mut Tape<F>, vars: &[Var], z: Var) -> (Var, Var, Var) {
+    pub fn heads_tape<F: Scalar>(
+        &self,
+        tape: &mut Tape<F>,
+        vars: &[Var],
+        z: Var,
+    ) -> (Var, Var, Var) {
         let b = tape.shape(z)[0];
         let ha = self.actor.forward_tape(tape, vars, z);
         let mu = self.mu.forward_tape(tape, vars, ha);
@@ -217,7 +302,13 @@ impl ActorCritic {
         inputs: PolicyInputs<F>,
         form: GatForm,
     ) -> PolicyOutputs {
-        let PolicyInputs { maps, feats, msg1, msg2, nb_mask } = inputs;
+        let PolicyInputs {
+            maps,
+            feats,
+            msg1,
+            msg2,
+            nb_mask,
+        } = inputs;
         let maps = tape.constant(maps);
         let feats = tape.constant(feats);
         let msg1 = tape.constant(msg1);
@@ -227,7 +318,14 @@ impl ActorCritic {
         let h2 = self.gat2.forward_tape(tape, vars, h1, msg2, &nb_mask, form);
         let z = tape.concat(&[g, h2], 1);
         let (mu, logits, value) = self.heads_tape(tape, vars, z);
-        PolicyOutputs { mu, logits, value, log_std: vars[self.log_std], g, z }
+        PolicyOutputs {
+            mu,
+            logits,
+            value,
+            log_std: vars[self.log_std],
+            g,
+            z,
+        }
     }
 
     // ------------------------------------------------------------ inference path
@@ -258,7 +356,10 @@ impl ActorCritic {
 
     /// Factored-GAT precomputation for frozen weights (recompute after each update).
     pub fn precompute<F: Scalar>(&self, store: &ParamStore<F>) -> InferPre<F> {
-        InferPre { gat1: self.gat1.precompute(store), gat2: self.gat2.precompute(store) }
+        InferPre {
+            gat1: self.gat1.precompute(store),
+            gat2: self.gat2.precompute(store),
+        }
     }
 
     /// Encoder of one sample: `map [2*G*G]`, `feats [n_feat]` -> `out_g [d_g]`
@@ -272,9 +373,11 @@ impl ActorCritic {
         out_g: &mut [F],
     ) {
         let c = &self.cfg;
-        self.conv1.infer(store, &ws.geom1, map, &mut ws.cols, &mut ws.c1);
+        self.conv1
+            .infer(store, &ws.geom1, map, &mut ws.cols, &mut ws.c1);
         kernels::relu_inplace(&mut ws.c1);
-        self.conv2.infer(store, &ws.geom2, &ws.c1, &mut ws.cols, &mut ws.c2);
+        self.conv2
+            .infer(store, &ws.geom2, &ws.c1, &mut ws.cols, &mut ws.c2);
         kernels::relu_inplace(&mut ws.c2);
         let (gc, ge) = out_g[..c.d_g()].split_at_mut(c.cnn_out);
         self.cnn_fc.infer(store, &ws.c2, gc);
@@ -302,7 +405,11 @@ impl ActorCritic {
             2 => (&self.gat2, pre.map(|p| &p.gat2), &mut ws.gat2),
             _ => panic!("GAT layer is 1 or 2, got {layer}"),
         };
-        let form = if p.is_some() { GatForm::Factored } else { GatForm::Direct };
+        let form = if p.is_some() {
+            GatForm::Factored
+        } else {
+            GatForm::Direct
+        };
         gat.infer(store, p, form, x_self, x_nb, nb_mask, scratch, out);
     }
 
@@ -356,7 +463,11 @@ impl ActorCritic {
         ws.mu = mu;
         ws.logits = logits;
         ws.log_probs = lp;
-        ActOut { choice, logp, value }
+        ActOut {
+            choice,
+            logp,
+            value,
+        }
     }
 }
 

@@ -19,7 +19,12 @@ pub struct AdamConfig {
 
 impl Default for AdamConfig {
     fn default() -> Self {
-        AdamConfig { lr: 3e-4, beta1: 0.9, beta2: 0.999, eps: 1e-5 }
+        AdamConfig {
+            lr: 3e-4,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-5,
+        }
     }
 }
 
@@ -36,8 +41,17 @@ pub struct Adam<F: Scalar> {
 impl<F: Scalar> Adam<F> {
     /// Zero moments shaped like `store`.
     pub fn new(cfg: AdamConfig, store: &ParamStore<F>) -> Self {
-        let z: Vec<Array<F>> = store.arrays().iter().map(|a| Array::zeros(a.raw_dim())).collect();
-        Adam { cfg, m: z.clone(), v: z, t: 0 }
+        let z: Vec<Array<F>> = store
+            .arrays()
+            .iter()
+            .map(|a| Array::zeros(a.raw_dim()))
+            .collect();
+        Adam {
+            cfg,
+            m: z.clone(),
+            v: z,
+            t: 0,
+        }
     }
 
     /// Steps taken so far.
@@ -57,7 +71,11 @@ impl<F: Scalar> Adam<F> {
     /// `p -= lr/(1-b1^t) * m / (sqrt(v)/sqrt(1-b2^t) + eps)`.
     /// `grads[i]` is the gradient of tensor `i` (same shape).
     pub fn step(&mut self, store: &mut ParamStore<F>, grads: &[Array<F>]) {
-        assert_eq!(grads.len(), store.len(), "one gradient per parameter tensor");
+        assert_eq!(
+            grads.len(),
+            store.len(),
+            "one gradient per parameter tensor"
+        );
         self.t += 1;
         let c = self.cfg;
         let t = self.t as i32;
@@ -71,7 +89,10 @@ impl<F: Scalar> Adam<F> {
         for (i, g) in grads.iter().enumerate() {
             let p = store.get_mut(i);
             assert_eq!(p.shape(), g.shape(), "gradient shape of tensor {i}");
-            let (ps, gs) = (p.as_slice_mut().expect("contiguous"), g.as_slice().expect("contiguous"));
+            let (ps, gs) = (
+                p.as_slice_mut().expect("contiguous"),
+                g.as_slice().expect("contiguous"),
+            );
             let ms = self.m[i].as_slice_mut().expect("contiguous");
             let vs = self.v[i].as_slice_mut().expect("contiguous");
             for j in 0..ps.len() {
@@ -89,10 +110,14 @@ impl<F: Scalar> Adam<F> {
 /// Global L2 norm of all gradients, then scales them by `max_norm / (norm + 1e-6)`
 /// when that is below 1 (PyTorch's `clip_grad_norm_`). Returns the norm before clipping.
 pub fn clip_grad_norm<F: Scalar>(grads: &mut [Array<F>], max_norm: f64) -> f64 {
-    let sq: f64 = grads.iter().flat_map(|g| g.iter()).map(|&x| {
-        let x = x.to_f64();
-        x * x
-    }).sum();
+    let sq: f64 = grads
+        .iter()
+        .flat_map(|g| g.iter())
+        .map(|&x| {
+            let x = x.to_f64();
+            x * x
+        })
+        .sum();
     let norm = sq.sqrt();
     let coef = max_norm / (norm + 1e-6);
     if coef < 1.0 {
@@ -106,7 +131,11 @@ pub fn clip_grad_norm<F: Scalar>(grads: &mut [Array<F>], max_norm: f64) -> f64 {
 
 /// Takes the gradient of every parameter leaf (`vars` from [`ParamStore::to_tape`])
 /// out of `grads`, in store order; a parameter no gradient reached gets zeros.
-pub fn collect_grads<F: Scalar>(grads: &mut Grads<F>, vars: &[Var], store: &ParamStore<F>) -> Vec<Array<F>> {
+pub fn collect_grads<F: Scalar>(
+    grads: &mut Grads<F>,
+    vars: &[Var],
+    store: &ParamStore<F>,
+) -> Vec<Array<F>> {
     vars.iter()
         .zip(store.arrays())
         .map(|(&v, a)| match grads.take(v) {
@@ -129,7 +158,14 @@ mod tests {
         // t=1: m_hat = g, v_hat = g^2, step = lr * g / (|g| + eps) ~ lr * sign(g)
         let mut store = ParamStore::<f64>::new();
         store.add("p", arr1(&[1.0, -2.0, 0.5]).into_dyn());
-        let mut adam = Adam::new(AdamConfig { lr: 0.1, eps: 1e-8, ..Default::default() }, &store);
+        let mut adam = Adam::new(
+            AdamConfig {
+                lr: 0.1,
+                eps: 1e-8,
+                ..Default::default()
+            },
+            &store,
+        );
         let g = vec![arr1(&[3.0, -0.5, 0.0]).into_dyn()];
         adam.step(&mut store, &g);
         let p = store.get(0);
@@ -142,7 +178,12 @@ mod tests {
     fn matches_hand_computed_second_step() {
         let mut store = ParamStore::<f64>::new();
         store.add("p", Array::from_elem(IxDyn(&[1]), 0.0));
-        let cfg = AdamConfig { lr: 0.01, beta1: 0.9, beta2: 0.999, eps: 1e-5 };
+        let cfg = AdamConfig {
+            lr: 0.01,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-5,
+        };
         let mut adam = Adam::new(cfg, &store);
         adam.step(&mut store, &[arr1(&[1.0]).into_dyn()]);
         adam.step(&mut store, &[arr1(&[-2.0]).into_dyn()]);
@@ -155,7 +196,11 @@ mod tests {
             let vh = v / (1.0 - 0.999f64.powi(t));
             p -= 0.01 * mh / (vh.sqrt() + 1e-5);
         }
-        assert!((store.get(0)[0] - p).abs() < 1e-10, "{} vs {p}", store.get(0)[0]);
+        assert!(
+            (store.get(0)[0] - p).abs() < 1e-10,
+            "{} vs {p}",
+            store.get(0)[0]
+        );
     }
 
     #[test]
@@ -163,7 +208,12 @@ mod tests {
         let mut g = vec![arr1(&[3.0f64, 0.0]).into_dyn(), arr1(&[4.0f64]).into_dyn()];
         let n = clip_grad_norm(&mut g, 0.5);
         assert!((n - 5.0).abs() < 1e-12);
-        let after: f64 = g.iter().flat_map(|a| a.iter()).map(|x| x * x).sum::<f64>().sqrt();
+        let after: f64 = g
+            .iter()
+            .flat_map(|a| a.iter())
+            .map(|x| x * x)
+            .sum::<f64>()
+            .sqrt();
         assert!((after - 0.5 * 5.0 / (5.0 + 1e-6)).abs() < 1e-12);
         let mut small = vec![arr1(&[0.1f64]).into_dyn()];
         clip_grad_norm(&mut small, 0.5);

@@ -15,7 +15,12 @@ pub const LOG_2PI: f64 = 1.837_877_066_409_345_5;
 /// Gaussian log-density summed over action dims:
 /// `Σ_d [-½((a_d − μ_d) e^{−σ_d})² − σ_d − ½ ln 2π]`, `σ = log_std`.
 /// `mu [B, D]`, `log_std [D]`, `action [B, D]` -> `[B]`.
-pub fn gaussian_log_prob_tape<F: Scalar>(tape: &mut Tape<F>, mu: Var, log_std: Var, action: Var) -> Var {
+pub fn gaussian_log_prob_tape<F: Scalar>(
+    tape: &mut Tape<F>,
+    mu: Var,
+    log_std: Var,
+    action: Var,
+) -> Var {
     let diff = tape.sub(action, mu);
     let nls = tape.neg(log_std);
     let inv_std = tape.exp(nls);
@@ -85,7 +90,12 @@ pub fn gaussian_log_prob<F: Scalar>(a: &[F], mu: &[F], log_std: &[F]) -> F {
 
 /// Gaussian entropy of a diagonal Gaussian with `log_std`.
 pub fn gaussian_entropy<F: Scalar>(log_std: &[F]) -> F {
-    F::from_f64(log_std.iter().map(|l| 0.5 + 0.5 * LOG_2PI + l.to_f64()).sum())
+    F::from_f64(
+        log_std
+            .iter()
+            .map(|l| 0.5 + 0.5 * LOG_2PI + l.to_f64())
+            .sum(),
+    )
 }
 
 /// `out = μ + e^{σ} ε`, `ε ~ N(0, I)`.
@@ -104,7 +114,10 @@ pub fn masked_log_softmax<F: Scalar>(logits: &[F], mask: &[bool], out: &mut [F])
             m = m.max(l);
         }
     }
-    assert!(m > F::NEG_INF, "masked categorical with every choice masked");
+    assert!(
+        m > F::NEG_INF,
+        "masked categorical with every choice masked"
+    );
     let mut sum = F::zero();
     for (n, &l) in logits.iter().enumerate() {
         if mask[n] {
@@ -143,7 +156,10 @@ pub fn categorical_sample<F: Scalar>(log_probs: &[F], mask: &[bool], rng: &mut S
             }
         }
     }
-    assert!(last != usize::MAX, "masked categorical with every choice masked");
+    assert!(
+        last != usize::MAX,
+        "masked categorical with every choice masked"
+    );
     last // rounding left u just above the total: the last allowed choice
 }
 
@@ -183,7 +199,8 @@ mod tests {
         let want: f64 = (0..2)
             .map(|d| {
                 let s = ls[d].exp();
-                -((a[d] - mu[d]) * (a[d] - mu[d])) / (2.0 * s * s) - (s * (2.0 * std::f64::consts::PI).sqrt()).ln()
+                -((a[d] - mu[d]) * (a[d] - mu[d])) / (2.0 * s * s)
+                    - (s * (2.0 * std::f64::consts::PI).sqrt()).ln()
             })
             .sum();
         assert!((gaussian_log_prob(&a, &mu, &ls) - want).abs() < 1e-12);

@@ -67,15 +67,29 @@ impl GatLayer {
         width: usize,
         rng: &mut SmallRng,
     ) -> Self {
-        let w = store.add(&format!("{name}.W"), orthogonal_array(&[d_in, heads * width], 2f64.sqrt(), rng));
-        let a = store.add(&format!("{name}.a"), normal_array(&[heads, width], 0.1, rng));
-        GatLayer { w, a, d_in, heads, width }
+        let w = store.add(
+            &format!("{name}.W"),
+            orthogonal_array(&[d_in, heads * width], 2f64.sqrt(), rng),
+        );
+        let a = store.add(
+            &format!("{name}.a"),
+            normal_array(&[heads, width], 0.1, rng),
+        );
+        GatLayer {
+            w,
+            a,
+            d_in,
+            heads,
+            width,
+        }
     }
 
     /// Softmax keep-mask `[B, 1+K, H]` from the neighbour mask `[B, K]` (self always kept).
     pub fn score_mask(&self, nb_mask: &ArrayD<bool>) -> ArrayD<bool> {
         let (b, k) = (nb_mask.shape()[0], nb_mask.shape()[1]);
-        ArrayD::from_shape_fn(IxDyn(&[b, 1 + k, self.heads]), |ix| ix[1] == 0 || nb_mask[[ix[0], ix[1] - 1]])
+        ArrayD::from_shape_fn(IxDyn(&[b, 1 + k, self.heads]), |ix| {
+            ix[1] == 0 || nb_mask[[ix[0], ix[1] - 1]]
+        })
     }
 
     /// Tape forward. `x_self [B, d]`, `x_nb [B, K, d]` (received messages; a constant
@@ -138,7 +152,10 @@ impl GatLayer {
         let mut wa = vec![F::zero(); d * h];
         for i in 0..d {
             for k in 0..h {
-                wa[i * h + k] = dot(&w[i * h * c + k * c..i * h * c + (k + 1) * c], &a[k * c..(k + 1) * c]);
+                wa[i * h + k] = dot(
+                    &w[i * h * c + k * c..i * h * c + (k + 1) * c],
+                    &a[k * c..(k + 1) * c],
+                );
             }
         }
         GatPre { wa }
@@ -210,7 +227,8 @@ impl GatLayer {
                         axpy(xi, &w[i * hc..(i + 1) * hc], hj);
                     }
                     for kk in 0..h {
-                        alpha[j * h + kk] = dot(&hj[kk * c..(kk + 1) * c], &a[kk * c..(kk + 1) * c]);
+                        alpha[j * h + kk] =
+                            dot(&hj[kk * c..(kk + 1) * c], &a[kk * c..(kk + 1) * c]);
                     }
                 }
             }

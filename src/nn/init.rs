@@ -29,11 +29,19 @@ pub fn normal_array<F: Scalar>(shape: &[usize], std: f64, rng: &mut SmallRng) ->
 /// with `diag(R) > 0`, the distribution `torch.nn.init.orthogonal_` draws from.
 pub fn orthogonal(rows: usize, cols: usize, gain: f64, rng: &mut SmallRng) -> Array2<f64> {
     // Work on the tall orientation [n, m], n >= m: orthonormalise the m columns.
-    let (n, m) = if rows >= cols { (rows, cols) } else { (cols, rows) };
+    let (n, m) = if rows >= cols {
+        (rows, cols)
+    } else {
+        (cols, rows)
+    };
     let mut a = Array2::<f64>::zeros((n, m));
     a.mapv_inplace(|_| normal(rng));
     gram_schmidt_columns(&mut a);
-    let q = if rows >= cols { a } else { a.reversed_axes().as_standard_layout().to_owned() };
+    let q = if rows >= cols {
+        a
+    } else {
+        a.reversed_axes().as_standard_layout().to_owned()
+    };
     q * gain
 }
 
@@ -42,7 +50,10 @@ pub fn orthogonal(rows: usize, cols: usize, gain: f64, rng: &mut SmallRng) -> Ar
 /// along its original direction, i.e. `diag(R) > 0`.
 pub fn gram_schmidt_columns(a: &mut Array2<f64>) {
     let (n, m) = a.dim();
-    assert!(n >= m, "Gram-Schmidt needs at least as many rows as columns");
+    assert!(
+        n >= m,
+        "Gram-Schmidt needs at least as many rows as columns"
+    );
     for j in 0..m {
         for _pass in 0..2 {
             for i in 0..j {
@@ -54,7 +65,10 @@ pub fn gram_schmidt_columns(a: &mut Array2<f64>) {
             }
         }
         let norm: f64 = (0..n).map(|r| a[[r, j]] * a[[r, j]]).sum::<f64>().sqrt();
-        assert!(norm > 1e-12, "Gaussian matrix is rank deficient (probability 0)");
+        assert!(
+            norm > 1e-12,
+            "Gaussian matrix is rank deficient (probability 0)"
+        );
         for r in 0..n {
             a[[r, j]] /= norm;
         }
@@ -74,9 +88,18 @@ pub fn orthogonal_array<F: Scalar>(shape: &[usize], gain: f64, rng: &mut SmallRn
 
 /// Orthogonal init of a Linear weight stored `[in, out]`: draws PyTorch's
 /// `[out, in]` orthogonal matrix and stores its transpose.
-pub fn orthogonal_linear<F: Scalar>(d_in: usize, d_out: usize, gain: f64, rng: &mut SmallRng) -> Array<F> {
+pub fn orthogonal_linear<F: Scalar>(
+    d_in: usize,
+    d_out: usize,
+    gain: f64,
+    rng: &mut SmallRng,
+) -> Array<F> {
     let q = orthogonal(d_out, d_in, gain, rng).reversed_axes();
-    let data: Vec<F> = q.as_standard_layout().iter().map(|&x| F::from_f64(x)).collect();
+    let data: Vec<F> = q
+        .as_standard_layout()
+        .iter()
+        .map(|&x| F::from_f64(x))
+        .collect();
     Array::from_shape_vec(IxDyn(&[d_in, d_out]), data).expect("shape matches length")
 }
 
@@ -95,7 +118,11 @@ mod tests {
             for i in 0..k {
                 for j in 0..k {
                     let want = if i == j { 1.0 } else { 0.0 };
-                    assert!((g[[i, j]] - want).abs() < 1e-12, "({r},{c}) G[{i},{j}]={}", g[[i, j]]);
+                    assert!(
+                        (g[[i, j]] - want).abs() < 1e-12,
+                        "({r},{c}) G[{i},{j}]={}",
+                        g[[i, j]]
+                    );
                 }
             }
         }

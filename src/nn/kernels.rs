@@ -67,7 +67,10 @@ pub struct ConvGeom {
 impl ConvGeom {
     /// Output height and width.
     pub fn out_hw(&self) -> (usize, usize) {
-        (conv_out_size(self.h, self.k, self.stride, self.pad), conv_out_size(self.w, self.k, self.stride, self.pad))
+        (
+            conv_out_size(self.h, self.k, self.stride, self.pad),
+            conv_out_size(self.w, self.k, self.stride, self.pad),
+        )
     }
     /// Length of the im2col buffer `[c*k*k, h'*w']`.
     pub fn cols_len(&self) -> usize {
@@ -84,7 +87,14 @@ impl ConvGeom {
 /// 2-D convolution of one sample: `x [c,h,w]`, `weight [o,c,k,k]`, `bias [o]` ->
 /// `out [o,h',w']` via im2col into `cols [c*k*k, h'*w']` (scratch) and
 /// `out[o,p] = bias[o] + sum_q weight[o,q] cols[q,p]`.
-pub fn conv2d_single<F: Scalar>(g: &ConvGeom, x: &[F], weight: &[F], bias: &[F], cols: &mut [F], out: &mut [F]) {
+pub fn conv2d_single<F: Scalar>(
+    g: &ConvGeom,
+    x: &[F],
+    weight: &[F],
+    bias: &[F],
+    cols: &mut [F],
+    out: &mut [F],
+) {
     let (oh, ow) = g.out_hw();
     let p_len = oh * ow;
     let q_len = g.c * g.k * g.k;
@@ -101,11 +111,12 @@ pub fn conv2d_single<F: Scalar>(g: &ConvGeom, x: &[F], weight: &[F], bias: &[F],
                     let iy = (oy * g.stride + ky) as isize - g.pad as isize;
                     for ox in 0..ow {
                         let ix = (ox * g.stride + kx) as isize - g.pad as isize;
-                        row[oy * ow + ox] = if iy >= 0 && (iy as usize) < g.h && ix >= 0 && (ix as usize) < g.w {
-                            x[(c * g.h + iy as usize) * g.w + ix as usize]
-                        } else {
-                            F::zero()
-                        };
+                        row[oy * ow + ox] =
+                            if iy >= 0 && (iy as usize) < g.h && ix >= 0 && (ix as usize) < g.w {
+                                x[(c * g.h + iy as usize) * g.w + ix as usize]
+                            } else {
+                                F::zero()
+                            };
                     }
                 }
             }
@@ -165,7 +176,15 @@ mod tests {
 
     #[test]
     fn conv_single_matches_naive() {
-        let g = ConvGeom { c: 2, h: 5, w: 4, o: 3, k: 3, stride: 2, pad: 1 };
+        let g = ConvGeom {
+            c: 2,
+            h: 5,
+            w: 4,
+            o: 3,
+            k: 3,
+            stride: 2,
+            pad: 1,
+        };
         let x: Vec<f64> = (0..40).map(|i| (i as f64 * 0.37).sin()).collect();
         let w: Vec<f64> = (0..54).map(|i| (i as f64 * 0.11).cos()).collect();
         let b = vec![0.1, -0.2, 0.3];
@@ -183,8 +202,9 @@ mod tests {
                             for kx in 0..3 {
                                 let iy = (oy * 2 + ky) as isize - 1;
                                 let ix = (ox * 2 + kx) as isize - 1;
-                                if iy >= 0 && iy < 5 && ix >= 0 && ix < 4 {
-                                    s += w[((o * 2 + c) * 3 + ky) * 3 + kx] * x[(c * 5 + iy as usize) * 4 + ix as usize];
+                                if (0..5).contains(&iy) && (0..4).contains(&ix) {
+                                    s += w[((o * 2 + c) * 3 + ky) * 3 + kx]
+                                        * x[(c * 5 + iy as usize) * 4 + ix as usize];
                                 }
                             }
                         }

@@ -30,7 +30,10 @@ impl Linear {
         gain: f64,
         rng: &mut SmallRng,
     ) -> Self {
-        let w = store.add(&format!("{name}.W"), orthogonal_linear(d_in, d_out, gain, rng));
+        let w = store.add(
+            &format!("{name}.W"),
+            orthogonal_linear(d_in, d_out, gain, rng),
+        );
         let b = store.add(&format!("{name}.b"), Array::zeros(IxDyn(&[d_out])));
         Linear { w, b, d_in, d_out }
     }
@@ -75,14 +78,33 @@ impl Conv2d {
         gain: f64,
         rng: &mut SmallRng,
     ) -> Self {
-        let w = store.add(&format!("{name}.W"), orthogonal_array(&[c_out, c_in, k, k], gain, rng));
+        let w = store.add(
+            &format!("{name}.W"),
+            orthogonal_array(&[c_out, c_in, k, k], gain, rng),
+        );
         let b = store.add(&format!("{name}.b"), Array::zeros(IxDyn(&[c_out])));
-        Conv2d { w, b, c_in, c_out, k, stride, pad }
+        Conv2d {
+            w,
+            b,
+            c_in,
+            c_out,
+            k,
+            stride,
+            pad,
+        }
     }
 
     /// Geometry for an `h x w` input.
     pub fn geom(&self, h: usize, w: usize) -> ConvGeom {
-        ConvGeom { c: self.c_in, h, w, o: self.c_out, k: self.k, stride: self.stride, pad: self.pad }
+        ConvGeom {
+            c: self.c_in,
+            h,
+            w,
+            o: self.c_out,
+            k: self.k,
+            stride: self.stride,
+            pad: self.pad,
+        }
     }
 
     /// `x [B, C, H, W] -> [B, O, H', W']`.
@@ -92,7 +114,14 @@ impl Conv2d {
 
     /// One sample `x [C, h, w] -> out [O, h', w']`; `cols` is scratch of
     /// `geom(h, w).cols_len()` values.
-    pub fn infer<F: Scalar>(&self, store: &ParamStore<F>, g: &ConvGeom, x: &[F], cols: &mut [F], out: &mut [F]) {
+    pub fn infer<F: Scalar>(
+        &self,
+        store: &ParamStore<F>,
+        g: &ConvGeom,
+        x: &[F],
+        cols: &mut [F],
+        out: &mut [F],
+    ) {
         kernels::conv2d_single(g, x, store.slice(self.w), store.slice(self.b), cols, out);
     }
 }
@@ -165,7 +194,12 @@ impl Mlp {
     }
 
     /// One sample; `bufs` from [`Mlp::buffers`]. Returns the output slice (the last buffer).
-    pub fn infer<'a, F: Scalar>(&self, store: &ParamStore<F>, x: &[F], bufs: &'a mut [Vec<F>]) -> &'a [F] {
+    pub fn infer<'a, F: Scalar>(
+        &self,
+        store: &ParamStore<F>,
+        x: &[F],
+        bufs: &'a mut [Vec<F>],
+    ) -> &'a [F] {
         for (i, l) in self.layers.iter().enumerate() {
             let (done, rest) = bufs.split_at_mut(i);
             let input: &[F] = if i == 0 { x } else { &done[i - 1] };
@@ -177,6 +211,9 @@ impl Mlp {
 
     /// One zeroed buffer per layer output.
     pub fn buffers<F: Scalar>(&self) -> Vec<Vec<F>> {
-        self.layers.iter().map(|l| vec![F::zero(); l.d_out]).collect()
+        self.layers
+            .iter()
+            .map(|l| vec![F::zero(); l.d_out])
+            .collect()
     }
 }

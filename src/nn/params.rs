@@ -42,9 +42,17 @@ pub enum ParamsError {
     /// The same name twice in one file.
     Duplicate { name: String },
     /// The stored shape differs from the network's.
-    Shape { name: String, expected: Vec<usize>, found: Vec<usize> },
+    Shape {
+        name: String,
+        expected: Vec<usize>,
+        found: Vec<usize>,
+    },
     /// `data` does not hold `product(shape)` numbers.
-    DataLen { name: String, expected: usize, found: usize },
+    DataLen {
+        name: String,
+        expected: usize,
+        found: usize,
+    },
     /// A NaN or infinite value.
     NonFinite { name: String, index: usize },
     /// Reading or writing the file failed.
@@ -54,19 +62,40 @@ pub enum ParamsError {
 impl fmt::Display for ParamsError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            ParamsError::Json(m) => write!(f, "parameter file is not valid JSON of the schema: {m}"),
+            ParamsError::Json(m) => {
+                write!(f, "parameter file is not valid JSON of the schema: {m}")
+            }
             ParamsError::Format(m) => write!(f, "not a uavmec parameter file: {m}"),
             ParamsError::Missing { name } => write!(f, "tensor `{name}` is missing from the file"),
-            ParamsError::Extra { name } => write!(f, "tensor `{name}` in the file is not in the network"),
-            ParamsError::Duplicate { name } => write!(f, "tensor `{name}` appears twice"),
-            ParamsError::Shape { name, expected, found } => {
-                write!(f, "tensor `{name}` has shape {found:?}, expected {expected:?}")
+            ParamsError::Extra { name } => {
+                write!(f, "tensor `{name}` in the file is not in the network")
             }
-            ParamsError::DataLen { name, expected, found } => {
-                write!(f, "tensor `{name}` has {found} values, its shape needs {expected}")
+            ParamsError::Duplicate { name } => write!(f, "tensor `{name}` appears twice"),
+            ParamsError::Shape {
+                name,
+                expected,
+                found,
+            } => {
+                write!(
+                    f,
+                    "tensor `{name}` has shape {found:?}, expected {expected:?}"
+                )
+            }
+            ParamsError::DataLen {
+                name,
+                expected,
+                found,
+            } => {
+                write!(
+                    f,
+                    "tensor `{name}` has {found} values, its shape needs {expected}"
+                )
             }
             ParamsError::NonFinite { name, index } => {
-                write!(f, "tensor `{name}` has a non-finite value at flat index {index}")
+                write!(
+                    f,
+                    "tensor `{name}` has a non-finite value at flat index {index}"
+                )
             }
             ParamsError::Io(m) => write!(f, "parameter file I/O: {m}"),
         }
@@ -111,12 +140,19 @@ struct TensorIn {
 impl<F: Scalar> ParamStore<F> {
     /// An empty store.
     pub fn new() -> Self {
-        ParamStore { names: Vec::new(), arrays: Vec::new(), index: HashMap::new() }
+        ParamStore {
+            names: Vec::new(),
+            arrays: Vec::new(),
+            index: HashMap::new(),
+        }
     }
 
     /// Appends a tensor. Panics if `name` is already taken (a programming error).
     pub fn add(&mut self, name: &str, value: Array<F>) -> ParamId {
-        assert!(!self.index.contains_key(name), "parameter `{name}` added twice");
+        assert!(
+            !self.index.contains_key(name),
+            "parameter `{name}` added twice"
+        );
         let id = self.arrays.len();
         self.names.push(name.to_string());
         self.arrays.push(value);
@@ -151,7 +187,9 @@ impl<F: Scalar> ParamStore<F> {
 
     /// Contiguous data of tensor `id` (row-major). Stored arrays are always standard layout.
     pub fn slice(&self, id: ParamId) -> &[F] {
-        self.arrays[id].as_slice().expect("parameter arrays are contiguous")
+        self.arrays[id]
+            .as_slice()
+            .expect("parameter arrays are contiguous")
     }
 
     /// Name of tensor `id`.
@@ -186,20 +224,31 @@ impl<F: Scalar> ParamStore<F> {
 
     /// `(name, array)` pairs in order.
     pub fn iter(&self) -> impl Iterator<Item = (&str, &Array<F>)> {
-        self.names.iter().map(|s| s.as_str()).zip(self.arrays.iter())
+        self.names
+            .iter()
+            .map(|s| s.as_str())
+            .zip(self.arrays.iter())
     }
 
     /// True when `other` has the same names and shapes in the same order.
     pub fn same_layout<G: Scalar>(&self, other: &ParamStore<G>) -> bool {
         self.names == other.names
-            && self.arrays.iter().zip(&other.arrays).all(|(a, b)| a.shape() == b.shape())
+            && self
+                .arrays
+                .iter()
+                .zip(&other.arrays)
+                .all(|(a, b)| a.shape() == b.shape())
     }
 
     /// The same tensors converted to another float type (f32 <-> f64).
     pub fn cast<G: Scalar>(&self) -> ParamStore<G> {
         ParamStore {
             names: self.names.clone(),
-            arrays: self.arrays.iter().map(|a| a.mapv(|x| G::from_f64(x.to_f64()))).collect(),
+            arrays: self
+                .arrays
+                .iter()
+                .map(|a| a.mapv(|x| G::from_f64(x.to_f64())))
+                .collect(),
             index: self.index.clone(),
         }
     }
@@ -208,7 +257,11 @@ impl<F: Scalar> ParamStore<F> {
     pub fn zeros_like(&self) -> Self {
         ParamStore {
             names: self.names.clone(),
-            arrays: self.arrays.iter().map(|a| Array::zeros(a.raw_dim())).collect(),
+            arrays: self
+                .arrays
+                .iter()
+                .map(|a| Array::zeros(a.raw_dim()))
+                .collect(),
             index: self.index.clone(),
         }
     }
@@ -216,7 +269,10 @@ impl<F: Scalar> ParamStore<F> {
     /// `self += alpha * other`, elementwise over every tensor (gossip averaging).
     /// Panics if the layouts differ.
     pub fn axpy(&mut self, alpha: F, other: &Self) {
-        assert!(self.same_layout(other), "axpy on parameter stores of different layout");
+        assert!(
+            self.same_layout(other),
+            "axpy on parameter stores of different layout"
+        );
         for (a, b) in self.arrays.iter_mut().zip(&other.arrays) {
             a.zip_mut_with(b, |x, &y| *x += alpha * y);
         }
@@ -231,7 +287,10 @@ impl<F: Scalar> ParamStore<F> {
 
     /// Copies every value of `other` (same layout) into `self`.
     pub fn assign(&mut self, other: &Self) {
-        assert!(self.same_layout(other), "assign on parameter stores of different layout");
+        assert!(
+            self.same_layout(other),
+            "assign on parameter stores of different layout"
+        );
         for (a, b) in self.arrays.iter_mut().zip(&other.arrays) {
             a.assign(b);
         }
@@ -272,7 +331,11 @@ impl<F: Scalar> ParamStore<F> {
             dtype,
             tensors: self
                 .iter()
-                .map(|(name, a)| TensorOut { name, shape: a.shape(), data: a.iter().map(|&x| conv(x)).collect() })
+                .map(|(name, a)| TensorOut {
+                    name,
+                    shape: a.shape(),
+                    data: a.iter().map(|&x| conv(x)).collect(),
+                })
                 .collect(),
         };
         serde_json::to_string(&file).expect("serialising numbers cannot fail")
@@ -281,12 +344,19 @@ impl<F: Scalar> ParamStore<F> {
     /// A new store from JSON text, with whatever tensors the file holds
     /// (checks format, data length, finiteness, duplicate names).
     pub fn from_json(text: &str) -> Result<Self, ParamsError> {
-        let file: FileIn = serde_json::from_str(text).map_err(|e| ParamsError::Json(e.to_string()))?;
+        let file: FileIn =
+            serde_json::from_str(text).map_err(|e| ParamsError::Json(e.to_string()))?;
         if file.format != PARAMS_FORMAT {
-            return Err(ParamsError::Format(format!("format is `{}`, expected `{PARAMS_FORMAT}`", file.format)));
+            return Err(ParamsError::Format(format!(
+                "format is `{}`, expected `{PARAMS_FORMAT}`",
+                file.format
+            )));
         }
         if file.version != PARAMS_VERSION {
-            return Err(ParamsError::Format(format!("version {}, expected {PARAMS_VERSION}", file.version)));
+            return Err(ParamsError::Format(format!(
+                "version {}, expected {PARAMS_VERSION}",
+                file.version
+            )));
         }
         let mut store = ParamStore::new();
         for t in file.tensors {
@@ -295,10 +365,17 @@ impl<F: Scalar> ParamStore<F> {
             }
             let expected: usize = t.shape.iter().product();
             if t.data.len() != expected {
-                return Err(ParamsError::DataLen { name: t.name, expected, found: t.data.len() });
+                return Err(ParamsError::DataLen {
+                    name: t.name,
+                    expected,
+                    found: t.data.len(),
+                });
             }
             if let Some(index) = t.data.iter().position(|x| !x.is_finite()) {
-                return Err(ParamsError::NonFinite { name: t.name, index });
+                return Err(ParamsError::NonFinite {
+                    name: t.name,
+                    index,
+                });
             }
             let data: Vec<F> = t.data.iter().map(|&x| F::from_f64(x)).collect();
             let arr = Array::from_shape_vec(ndarray::IxDyn(&t.shape), data)
@@ -314,7 +391,11 @@ impl<F: Scalar> ParamStore<F> {
         let file = ParamStore::<F>::from_json(text)?;
         for (name, a) in self.iter() {
             match file.by_name(name) {
-                None => return Err(ParamsError::Missing { name: name.to_string() }),
+                None => {
+                    return Err(ParamsError::Missing {
+                        name: name.to_string(),
+                    })
+                }
                 Some(b) if b.shape() != a.shape() => {
                     return Err(ParamsError::Shape {
                         name: name.to_string(),
@@ -325,8 +406,14 @@ impl<F: Scalar> ParamStore<F> {
                 Some(_) => {}
             }
         }
-        if let Some(extra) = file.names.iter().find(|n| !self.index.contains_key(n.as_str())) {
-            return Err(ParamsError::Extra { name: extra.clone() });
+        if let Some(extra) = file
+            .names
+            .iter()
+            .find(|n| !self.index.contains_key(n.as_str()))
+        {
+            return Err(ParamsError::Extra {
+                name: extra.clone(),
+            });
         }
         for (i, name) in self.names.iter().enumerate() {
             self.arrays[i].assign(file.by_name(name).expect("checked above"));
@@ -336,13 +423,14 @@ impl<F: Scalar> ParamStore<F> {
 
     /// Writes [`Self::to_json`] to `path`.
     pub fn save(&self, path: &std::path::Path) -> Result<(), ParamsError> {
-        std::fs::write(path, self.to_json()).map_err(|e| ParamsError::Io(format!("{}: {e}", path.display())))
+        std::fs::write(path, self.to_json())
+            .map_err(|e| ParamsError::Io(format!("{}: {e}", path.display())))
     }
 
     /// Reads `path` into this store (see [`Self::load_json`]).
     pub fn load(&mut self, path: &std::path::Path) -> Result<(), ParamsError> {
-        let text =
-            std::fs::read_to_string(path).map_err(|e| ParamsError::Io(format!("{}: {e}", path.display())))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ParamsError::Io(format!("{}: {e}", path.display())))?;
         self.load_json(&text)
     }
 }
