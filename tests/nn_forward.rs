@@ -1,6 +1,8 @@
 //! Forward equalities: GAT direct == factored, tape path == inference path,
 //! masked neighbours get attention 0, sampling never picks a masked choice.
 
+#![allow(clippy::needless_range_loop)] // index loops read like the equations
+
 use ndarray::{ArrayD, IxDyn};
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};

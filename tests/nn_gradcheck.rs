@@ -1,6 +1,8 @@
 //! f64 finite-difference gradient checks of every nn layer, both heads, the
 //! GAT in both forms with masked neighbours, and the whole actor-critic PPO loss.
 
+#![allow(clippy::needless_range_loop)] // index loops read like the equations
+
 use ndarray::{ArrayD, IxDyn};
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};

@@ -1,6 +1,8 @@
 //! Parameter store: the SPEC §3 parameter count, JSON round trip, load errors
 //! that name the tensor, casting and the flat gossip helpers.
 
+#![allow(clippy::needless_range_loop)] // index loops read like the equations
+
 use ndarray::IxDyn;
 use uavmec::nn::{ActorCritic, ActorCriticConfig, ParamStore, ParamsError};
 use uavmec::tensor::Array;

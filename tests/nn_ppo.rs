@@ -1,5 +1,7 @@
 //! PPO update: determinism, thread-count independence, clipping, learning.
 
+#![allow(clippy::needless_range_loop)] // index loops read like the equations
+
 use rand::rngs::SmallRng;
 use rand::SeedableRng;
 use uavmec::algo::bench::{synthetic_buffer, update_all, AgentLearner};
