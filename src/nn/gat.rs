@@ -41,7 +41,7 @@ pub struct GatLayer {
     pub width: usize,
 }
 
-/// Precomputed `wa [d_in, heads]`, `wa[:,k] = W^k a^k`, for factored inference
+/// Precomputed `wa [heads, d_in]`, `wa[k,:] = W^k a^k`, for factored inference
 /// with frozen weights (recompute after every update: [`GatLayer::precompute`]).
 #[derive(Clone, Debug)]
 pub struct GatPre<F> {
@@ -207,10 +207,9 @@ impl GatLayer {
                     if !kept(j) {
                         continue;
                     }
-                    let row = &mut alpha[j * h..(j + 1) * h];
-                    row.fill(F::zero());
-                    for (i, &xi) in node(j).iter().enumerate() {
-                        axpy(xi, &wa[i * h..(i + 1) * h], row);
+                    let xj = node(j);
+                    for kk in 0..h {
+                        alpha[j * h + kk] = dot(xj, &wa[kk * d..(kk + 1) * d]);
                     }
                 }
             }
@@ -223,9 +222,7 @@ impl GatLayer {
                     }
                     let hj = &mut s.buf[j * hc..(j + 1) * hc];
                     hj.fill(F::zero());
-                    for (i, &xi) in node(j).iter().enumerate() {
-                        axpy(xi, &w[i * hc..(i + 1) * hc], hj);
-                    }
+                    kernels::gemv_acc(node(j), w, hc, 0, hj);
                     for kk in 0..h {
                         alpha[j * h + kk] =
                             dot(&hj[kk * c..(kk + 1) * c], &a[kk * c..(kk + 1) * c]);
@@ -270,13 +267,10 @@ impl GatLayer {
                 }
                 // out = (1/H) Σ_k W^kᵀ xa_k ; W^k is columns k*C.. of W [d, H*C]
                 for kk in 0..h {
-                    for i in 0..d {
-                        let v = xa[kk * d + i];
-                        if v != F::zero() {
-                            let row = &w[i * h * c + kk * c..i * h * c + (kk + 1) * c];
-                            axpy(v * inv_h, row, &mut out[..c]);
-                        }
-                    }
+                    kernels::gemv_acc(&xa[kk * d..(kk + 1) * d], w, h * c, kk * c, &mut out[..c]);
+                }
+                for o in &mut out[..c] {
+                    *o *= inv_h;
                 }
             }
             GatForm::Direct => {

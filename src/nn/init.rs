@@ -28,7 +28,8 @@ pub fn normal_array<F: Scalar>(shape: &[usize], std: f64, rng: &mut SmallRng) ->
 /// orthonormal columns (rows >= cols); `Q` is the QR factor of a Gaussian matrix
 /// with `diag(R) > 0`, the distribution `torch.nn.init.orthogonal_` draws from.
 pub fn orthogonal(rows: usize, cols: usize, gain: f64, rng: &mut SmallRng) -> Array2<f64> {
-    // Work on the tall orientation [n, m], n >= m: orthonormalise the m columns.
+    // Tall orientation [n, m], n >= m; its m columns are kept as the rows of
+    // `v [m, n]` (contiguous) while they are orthonormalised.
     let (n, m) = if rows >= cols {
         (rows, cols)
     } else {
@@ -36,41 +37,45 @@ pub fn orthogonal(rows: usize, cols: usize, gain: f64, rng: &mut SmallRng) -> Ar
     };
     let mut a = Array2::<f64>::zeros((n, m));
     a.mapv_inplace(|_| normal(rng));
-    gram_schmidt_columns(&mut a);
+    let mut v = a.t().as_standard_layout().into_owned();
+    gram_schmidt_rows(&mut v);
     let q = if rows >= cols {
-        a
+        v.reversed_axes().as_standard_layout().into_owned()
     } else {
-        a.reversed_axes().as_standard_layout().to_owned()
+        v
     };
     q * gain
 }
 
-/// Orthonormalises the columns of `a [n, m]` (n >= m) in place by modified
-/// Gram–Schmidt, run twice for accuracy. Each column keeps a positive component
-/// along its original direction, i.e. `diag(R) > 0`.
-pub fn gram_schmidt_columns(a: &mut Array2<f64>) {
-    let (n, m) = a.dim();
+/// Orthonormalises the rows of `v [m, n]` (m <= n) in place by modified
+/// Gram–Schmidt, run twice for accuracy. Each row keeps a positive component
+/// along its original direction, i.e. `diag(R) > 0` of the QR of `vᵀ`.
+pub fn gram_schmidt_rows(v: &mut Array2<f64>) {
+    let (m, n) = v.dim();
     assert!(
-        n >= m,
-        "Gram-Schmidt needs at least as many rows as columns"
+        m <= n,
+        "Gram-Schmidt needs at most as many vectors as dimensions"
     );
+    let data = v.as_slice_mut().expect("standard layout");
     for j in 0..m {
+        let (done, rest) = data.split_at_mut(j * n);
+        let vj = &mut rest[..n];
         for _pass in 0..2 {
             for i in 0..j {
-                let dot: f64 = (0..n).map(|r| a[[r, i]] * a[[r, j]]).sum();
-                for r in 0..n {
-                    let v = a[[r, i]];
-                    a[[r, j]] -= dot * v;
+                let vi = &done[i * n..(i + 1) * n];
+                let dot: f64 = vi.iter().zip(vj.iter()).map(|(a, b)| a * b).sum();
+                for (x, &y) in vj.iter_mut().zip(vi) {
+                    *x -= dot * y;
                 }
             }
         }
-        let norm: f64 = (0..n).map(|r| a[[r, j]] * a[[r, j]]).sum::<f64>().sqrt();
+        let norm = vj.iter().map(|x| x * x).sum::<f64>().sqrt();
         assert!(
             norm > 1e-12,
             "Gaussian matrix is rank deficient (probability 0)"
         );
-        for r in 0..n {
-            a[[r, j]] /= norm;
+        for x in vj.iter_mut() {
+            *x /= norm;
         }
     }
 }

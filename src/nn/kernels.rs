@@ -10,11 +10,58 @@ pub fn linear_vec<F: Scalar>(x: &[F], w: &[F], b: &[F], out: &mut [F]) {
     debug_assert_eq!(w.len(), x.len() * n);
     debug_assert_eq!(b.len(), n);
     out.copy_from_slice(b);
-    for (i, &xi) in x.iter().enumerate() {
-        if xi != F::zero() {
-            axpy(xi, &w[i * n..(i + 1) * n], out);
+    gemv_acc(x, w, n, 0, out);
+}
+
+/// `out[j] += sum_i x[i] * w[i*rs + off + j]` for `j < out.len()`: a row-major
+/// matrix-vector product over columns `off..off+n` of `w` (row stride `rs`).
+/// Register-blocked: 32, 16, 8 columns at a time, accumulators held across rows.
+#[inline]
+pub fn gemv_acc<F: Scalar>(x: &[F], w: &[F], rs: usize, off: usize, out: &mut [F]) {
+    let n = out.len();
+    if x.is_empty() || n == 0 {
+        return;
+    }
+    assert!(
+        (x.len() - 1) * rs + off + n <= w.len(),
+        "gemv_acc: matrix too small"
+    );
+    let mut j = 0;
+    while j + 32 <= n {
+        gemv_block::<F, 32>(x, w, rs, off + j, &mut out[j..j + 32]);
+        j += 32;
+    }
+    if j + 16 <= n {
+        gemv_block::<F, 16>(x, w, rs, off + j, &mut out[j..j + 16]);
+        j += 16;
+    }
+    if j + 8 <= n {
+        gemv_block::<F, 8>(x, w, rs, off + j, &mut out[j..j + 8]);
+        j += 8;
+    }
+    if j < n {
+        for (i, &xi) in x.iter().enumerate() {
+            let row = &w[i * rs + off + j..i * rs + off + n];
+            for (o, &r) in out[j..].iter_mut().zip(row) {
+                *o += xi * r;
+            }
         }
     }
+}
+
+#[inline(always)]
+fn gemv_block<F: Scalar, const BL: usize>(x: &[F], w: &[F], rs: usize, col: usize, out: &mut [F]) {
+    let mut acc = [F::zero(); BL];
+    acc.copy_from_slice(&out[..BL]);
+    for (i, &xi) in x.iter().enumerate() {
+        let row: &[F; BL] = w[i * rs + col..i * rs + col + BL]
+            .try_into()
+            .expect("block");
+        for l in 0..BL {
+            acc[l] += xi * row[l];
+        }
+    }
+    out[..BL].copy_from_slice(&acc);
 }
 
 /// `y += alpha * x` (same length).
@@ -125,10 +172,7 @@ pub fn conv2d_single<F: Scalar>(
     for o in 0..g.o {
         let orow = &mut out[o * p_len..(o + 1) * p_len];
         orow.fill(bias[o]);
-        for q in 0..q_len {
-            let wq = weight[o * q_len + q];
-            axpy(wq, &cols[q * p_len..(q + 1) * p_len], orow);
-        }
+        gemv_acc(&weight[o * q_len..(o + 1) * q_len], cols, p_len, 0, orow);
     }
 }
 
