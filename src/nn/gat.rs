@@ -152,7 +152,7 @@ impl GatLayer {
         let mut wa = vec![F::zero(); d * h];
         for i in 0..d {
             for k in 0..h {
-                wa[i * h + k] = dot(
+                wa[k * d + i] = dot(
                     &w[i * h * c + k * c..i * h * c + (k + 1) * c],
                     &a[k * c..(k + 1) * c],
                 );
