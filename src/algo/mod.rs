@@ -1,11 +1,15 @@
-//! Learners and the plain-number pieces they share.
+//! Learners joining `nn` and `env`, and the plain-number pieces they share.
 //!
-//! - [`gae`]: generalised advantage estimation (PPO, EPS-PPO);
 //! - [`learner`]: the [`learner::Learner`] trait the training loop drives;
+//! - [`ppo`]: the clipped PPO loss and one agent's PPO update (SPEC §4);
+//! - [`gae`]: generalised advantage estimation (PPO, EPS-PPO);
 //! - [`gossip`]: parameter averaging across UAVs (Algorithm 1, SPEC §4);
-//! - [`real`]: the small float trait both are generic over (f32 / f64).
+//! - [`real`]: the small float trait GAE and gossip are generic over (f32 / f64);
+//! - [`bench`]: network, rollout and PPO-update benchmarks (`uavmec bench`).
 
+pub mod bench;
 pub mod gae;
-pub mod learner;
 pub mod gossip;
+pub mod learner;
+pub mod ppo;
 pub mod real;
