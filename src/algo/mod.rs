@@ -5,11 +5,17 @@
 //! - [`gae`]: generalised advantage estimation (PPO, EPS-PPO);
 //! - [`gossip`]: parameter averaging across UAVs (Algorithm 1, SPEC §4);
 //! - [`real`]: the small float trait GAE and gossip are generic over (f32 / f64);
+//! - [`mappo`], [`maddpg`], [`replay`], [`ctde`]: the centralised-critic baselines
+//!   (MAPPO; MADDPG with its replay buffer) and their shared pieces (SPEC §4);
 //! - [`bench`]: network, rollout and PPO-update benchmarks (`uavmec bench`).
 
 pub mod bench;
+pub mod ctde;
 pub mod gae;
 pub mod gossip;
 pub mod learner;
+pub mod maddpg;
+pub mod mappo;
 pub mod ppo;
 pub mod real;
+pub mod replay;

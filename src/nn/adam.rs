@@ -59,6 +59,27 @@ impl<F: Scalar> Adam<F> {
         self.t
     }
 
+    /// The moments `(m, v)` (one array per parameter tensor, store order) and the
+    /// step count, for checkpoints.
+    pub fn state(&self) -> (&[Array<F>], &[Array<F>], u64) {
+        (&self.m, &self.v, self.t)
+    }
+
+    /// Restores what [`Adam::state`] returned; every array must have the shape
+    /// of the current moment it replaces.
+    pub fn set_state(&mut self, m: Vec<Array<F>>, v: Vec<Array<F>>, t: u64) -> Result<(), String> {
+        let fits = |new: &[Array<F>], old: &[Array<F>]| {
+            new.len() == old.len() && new.iter().zip(old).all(|(a, b)| a.shape() == b.shape())
+        };
+        if !fits(&m, &self.m) || !fits(&v, &self.v) {
+            return Err("Adam state does not match the parameter layout".into());
+        }
+        self.m = m;
+        self.v = v;
+        self.t = t;
+        Ok(())
+    }
+
     /// Resets the moments and the step count.
     pub fn reset(&mut self) {
         for a in self.m.iter_mut().chain(self.v.iter_mut()) {

@@ -1,0 +1,1082 @@
+//! MADDPG (Lowe et al. 2017) as openai/maddpg implements it, on the UAV-MEC env
+//! (SPEC §4 baseline): one deterministic actor per UAV on its local observation,
+//! one centralised critic per UAV on the global state and every UAV's action,
+//! a shared replay buffer ([`super::replay`]), target networks with soft update.
+//!
+//! Action of UAV m (width `A = 2 + (U_max + 1)`): out = μ_m(o_m) `[2 + n_cat]`
+//! (64-64 ReLU MLP), move = tanh(out[..2] + σ·ε), ε ~ N(0, I) (σ = `move_noise_std`;
+//! ε = 0 when not exploring), user choice = straight-through Gumbel-softmax:
+//! forward the one-hot of argmax over allowed k of (logits_k + g_k)/τ_g,
+//! g ~ Gumbel(0, 1), backward the gradient of the masked softmax
+//! (`y = (y_soft − detach(y_soft)) + y_hard`).
+//!
+//! Critic m: Q_m(s, a_1..a_M), input `[4M + 3N + M·A]` → 64 → 64 ReLU → 1.
+//! Losses (openai/maddpg `q_train`, `p_train`):
+//! - critic: mean((Q_m(s, a) − y)²), y = r_m + γ(1 − d)·Q'_m(s', a'), a'_j = μ'_j(o'_j) sampled;
+//! - actor: −mean(Q_m(s, a_1..μ_m(o_m)..a_M)) + `actor_reg`·mean(out²), the
+//!   others' actions as stored.
+//!
+//! Hyper-parameter sources: `docs/ALGORITHMS_CTDE.md`.
+
+use super::ctde::{self, stream};
+use super::learner::{Learner, TrainError, UpdateStats};
+use super::replay::{ReplayBatch, ReplayBuffer, ReplayLayout, SlotRef};
+use crate::env::physics::derive_seed;
+use crate::env::{Action, Env, EnvConfig, StepOutcome};
+use crate::nn::{clip_grad_norm, collect_grads, init::normal, Activation, Adam, AdamConfig};
+use crate::nn::{Linear, Mlp, ParamStore};
+use crate::tensor::{Array, Scalar, Tape, Var};
+use ndarray::{concatenate, s, Array2, ArrayD, Axis, IxDyn};
+use rand::rngs::SmallRng;
+use rand::Rng;
+use std::path::Path;
+use std::time::Instant;
+
+/// Every MADDPG hyper-parameter once, with its default and its source.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MaddpgConfig {
+    /// Adam step size of actors and critics (openai/maddpg train.py `--lr` 1e-2).
+    pub lr: f64,
+    /// Adam ε (TensorFlow `AdamOptimizer` default 1e-8, used by openai/maddpg).
+    pub adam_eps: f64,
+    /// Discount γ (Table II: 0.99; openai/maddpg's default is 0.95).
+    pub gamma: f64,
+    /// Minibatch size (train.py `--batch-size` 1024).
+    pub batch_size: usize,
+    /// Hidden width of actor and critic MLPs, two ReLU layers (train.py `--num-units` 64).
+    pub num_units: usize,
+    /// Soft-update rate τ: θ' ← τθ + (1−τ)θ' (maddpg.py `make_update_exp`: polyak = 1 − 1e-2).
+    pub tau: f64,
+    /// Global grad-norm clip of each optimiser step (maddpg.py `grad_norm_clipping=0.5`).
+    pub max_grad_norm: f64,
+    /// Env steps (slots) between updates (maddpg.py: update when `t % 100 == 0`).
+    pub update_every: usize,
+    /// Replay capacity in slots (maddpg.py `ReplayBuffer(1e6)`).
+    pub buffer_capacity: usize,
+    /// Slots stored before the first update. openai/maddpg waits for
+    /// `batch_size · max_episode_len` = 25 600 transitions (25-step episodes);
+    /// that would be 36 % of a 900 × 80-slot run, so ours waits for one batch (1024).
+    pub learning_starts: usize,
+    /// Weight of `mean(out²)` in the actor loss (maddpg.py `p_reg * 1e-3`).
+    pub actor_reg: f64,
+    /// Gumbel-softmax temperature τ_g (openai/maddpg: 1, `softmax(logits − log(−log u))`).
+    pub gumbel_temperature: f64,
+    /// σ of the Gaussian noise added to the pre-tanh move when exploring, in the
+    /// target actions and in the actor loss (openai/maddpg samples its
+    /// DiagGaussian there; its `p_reg` pulls log-std to 0, i.e. σ = 1).
+    pub move_noise_std: f64,
+    /// Write the replay buffer into checkpoints (resumed run = uninterrupted run).
+    pub checkpoint_replay: bool,
+}
+
+impl Default for MaddpgConfig {
+    fn default() -> Self {
+        MaddpgConfig {
+            lr: 1e-2,
+            adam_eps: 1e-8,
+            gamma: 0.99,
+            batch_size: 1024,
+            num_units: 64,
+            tau: 0.01,
+            max_grad_norm: 0.5,
+            update_every: 100,
+            buffer_capacity: 1_000_000,
+            learning_starts: 1024,
+            actor_reg: 1e-3,
+            gumbel_temperature: 1.0,
+            move_noise_std: 1.0,
+            checkpoint_replay: true,
+        }
+    }
+}
+
+fn range_f(field: &str, v: f64, lo: f64, hi: f64, lo_open: bool) -> Result<(), String> {
+    let ok = v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && v <= hi;
+    if ok {
+        Ok(())
+    } else {
+        let l = if lo_open { "(" } else { "[" };
+        Err(format!("maddpg.{field} must be in {l}{lo}, {hi}], got {v}"))
+    }
+}
+
+fn range_u(field: &str, v: usize, lo: usize, hi: usize) -> Result<(), String> {
+    if (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(format!(
+            "maddpg.{field} must be an integer in {lo}..={hi}, got {v}"
+        ))
+    }
+}
+
+impl MaddpgConfig {
+    /// Checks every field; the error names the field and its allowed range.
+    pub fn validate(&self) -> Result<(), String> {
+        range_f("lr", self.lr, 0.0, 10.0, true)?;
+        range_f("adam_eps", self.adam_eps, 0.0, 1.0, true)?;
+        range_f("gamma", self.gamma, 0.0, 1.0, false)?;
+        range_u("batch_size", self.batch_size, 1, 1 << 20)?;
+        range_u("num_units", self.num_units, 1, 4096)?;
+        range_f("tau", self.tau, 0.0, 1.0, true)?;
+        range_f("max_grad_norm", self.max_grad_norm, 0.0, 1e9, true)?;
+        range_u("update_every", self.update_every, 1, 1 << 30)?;
+        range_u("buffer_capacity", self.buffer_capacity, 2, 100_000_000)?;
+        range_u("learning_starts", self.learning_starts, 1, 100_000_000)?;
+        range_f("actor_reg", self.actor_reg, 0.0, 1e6, false)?;
+        range_f(
+            "gumbel_temperature",
+            self.gumbel_temperature,
+            0.0,
+            1e6,
+            true,
+        )?;
+        range_f("move_noise_std", self.move_noise_std, 0.0, 1e3, false)?;
+        Ok(())
+    }
+
+    fn adam(&self) -> AdamConfig {
+        AdamConfig {
+            lr: self.lr,
+            eps: self.adam_eps,
+            ..AdamConfig::default()
+        }
+    }
+}
+
+// ------------------------------------------------------------------ networks
+
+/// Actor μ_m: `obs [B, n_feat + map_len]` → 64 → 64 ReLU → `out [B, n_move + n_cat]`
+/// (pre-tanh move, then user logits). Glorot init as TF's `fully_connected`.
+#[derive(Clone, Debug)]
+pub struct MaddpgActor {
+    pub mlp: Mlp,
+    pub out: Linear,
+    pub n_move: usize,
+    pub n_cat: usize,
+}
+
+impl MaddpgActor {
+    /// Adds `actor.fc1`, `actor.fc2`, `actor.out` to `store`.
+    pub fn new<F: Scalar>(
+        store: &mut ParamStore<F>,
+        obs_dim: usize,
+        hidden: usize,
+        n_move: usize,
+        n_cat: usize,
+        rng: &mut SmallRng,
+    ) -> Self {
+        let l1 = ctde::glorot_linear(store, "actor.fc1", obs_dim, hidden, rng);
+        let l2 = ctde::glorot_linear(store, "actor.fc2", hidden, hidden, rng);
+        let out = ctde::glorot_linear(store, "actor.out", hidden, n_move + n_cat, rng);
+        MaddpgActor {
+            mlp: Mlp {
+                layers: vec![l1, l2],
+                act: Activation::Relu,
+            },
+            out,
+            n_move,
+            n_cat,
+        }
+    }
+
+    /// `obs [B, O]` → raw outputs `[B, n_move + n_cat]`.
+    pub fn forward_tape<F: Scalar>(&self, tape: &mut Tape<F>, vars: &[Var], obs: Var) -> Var {
+        let h = self.mlp.forward_tape(tape, vars, obs);
+        self.out.forward_tape(tape, vars, h)
+    }
+
+    /// One sample: `obs [O]` → `out [n_move + n_cat]`; `bufs` from `self.mlp.buffers()`.
+    pub fn infer<F: Scalar>(
+        &self,
+        store: &ParamStore<F>,
+        obs: &[F],
+        bufs: &mut [Vec<F>],
+        out: &mut [F],
+    ) {
+        let h = self.mlp.infer(store, obs, bufs);
+        self.out.infer(store, h, out);
+    }
+}
+
+/// Critic Q_m: `[B, state_dim + M·A]` → 64 → 64 ReLU → `[B]`.
+#[derive(Clone, Debug)]
+pub struct MaddpgCritic {
+    pub mlp: Mlp,
+    pub q: Linear,
+}
+
+impl MaddpgCritic {
+    /// Adds `critic.fc1`, `critic.fc2`, `critic.q` to `store`.
+    pub fn new<F: Scalar>(
+        store: &mut ParamStore<F>,
+        in_dim: usize,
+        hidden: usize,
+        rng: &mut SmallRng,
+    ) -> Self {
+        let l1 = ctde::glorot_linear(store, "critic.fc1", in_dim, hidden, rng);
+        let l2 = ctde::glorot_linear(store, "critic.fc2", hidden, hidden, rng);
+        let q = ctde::glorot_linear(store, "critic.q", hidden, 1, rng);
+        MaddpgCritic {
+            mlp: Mlp {
+                layers: vec![l1, l2],
+                act: Activation::Relu,
+            },
+            q,
+        }
+    }
+
+    /// `x [B, in]` → `Q [B]`.
+    pub fn forward_tape<F: Scalar>(&self, tape: &mut Tape<F>, vars: &[Var], x: Var) -> Var {
+        let b = tape.shape(x)[0];
+        let h = self.mlp.forward_tape(tape, vars, x);
+        let q = self.q.forward_tape(tape, vars, h);
+        tape.reshape(q, &[b])
+    }
+}
+
+/// Exploration noise of a batch: `move_eps [B, n_move]` ~ N(0, 1) (scaled by σ
+/// where used), `gumbel [B, n_cat]` ~ Gumbel(0, 1).
+#[derive(Clone, Debug)]
+pub struct ActorNoise<F: Scalar> {
+    pub move_eps: Array<F>,
+    pub gumbel: Array<F>,
+}
+
+/// A Gumbel(0, 1) draw `−ln(−ln u)`, u ∈ (0, 1).
+pub fn gumbel(rng: &mut SmallRng) -> f64 {
+    let u: f64 = rng.random::<f64>().max(f64::MIN_POSITIVE);
+    -(-u.ln()).ln()
+}
+
+impl<F: Scalar> ActorNoise<F> {
+    /// Draws `b` rows: all move normals first (row-major), then all Gumbels.
+    pub fn draw(b: usize, n_move: usize, n_cat: usize, rng: &mut SmallRng) -> Self {
+        let mv: Vec<F> = (0..b * n_move).map(|_| F::from_f64(normal(rng))).collect();
+        let g: Vec<F> = (0..b * n_cat).map(|_| F::from_f64(gumbel(rng))).collect();
+        ActorNoise {
+            move_eps: Array::from_shape_vec(IxDyn(&[b, n_move]), mv).expect("shape"),
+            gumbel: Array::from_shape_vec(IxDyn(&[b, n_cat]), g).expect("shape"),
+        }
+    }
+}
+
+/// One row's action from raw actor outputs `out [n_move + n_cat]`:
+/// `move = tanh(pre + σ ε)` into `mv [n_move]`; returns the allowed choice
+/// maximising `logits + g` (ε, g = 0 when `None`). Panics if nothing is allowed.
+pub fn row_action<F: Scalar>(
+    out: &[F],
+    mask: &[bool],
+    eps: Option<&[F]>,
+    gumbel: Option<&[F]>,
+    sigma: f64,
+    mv: &mut [F],
+) -> usize {
+    let n_move = mv.len();
+    let sigma = F::from_f64(sigma);
+    for d in 0..n_move {
+        let e = eps.map_or(F::zero(), |e| e[d]);
+        mv[d] = (out[d] + sigma * e).tanh();
+    }
+    let mut best = usize::MAX;
+    let mut best_v = F::NEG_INF;
+    for (k, &allowed) in mask.iter().enumerate() {
+        if allowed {
+            let v = out[n_move + k] + gumbel.map_or(F::zero(), |g| g[k]);
+            if best == usize::MAX || v > best_v {
+                best = k;
+                best_v = v;
+            }
+        }
+    }
+    assert!(best != usize::MAX, "no allowed choice");
+    best
+}
+
+/// Joint-action block of a batch from raw outputs `out [B, n_move + n_cat]`:
+/// `[B, n_move + n_cat]` = move, one-hot choice (the straight-through forward value).
+pub fn batch_actions<F: Scalar>(
+    out: &Array<F>,
+    mask: &ArrayD<bool>,
+    noise: Option<&ActorNoise<F>>,
+    n_move: usize,
+    sigma: f64,
+) -> Array2<F> {
+    let b = out.shape()[0];
+    let w = out.shape()[1];
+    let n_cat = w - n_move;
+    let out = out.as_slice().expect("standard layout");
+    let mask = mask.as_slice().expect("standard layout");
+    let mut res = Array2::<F>::zeros((b, w));
+    for r in 0..b {
+        let row = res.row_mut(r).into_slice().expect("row");
+        let (mv, oh) = row.split_at_mut(n_move);
+        let eps = noise.map(|n| &n.move_eps.as_slice().expect("std")[r * n_move..(r + 1) * n_move]);
+        let g = noise.map(|n| &n.gumbel.as_slice().expect("std")[r * n_cat..(r + 1) * n_cat]);
+        let c = row_action(
+            &out[r * w..(r + 1) * w],
+            &mask[r * n_cat..(r + 1) * n_cat],
+            eps,
+            g,
+            sigma,
+            mv,
+        );
+        oh[c] = F::one();
+    }
+    res
+}
+
+/// Straight-through Gumbel-softmax on the tape: `logits [B, n_cat]`, `gumbel
+/// [B, n_cat]` (or none), `mask [B, n_cat]` → `[B, n_cat]` whose value is the
+/// one-hot of argmax over allowed k of `(logits + g)/τ` and whose gradient is
+/// that of `softmax((logits + g)/τ)` masked: `(y_soft − detach(y_soft)) + y_hard`.
+pub fn straight_through_gumbel_tape<F: Scalar>(
+    tape: &mut Tape<F>,
+    logits: Var,
+    gumbel: Option<&Array<F>>,
+    mask: &ArrayD<bool>,
+    temperature: f64,
+) -> Var {
+    let z = match gumbel {
+        Some(g) => {
+            let g = tape.constant(g.clone());
+            tape.add(logits, g)
+        }
+        None => logits,
+    };
+    let z = tape.mul_scalar(z, F::from_f64(1.0 / temperature));
+    let soft = tape.softmax(z, 1, Some(mask));
+    let zv = tape.value(z);
+    let (b, n) = (zv.shape()[0], zv.shape()[1]);
+    let mut hard = Array::<F>::zeros(IxDyn(&[b, n]));
+    for r in 0..b {
+        let mut best = usize::MAX;
+        for k in 0..n {
+            if mask[[r, k]] && (best == usize::MAX || zv[[r, k]] > zv[[r, best]]) {
+                best = k;
+            }
+        }
+        assert!(best != usize::MAX, "no allowed choice in row {r}");
+        hard[[r, best]] = F::one();
+    }
+    let hard = tape.constant(hard);
+    let det = tape.detach(soft);
+    let zero_val = tape.sub(soft, det);
+    tape.add(zero_val, hard)
+}
+
+/// The actor's action on the tape: `out [B, n_move + n_cat]` → `[B, A]` =
+/// tanh(pre + σ ε) ‖ straight-through Gumbel-softmax of the logits.
+pub fn actor_action_tape<F: Scalar>(
+    tape: &mut Tape<F>,
+    out: Var,
+    mask: &ArrayD<bool>,
+    noise: Option<&ActorNoise<F>>,
+    n_move: usize,
+    sigma: f64,
+    temperature: f64,
+) -> Var {
+    let w = tape.shape(out)[1];
+    let pre = tape.slice_axis(out, 1, 0, n_move);
+    let logits = tape.slice_axis(out, 1, n_move, w);
+    let pre = match noise {
+        Some(n) => {
+            let e = tape.constant(n.move_eps.mapv(|x| x * F::from_f64(sigma)));
+            tape.add(pre, e)
+        }
+        None => pre,
+    };
+    let mv = tape.tanh(pre);
+    let oh =
+        straight_through_gumbel_tape(tape, logits, noise.map(|n| &n.gumbel), mask, temperature);
+    tape.concat(&[mv, oh], 1)
+}
+
+/// TD target `y = r + γ(1 − d)·q_next` `[B]` (openai/maddpg `target_q`).
+pub fn td_target<F: Scalar>(rewards: &[F], done: &[bool], q_next: &[F], gamma: f64) -> Array<F> {
+    let y: Vec<F> = rewards
+        .iter()
+        .zip(done)
+        .zip(q_next)
+        .map(|((&r, &d), &q)| if d { r } else { r + F::from_f64(gamma) * q })
+        .collect();
+    Array::from_shape_vec(IxDyn(&[y.len()]), y).expect("shape")
+}
+
+/// Critic loss `mean((Q(x) − y)²)`: `x [B, state_dim + M·A]` and `y [B]` are constants.
+pub fn critic_loss_tape<F: Scalar>(
+    tape: &mut Tape<F>,
+    critic: &MaddpgCritic,
+    vars: &[Var],
+    x: Array<F>,
+    y: Array<F>,
+) -> Var {
+    let x = tape.constant(x);
+    let y = tape.constant(y);
+    let q = critic.forward_tape(tape, vars, x);
+    let d = tape.sub(q, y);
+    let d2 = tape.square(d);
+    tape.mean_all(d2)
+}
+
+/// Inputs of agent m's actor loss (all `[B, ·]`).
+#[derive(Clone, Debug)]
+pub struct ActorLossInputs<F: Scalar> {
+    /// Own observation `[B, O]`.
+    pub obs: Array<F>,
+    /// Own action mask `[B, n_cat]`.
+    pub mask: ArrayD<bool>,
+    /// Global state `[B, D]`.
+    pub state: Array<F>,
+    /// Stored joint action `[B, M·A]` (agent m's block is replaced by μ_m(o_m)).
+    pub actions: Array<F>,
+    /// Agent index m.
+    pub agent: usize,
+    /// Noise of μ_m's sample (none = noise-free).
+    pub noise: Option<ActorNoise<F>>,
+}
+
+/// Actor loss of agent m: `−mean(Q_m(s, a_1..μ_m(o_m)..a_M)) + reg·mean(out²)`.
+/// `actor_vars` are agent m's actor leaves; `critic_vars` should be constants
+/// ([`ctde::params_as_constants`]) so only the actor gets gradients.
+/// Returns `(loss, −mean(Q))`.
+#[allow(clippy::too_many_arguments)]
+pub fn actor_loss_tape<F: Scalar>(
+    tape: &mut Tape<F>,
+    actor: &MaddpgActor,
+    actor_vars: &[Var],
+    critic: &MaddpgCritic,
+    critic_vars: &[Var],
+    inp: ActorLossInputs<F>,
+    cfg: &MaddpgConfig,
+) -> (Var, Var) {
+    let ActorLossInputs {
+        obs,
+        mask,
+        state,
+        actions,
+        agent,
+        noise,
+    } = inp;
+    let a_dim = actor.n_move + actor.n_cat;
+    let obs = tape.constant(obs);
+    let out = actor.forward_tape(tape, actor_vars, obs);
+    let a = actor_action_tape(
+        tape,
+        out,
+        &mask,
+        noise.as_ref(),
+        actor.n_move,
+        cfg.move_noise_std,
+        cfg.gumbel_temperature,
+    );
+    let total = actions.shape()[1];
+    let mut parts = vec![tape.constant(state)];
+    let acts = actions
+        .into_dimensionality::<ndarray::Ix2>()
+        .expect("[B, M·A]");
+    if agent > 0 {
+        let before = acts.slice(s![.., ..agent * a_dim]).to_owned().into_dyn();
+        parts.push(tape.constant(before));
+    }
+    parts.push(a);
+    if (agent + 1) * a_dim < total {
+        let after = acts
+            .slice(s![.., (agent + 1) * a_dim..])
+            .to_owned()
+            .into_dyn();
+        parts.push(tape.constant(after));
+    }
+    let x = tape.concat(&parts, 1);
+    let q = critic.forward_tape(tape, critic_vars, x);
+    let mq = tape.mean_all(q);
+    let pg = tape.neg(mq);
+    let sq = tape.square(out);
+    let reg = tape.mean_all(sq);
+    let reg = tape.mul_scalar(reg, F::from_f64(cfg.actor_reg));
+    (tape.add(pg, reg), pg)
+}
+
+// ------------------------------------------------------------------ learner
+
+/// One UAV's trained networks and optimisers.
+#[derive(Clone, Debug)]
+struct Online {
+    actor: ParamStore<f32>,
+    critic: ParamStore<f32>,
+    actor_adam: Adam<f32>,
+    critic_adam: Adam<f32>,
+}
+
+/// One UAV's target networks.
+#[derive(Clone, Debug)]
+struct Target {
+    actor: ParamStore<f32>,
+    critic: ParamStore<f32>,
+}
+
+/// What one agent's update measured.
+#[derive(Clone, Copy, Debug, Default)]
+struct AgentLoss {
+    critic: f64,
+    actor: f64,
+}
+
+/// Checkpoint counters (`maddpg_state.json`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MaddpgState {
+    format: String,
+    steps: u64,
+    updates: u64,
+    adam_steps: Vec<[u64; 2]>,
+    layout: ReplayLayout,
+    replay_saved: bool,
+}
+
+/// The MADDPG learner (see the module doc).
+pub struct Maddpg {
+    cfg: MaddpgConfig,
+    layout: ReplayLayout,
+    actor: MaddpgActor,
+    critic: MaddpgCritic,
+    online: Vec<Online>,
+    targets: Vec<Target>,
+    replay: ReplayBuffer,
+    seed: u64,
+    threads: usize,
+    /// Env steps (slots) recorded for training.
+    steps: u64,
+    /// Updates done.
+    updates: u64,
+    rngs: Vec<SmallRng>,
+    // act scratch
+    obs_buf: Vec<f32>,
+    out_buf: Vec<f32>,
+    g_buf: Vec<f32>,
+    mlp_bufs: Vec<Vec<f32>>,
+    // the slot being played (stored at `record`)
+    explore_last: bool,
+    pending: bool,
+    p_state: Vec<f32>,
+    p_feats: Vec<f32>,
+    p_maps: Vec<f32>,
+    p_masks: Vec<bool>,
+    p_moves: Vec<f32>,
+    p_choices: Vec<usize>,
+    p_rewards: Vec<f32>,
+    // episode accumulators
+    ep_updates: usize,
+    ep_critic: f64,
+    ep_actor: f64,
+    ep_update_s: f64,
+    error: Option<TrainError>,
+}
+
+impl Maddpg {
+    /// Builds actors, critics (init from `seed`, agent m from stream (INIT, m)),
+    /// target copies and an empty replay buffer for an env of `env_cfg`.
+    pub fn new(env_cfg: &EnvConfig, cfg: &MaddpgConfig, seed: u64) -> Result<Self, TrainError> {
+        cfg.validate().map_err(TrainError::Config)?;
+        env_cfg
+            .validate()
+            .map_err(|e| TrainError::Config(e.to_string()))?;
+        let m = env_cfg.num_uavs;
+        let g = env_cfg.obs.grid_size;
+        let layout = ReplayLayout {
+            num_agents: m,
+            n_feat: env_cfg.feature_dim(),
+            map_len: 2 * g * g,
+            n_cat: env_cfg.obs.max_users + 1,
+            n_move: 2,
+            state_dim: env_cfg.global_state_dim(),
+        };
+        let critic_in = layout.state_dim + m * layout.action_dim();
+        let mut online = Vec::with_capacity(m);
+        let mut targets = Vec::with_capacity(m);
+        let mut nets = None;
+        for a in 0..m {
+            let mut rng = ctde::rng_for(seed, stream::INIT, a as u64);
+            let mut actor = ParamStore::<f32>::new();
+            let an = MaddpgActor::new(
+                &mut actor,
+                layout.obs_dim(),
+                cfg.num_units,
+                layout.n_move,
+                layout.n_cat,
+                &mut rng,
+            );
+            let mut critic = ParamStore::<f32>::new();
+            let cn = MaddpgCritic::new(&mut critic, critic_in, cfg.num_units, &mut rng);
+            nets.get_or_insert((an, cn));
+            targets.push(Target {
+                actor: actor.clone(),
+                critic: critic.clone(),
+            });
+            online.push(Online {
+                actor_adam: Adam::new(cfg.adam(), &actor),
+                critic_adam: Adam::new(cfg.adam(), &critic),
+                actor,
+                critic,
+            });
+        }
+        let (actor, critic) = nets.expect("at least one UAV");
+        let mlp_bufs = actor.mlp.buffers();
+        Ok(Maddpg {
+            replay: ReplayBuffer::new(layout.clone(), cfg.buffer_capacity),
+            obs_buf: vec![0.0; layout.obs_dim()],
+            out_buf: vec![0.0; layout.action_dim()],
+            g_buf: vec![0.0; layout.n_cat],
+            mlp_bufs,
+            explore_last: false,
+            pending: false,
+            p_state: vec![0.0; layout.state_dim],
+            p_feats: vec![0.0; m * layout.n_feat],
+            p_maps: vec![0.0; m * layout.map_len],
+            p_masks: vec![false; m * layout.n_cat],
+            p_moves: vec![0.0; m * layout.n_move],
+            p_choices: vec![0; m],
+            p_rewards: vec![0.0; m],
+            rngs: (0..m)
+                .map(|a| ctde::rng_for(seed, stream::ACT, a as u64))
+                .collect(),
+            cfg: cfg.clone(),
+            layout,
+            actor,
+            critic,
+            online,
+            targets,
+            seed,
+            threads: 1,
+            steps: 0,
+            updates: 0,
+            ep_updates: 0,
+            ep_critic: 0.0,
+            ep_actor: 0.0,
+            ep_update_s: 0.0,
+            error: None,
+        })
+    }
+
+    /// Threads for the per-agent updates (results do not depend on it).
+    pub fn set_threads(&mut self, threads: usize) {
+        self.threads = threads.max(1);
+    }
+
+    /// The config.
+    pub fn config(&self) -> &MaddpgConfig {
+        &self.cfg
+    }
+
+    /// The replay buffer.
+    pub fn replay(&self) -> &ReplayBuffer {
+        &self.replay
+    }
+
+    /// Env steps recorded and updates done so far.
+    pub fn counters(&self) -> (u64, u64) {
+        (self.steps, self.updates)
+    }
+
+    /// Agent m's online actor and critic parameters.
+    pub fn params(&self, m: usize) -> (&ParamStore<f32>, &ParamStore<f32>) {
+        (&self.online[m].actor, &self.online[m].critic)
+    }
+
+    /// Agent m's target actor and critic parameters.
+    pub fn target_params(&self, m: usize) -> (&ParamStore<f32>, &ParamStore<f32>) {
+        (&self.targets[m].actor, &self.targets[m].critic)
+    }
+
+    /// One update of every agent from the replay buffer (update index
+    /// `self.updates`), then the soft update of every target. Agents use the
+    /// targets as they were before this update, so their order does not matter.
+    pub fn update(&mut self) -> Result<(f64, f64), TrainError> {
+        let k = self.updates;
+        let seed = self.seed;
+        let m = self.layout.num_agents;
+        let threads = self.threads.min(m).max(1);
+        let (cfg, actor, critic, replay, targets) = (
+            &self.cfg,
+            &self.actor,
+            &self.critic,
+            &self.replay,
+            &self.targets,
+        );
+        let mut results: Vec<Result<AgentLoss, TrainError>> = Vec::with_capacity(m);
+        if threads == 1 {
+            let mut tape = Tape::new();
+            for (a, on) in self.online.iter_mut().enumerate() {
+                results.push(update_agent(
+                    a, cfg, actor, critic, replay, targets, on, seed, k, &mut tape,
+                ));
+            }
+        } else {
+            let chunk = m.div_ceil(threads);
+            let per_chunk: Vec<Vec<Result<AgentLoss, TrainError>>> = std::thread::scope(|sc| {
+                let handles: Vec<_> = self
+                    .online
+                    .chunks_mut(chunk)
+                    .enumerate()
+                    .map(|(ci, ons)| {
+                        sc.spawn(move || {
+                            let mut tape = Tape::new();
+                            ons.iter_mut()
+                                .enumerate()
+                                .map(|(j, on)| {
+                                    update_agent(
+                                        ci * chunk + j,
+                                        cfg,
+                                        actor,
+                                        critic,
+                                        replay,
+                                        targets,
+                                        on,
+                                        seed,
+                                        k,
+                                        &mut tape,
+                                    )
+                                })
+                                .collect::<Vec<_>>()
+                        })
+                    })
+                    .collect();
+                handles
+                    .into_iter()
+                    .map(|h| h.join().expect("update thread panicked"))
+                    .collect()
+            });
+            results.extend(per_chunk.into_iter().flatten());
+        }
+        let mut sum = AgentLoss::default();
+        for r in results {
+            let l = r?;
+            sum.critic += l.critic;
+            sum.actor += l.actor;
+        }
+        for (t, on) in self.targets.iter_mut().zip(&self.online) {
+            ctde::soft_update(&mut t.actor, &on.actor, self.cfg.tau);
+            ctde::soft_update(&mut t.critic, &on.critic, self.cfg.tau);
+        }
+        self.updates += 1;
+        Ok((sum.critic / m as f64, sum.actor / m as f64))
+    }
+
+    fn state_file(&self) -> MaddpgState {
+        MaddpgState {
+            format: "uavmec-maddpg-1".into(),
+            steps: self.steps,
+            updates: self.updates,
+            adam_steps: self
+                .online
+                .iter()
+                .map(|o| [o.actor_adam.state().2, o.critic_adam.state().2])
+                .collect(),
+            layout: self.layout.clone(),
+            replay_saved: self.cfg.checkpoint_replay,
+        }
+    }
+
+    fn agent_bundle(&self, a: usize) -> ParamStore<f32> {
+        let (o, t) = (&self.online[a], &self.targets[a]);
+        ctde::bundle(
+            &[
+                ("online", &o.actor),
+                ("online", &o.critic),
+                ("target", &t.actor),
+                ("target", &t.critic),
+            ],
+            &[
+                ("online", &o.actor, &o.actor_adam),
+                ("online", &o.critic, &o.critic_adam),
+            ],
+        )
+    }
+}
+
+/// Agent m's critic and actor step on its own minibatch (openai/maddpg `update`).
+#[allow(clippy::too_many_arguments)]
+fn update_agent(
+    m: usize,
+    cfg: &MaddpgConfig,
+    actor: &MaddpgActor,
+    critic: &MaddpgCritic,
+    replay: &ReplayBuffer,
+    targets: &[Target],
+    on: &mut Online,
+    seed: u64,
+    k: u64,
+    tape: &mut Tape<f32>,
+) -> Result<AgentLoss, TrainError> {
+    let mut rng = ctde::rng_for(derive_seed(seed, k), stream::UPDATE, m as u64);
+    let Some(index) = replay.sample_index(cfg.batch_size, &mut rng) else {
+        return Ok(AgentLoss::default());
+    };
+    let ReplayBatch {
+        state,
+        next_state,
+        mut obs,
+        next_obs,
+        mut mask,
+        next_mask,
+        actions,
+        rewards,
+        done,
+        ..
+    } = replay.gather(&index, &[m]);
+    let l = replay.layout();
+    let b = index.len();
+    // target actions of every UAV on its next observation (target actors, sampled)
+    let mut blocks = Vec::with_capacity(l.num_agents + 1);
+    blocks.push(next_state);
+    for (j, (nobs, nmask)) in next_obs.into_iter().zip(&next_mask).enumerate() {
+        tape.clear();
+        let vars = ctde::params_as_constants(&targets[j].actor, tape);
+        let x = tape.constant(nobs.into_dyn());
+        let out = actor.forward_tape(tape, &vars, x);
+        let noise = ActorNoise::<f32>::draw(b, l.n_move, l.n_cat, &mut rng);
+        blocks.push(batch_actions(
+            tape.value(out),
+            nmask,
+            Some(&noise),
+            l.n_move,
+            cfg.move_noise_std,
+        ));
+    }
+    let views: Vec<_> = blocks.iter().map(|a| a.view()).collect();
+    let next_x = concatenate(Axis(1), &views).expect("same rows");
+    tape.clear();
+    let vars = ctde::params_as_constants(&targets[m].critic, tape);
+    let x = tape.constant(next_x.into_dyn());
+    let q_next = critic.forward_tape(tape, &vars, x);
+    let q_next: Vec<f32> = tape.value(q_next).iter().copied().collect();
+    let r_m: Vec<f32> = rewards.column(m).to_vec();
+    let y = td_target(&r_m, &done, &q_next, cfg.gamma);
+    // critic step
+    let x = concatenate(Axis(1), &[state.view(), actions.view()]).expect("same rows");
+    tape.clear();
+    let vars = on.critic.to_tape(tape);
+    let loss = critic_loss_tape(tape, critic, &vars, x.into_dyn(), y);
+    let c_loss = ctde::check_finite(tape.scalar(loss) as f64, || {
+        format!("maddpg critic loss of UAV {m} at update {k}")
+    })?;
+    let mut grads = tape.backward(loss);
+    let mut g = collect_grads(&mut grads, &vars, &on.critic);
+    clip_grad_norm(&mut g, cfg.max_grad_norm);
+    on.critic_adam.step(&mut on.critic, &g);
+    // actor step through the updated critic
+    let noise = ActorNoise::<f32>::draw(b, l.n_move, l.n_cat, &mut rng);
+    tape.clear();
+    let avars = on.actor.to_tape(tape);
+    let cvars = ctde::params_as_constants(&on.critic, tape);
+    let inp = ActorLossInputs {
+        obs: std::mem::replace(&mut obs[m], Array2::zeros((0, 0))).into_dyn(),
+        mask: std::mem::replace(&mut mask[m], ArrayD::from_elem(IxDyn(&[0]), false)),
+        state: state.into_dyn(),
+        actions: actions.into_dyn(),
+        agent: m,
+        noise: Some(noise),
+    };
+    let (loss, _) = actor_loss_tape(tape, actor, &avars, critic, &cvars, inp, cfg);
+    let a_loss = ctde::check_finite(tape.scalar(loss) as f64, || {
+        format!("maddpg actor loss of UAV {m} at update {k}")
+    })?;
+    let mut grads = tape.backward(loss);
+    let mut g = collect_grads(&mut grads, &avars, &on.actor);
+    clip_grad_norm(&mut g, cfg.max_grad_norm);
+    on.actor_adam.step(&mut on.actor, &g);
+    Ok(AgentLoss {
+        critic: c_loss,
+        actor: a_loss,
+    })
+}
+
+impl Learner for Maddpg {
+    fn name(&self) -> &'static str {
+        "maddpg"
+    }
+
+    fn begin_episode(&mut self, seed: u64) {
+        for (a, r) in self.rngs.iter_mut().enumerate() {
+            *r = ctde::rng_for(seed, stream::ACT, a as u64);
+        }
+        self.replay.end_episode();
+        self.pending = false;
+        self.ep_updates = 0;
+        self.ep_critic = 0.0;
+        self.ep_actor = 0.0;
+        self.ep_update_s = 0.0;
+    }
+
+    fn act(&mut self, env: &Env, actions: &mut [Action], explore: bool) {
+        let obs = env.observations();
+        let l = &self.layout;
+        let (nf, ml, nc, nm) = (l.n_feat, l.map_len, l.n_cat, l.n_move);
+        let feats = obs.feats.as_slice().expect("standard layout");
+        let maps = obs.maps.as_slice().expect("standard layout");
+        let masks = obs.action_mask.as_slice().expect("standard layout");
+        let sigma = self.cfg.move_noise_std;
+        for (a, act) in actions.iter_mut().enumerate() {
+            self.obs_buf[..nf].copy_from_slice(&feats[a * nf..(a + 1) * nf]);
+            self.obs_buf[nf..].copy_from_slice(&maps[a * ml..(a + 1) * ml]);
+            self.actor.infer(
+                &self.online[a].actor,
+                &self.obs_buf,
+                &mut self.mlp_bufs,
+                &mut self.out_buf,
+            );
+            let mask = &masks[a * nc..(a + 1) * nc];
+            let mut mv = [0.0f32; 2];
+            let choice = if explore {
+                let rng = &mut self.rngs[a];
+                let eps = [normal(rng) as f32, normal(rng) as f32];
+                for x in self.g_buf.iter_mut() {
+                    *x = gumbel(rng) as f32;
+                }
+                row_action(
+                    &self.out_buf,
+                    mask,
+                    Some(&eps),
+                    Some(&self.g_buf),
+                    sigma,
+                    &mut mv,
+                )
+            } else {
+                row_action(&self.out_buf, mask, None, None, sigma, &mut mv)
+            };
+            *act = Action { mv, serve: choice };
+            self.p_moves[a * nm..(a + 1) * nm].copy_from_slice(&mv);
+            self.p_choices[a] = choice;
+        }
+        self.explore_last = explore;
+        if explore {
+            self.p_state
+                .copy_from_slice(obs.global_state.as_slice().expect("contiguous"));
+            self.p_feats.copy_from_slice(feats);
+            self.p_maps.copy_from_slice(maps);
+            self.p_masks.copy_from_slice(masks);
+            self.pending = true;
+        }
+    }
+
+    fn record(&mut self, env: &Env, outcome: StepOutcome) {
+        if !self.explore_last || !self.pending {
+            return;
+        }
+        self.pending = false;
+        for (d, &r) in self.p_rewards.iter_mut().zip(env.rewards()) {
+            *d = r as f32;
+        }
+        self.replay.push(&SlotRef {
+            state: &self.p_state,
+            feats: &self.p_feats,
+            maps: &self.p_maps,
+            masks: &self.p_masks,
+            moves: &self.p_moves,
+            choices: &self.p_choices,
+            rewards: &self.p_rewards,
+            done: outcome.done(),
+        });
+        self.steps += 1;
+        if self.error.is_none()
+            && self.steps.is_multiple_of(self.cfg.update_every as u64)
+            && self.replay.len() >= self.cfg.learning_starts
+        {
+            let t0 = Instant::now();
+            match self.update() {
+                Ok((c, a)) => {
+                    self.ep_critic += c;
+                    self.ep_actor += a;
+                    self.ep_updates += 1;
+                }
+                Err(e) => self.error = Some(e),
+            }
+            self.ep_update_s += t0.elapsed().as_secs_f64();
+        }
+    }
+
+    fn end_episode(&mut self) -> Result<UpdateStats, TrainError> {
+        if let Some(e) = self.error.take() {
+            return Err(e);
+        }
+        let n = self.ep_updates as f64;
+        let mean = |s: f64| if n > 0.0 { s / n } else { f64::NAN };
+        Ok(UpdateStats {
+            policy_loss: mean(self.ep_actor),
+            value_loss: mean(self.ep_critic),
+            entropy: f64::NAN,
+            approx_kl: f64::NAN,
+            clip_frac: f64::NAN,
+            update_s: self.ep_update_s,
+        })
+    }
+
+    fn save(&self, dir: &Path) -> Result<(), TrainError> {
+        let ck = |e: std::io::Error| TrainError::Checkpoint(format!("{}: {e}", dir.display()));
+        std::fs::create_dir_all(dir).map_err(ck)?;
+        for a in 0..self.layout.num_agents {
+            ctde::save_store(
+                &self.agent_bundle(a),
+                dir,
+                &format!("maddpg_agent_{a}.json"),
+            )?;
+        }
+        let st = serde_json::to_string_pretty(&self.state_file()).expect("serialises");
+        std::fs::write(dir.join("maddpg_state.json"), st).map_err(ck)?;
+        if self.cfg.checkpoint_replay {
+            let f = std::fs::File::create(dir.join("maddpg_replay.bin")).map_err(ck)?;
+            let mut w = std::io::BufWriter::new(f);
+            self.replay.write_to(&mut w).map_err(ck)?;
+            std::io::Write::flush(&mut w).map_err(ck)?;
+        }
+        Ok(())
+    }
+
+    fn load(&mut self, dir: &Path) -> Result<(), TrainError> {
+        let ck = |e: String| TrainError::Checkpoint(format!("{}: {e}", dir.display()));
+        let text = std::fs::read_to_string(dir.join("maddpg_state.json"))
+            .map_err(|e| ck(e.to_string()))?;
+        let st: MaddpgState = serde_json::from_str(&text).map_err(|e| ck(e.to_string()))?;
+        if st.layout != self.layout || st.adam_steps.len() != self.layout.num_agents {
+            return Err(ck("checkpoint is for another env layout".into()));
+        }
+        for a in 0..self.layout.num_agents {
+            let mut file = self.agent_bundle(a);
+            ctde::load_store(&mut file, dir, &format!("maddpg_agent_{a}.json"))?;
+            let (o, t) = (&mut self.online[a], &mut self.targets[a]);
+            let layout_a = o.actor.clone();
+            let layout_c = o.critic.clone();
+            ctde::unbundle(
+                &file,
+                &mut [
+                    ("online", &mut o.actor),
+                    ("online", &mut o.critic),
+                    ("target", &mut t.actor),
+                    ("target", &mut t.critic),
+                ],
+                &mut [
+                    ("online", &layout_a, &mut o.actor_adam, st.adam_steps[a][0]),
+                    ("online", &layout_c, &mut o.critic_adam, st.adam_steps[a][1]),
+                ],
+            )
+            .map_err(ck)?;
+        }
+        self.steps = st.steps;
+        self.updates = st.updates;
+        if st.replay_saved && self.cfg.checkpoint_replay {
+            let f = std::fs::File::open(dir.join("maddpg_replay.bin"))
+                .map_err(|e| ck(e.to_string()))?;
+            let mut r = std::io::BufReader::new(f);
+            let mut buf = ReplayBuffer::read_from(&mut r, &self.layout).map_err(ck)?;
+            if buf.capacity() != self.cfg.buffer_capacity {
+                return Err(ck("replay capacity differs from the config".into()));
+            }
+            buf.end_episode();
+            self.replay = buf;
+        } else {
+            self.replay = ReplayBuffer::new(self.layout.clone(), self.cfg.buffer_capacity);
+        }
+        Ok(())
+    }
+}
