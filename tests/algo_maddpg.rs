@@ -1,0 +1,360 @@
+//! MADDPG: gradient checks of the critic and actor losses (through the
+//! straight-through Gumbel-softmax), soft update, and short runs on a tiny env.
+
+use ndarray::{ArrayD, IxDyn};
+use rand::rngs::SmallRng;
+use rand::SeedableRng;
+use uavmec::algo::ctde::{self, params_as_constants};
+use uavmec::algo::learner::Learner;
+use uavmec::algo::maddpg::{
+    actor_loss_tape, batch_actions, critic_loss_tape, straight_through_gumbel_tape, td_target,
+    ActorLossInputs, ActorNoise, Maddpg, MaddpgActor, MaddpgConfig, MaddpgCritic,
+};
+use uavmec::env::{Action, Env, EnvConfig};
+use uavmec::nn::{init::normal_array, ParamStore};
+use uavmec::tensor::gradcheck::check_gradients;
+use uavmec::tensor::{Array, Tape};
+
+const B: usize = 5;
+const M: usize = 3;
+const N_MOVE: usize = 2;
+const N_CAT: usize = 4;
+const A: usize = N_MOVE + N_CAT;
+const D: usize = 6;
+const O: usize = 7;
+
+fn arr(shape: &[usize], seed: u64) -> Array<f64> {
+    normal_array::<f64>(shape, 1.0, &mut SmallRng::seed_from_u64(seed))
+}
+
+fn mask(seed: u64) -> ArrayD<bool> {
+    // slot 0 always allowed, others pseudo-random
+    ArrayD::from_shape_fn(IxDyn(&[B, N_CAT]), |ix| {
+        ix[1] == 0 || (ix[0] * 7 + ix[1] * 3 + seed as usize) % 3 != 0
+    })
+}
+
+fn critic(seed: u64) -> (MaddpgCritic, ParamStore<f64>) {
+    let mut s = ParamStore::new();
+    let c = MaddpgCritic::new(&mut s, D + M * A, 5, &mut SmallRng::seed_from_u64(seed));
+    (c, s)
+}
+
+fn actor(seed: u64) -> (MaddpgActor, ParamStore<f64>) {
+    let mut s = ParamStore::new();
+    let a = MaddpgActor::new(
+        &mut s,
+        O,
+        5,
+        N_MOVE,
+        N_CAT,
+        &mut SmallRng::seed_from_u64(seed),
+    );
+    (a, s)
+}
+
+/// Joint one-hot actions `[B, M*A]` from random actor outputs.
+fn joint_actions(seed: u64) -> Array<f64> {
+    let mut blocks = Vec::new();
+    for j in 0..M {
+        let out = arr(&[B, A], seed + j as u64);
+        blocks.push(batch_actions(&out, &mask(j as u64), None, N_MOVE, 1.0));
+    }
+    let views: Vec<_> = blocks.iter().map(|b| b.view()).collect();
+    ndarray::concatenate(ndarray::Axis(1), &views)
+        .unwrap()
+        .into_dyn()
+}
+
+#[test]
+fn critic_loss_gradients_with_target_nets_as_constants() {
+    let (net, store) = critic(1);
+    let (_, target_store) = critic(2);
+    let state = arr(&[B, D], 3);
+    let acts = joint_actions(4);
+    let x = ndarray::concatenate(
+        ndarray::Axis(1),
+        &[
+            state.view().into_dimensionality::<ndarray::Ix2>().unwrap(),
+            acts.view().into_dimensionality::<ndarray::Ix2>().unwrap(),
+        ],
+    )
+    .unwrap()
+    .into_dyn();
+    // target: r + γ(1−d) Q'(s', a') from the target critic (no tape gradient)
+    let next_x = arr(&[B, D + M * A], 5);
+    let mut t = Tape::new();
+    let tv = params_as_constants(&target_store, &mut t);
+    let xv = t.constant(next_x);
+    let q_next = net.forward_tape(&mut t, &tv, xv);
+    let q_next: Vec<f64> = t.value(q_next).iter().copied().collect();
+    let rewards = [0.5, -1.0, 0.25, 2.0, 0.0];
+    let done = [false, true, false, false, true];
+    let y = td_target(&rewards, &done, &q_next, 0.99);
+    assert_eq!(y[1], -1.0);
+    assert!((y[0] - (0.5 + 0.99 * q_next[0])).abs() < 1e-12);
+    let inputs: Vec<Array<f64>> = store.arrays().to_vec();
+    check_gradients(
+        |tape, vars| critic_loss_tape(tape, &net, vars, x.clone(), y.clone()),
+        &inputs,
+    )
+    .unwrap();
+}
+
+#[test]
+fn actor_loss_gradients_through_straight_through_gumbel_softmax() {
+    let (an, astore) = actor(10);
+    let (cn, cstore) = critic(11);
+    let obs = arr(&[B, O], 12);
+    let state = arr(&[B, D], 13);
+    let acts = joint_actions(14);
+    let noise = ActorNoise::<f64>::draw(B, N_MOVE, N_CAT, &mut SmallRng::seed_from_u64(15));
+    let cfg = MaddpgConfig {
+        gumbel_temperature: 0.7,
+        move_noise_std: 0.5,
+        ..MaddpgConfig::default()
+    };
+    for agent in [0, 1, M - 1] {
+        let build = |tape: &mut Tape<f64>, vars: &[uavmec::tensor::Var]| {
+            let cv = params_as_constants(&cstore, tape);
+            let inp = ActorLossInputs {
+                obs: obs.clone(),
+                mask: mask(20),
+                state: state.clone(),
+                actions: acts.clone(),
+                agent,
+                noise: Some(noise.clone()),
+            };
+            actor_loss_tape(tape, &an, vars, &cn, &cv, inp, &cfg).0
+        };
+        let inputs: Vec<Array<f64>> = astore.arrays().to_vec();
+        check_gradients(build, &inputs).unwrap();
+        // the user-logit columns of the output layer get a gradient (soft path)
+        let mut tape = Tape::new();
+        let vars = astore.to_tape(&mut tape);
+        let loss = build(&mut tape, &vars);
+        let grads = tape.backward(loss);
+        let w = astore.id("actor.out.W").unwrap();
+        let gw = grads.get(vars[w]).unwrap();
+        let logit_grad: f64 = gw
+            .slice(ndarray::s![.., N_MOVE..])
+            .iter()
+            .map(|x| x.abs())
+            .sum();
+        assert!(logit_grad > 1e-8, "no gradient through the Gumbel-softmax");
+    }
+}
+
+#[test]
+fn straight_through_forward_is_one_hot_and_backward_is_softmax() {
+    let logits = arr(&[B, N_CAT], 30);
+    let g = ActorNoise::<f64>::draw(B, N_MOVE, N_CAT, &mut SmallRng::seed_from_u64(31)).gumbel;
+    let m = mask(32);
+    let w = arr(&[B, N_CAT], 33);
+    let tau = 0.5;
+    let grad_of = |st: bool| {
+        let mut tape = Tape::new();
+        let l = tape.leaf(logits.clone());
+        let y = if st {
+            straight_through_gumbel_tape(&mut tape, l, Some(&g), &m, tau)
+        } else {
+            let gv = tape.constant(g.clone());
+            let z = tape.add(l, gv);
+            let z = tape.mul_scalar(z, 1.0 / tau);
+            tape.softmax(z, 1, Some(&m))
+        };
+        let value = tape.value(y).clone();
+        let wv = tape.constant(w.clone());
+        let p = tape.mul(y, wv);
+        let s = tape.sum_all(p);
+        (value, tape.backward(s).get(l).unwrap().clone())
+    };
+    let (hard, g_st) = grad_of(true);
+    let (_, g_soft) = grad_of(false);
+    for r in 0..B {
+        let row: Vec<f64> = (0..N_CAT).map(|k| hard[[r, k]]).collect();
+        assert_eq!(
+            row.iter().filter(|&&x| x == 1.0).count(),
+            1,
+            "row {r}: {row:?}"
+        );
+        assert_eq!(row.iter().filter(|&&x| x == 0.0).count(), N_CAT - 1);
+        let k = row.iter().position(|&x| x == 1.0).unwrap();
+        assert!(m[[r, k]], "masked choice picked");
+        // argmax of logits + g over allowed
+        for j in 0..N_CAT {
+            if m[[r, j]] {
+                assert!(logits[[r, k]] + g[[r, k]] >= logits[[r, j]] + g[[r, j]]);
+            }
+        }
+    }
+    assert_eq!(g_st, g_soft);
+}
+
+#[test]
+fn soft_update_is_polyak_average() {
+    let mut online = ParamStore::<f64>::new();
+    online.add("w", arr(&[3, 2], 40));
+    let mut target = ParamStore::<f64>::new();
+    target.add("w", arr(&[3, 2], 41));
+    let before = target.get(0).clone();
+    ctde::soft_update(&mut target, &online, 0.01);
+    for ((t, b), o) in target
+        .get(0)
+        .iter()
+        .zip(before.iter())
+        .zip(online.get(0).iter())
+    {
+        assert!((t - (0.01 * o + 0.99 * b)).abs() < 1e-15);
+    }
+    ctde::soft_update(&mut target, &online, 1.0);
+    assert_eq!(target.get(0), online.get(0));
+}
+
+// ------------------------------------------------------------ learner runs
+
+fn tiny_env() -> EnvConfig {
+    EnvConfig {
+        num_uavs: 3,
+        num_users: 8,
+        num_slots: 10,
+        ..EnvConfig::default()
+    }
+}
+
+fn tiny_cfg() -> MaddpgConfig {
+    MaddpgConfig {
+        batch_size: 16,
+        num_units: 16,
+        update_every: 5,
+        learning_starts: 10,
+        ..MaddpgConfig::default()
+    }
+}
+
+/// Plays episodes `first..first+n` (env seed 100 + k) and returns the stats.
+fn play(learner: &mut dyn Learner, env: &mut Env, first: u64, n: u64) -> Vec<[f64; 2]> {
+    let mut actions = vec![Action::default(); env.num_uavs()];
+    let mut out = Vec::new();
+    for k in first..first + n {
+        env.reset(100 + k);
+        learner.begin_episode(1000 + k);
+        loop {
+            learner.act(env, &mut actions, true);
+            let o = env.step(&actions);
+            learner.record(env, o);
+            if o.done() {
+                break;
+            }
+        }
+        let st = learner.end_episode().unwrap();
+        out.push([st.policy_loss, st.value_loss]);
+    }
+    out
+}
+
+fn all_params(l: &Maddpg) -> Vec<f32> {
+    (0..3)
+        .flat_map(|m| {
+            let (a, c) = l.params(m);
+            let (ta, tc) = l.target_params(m);
+            [a, c, ta, tc]
+                .into_iter()
+                .flat_map(|s| s.iter_scalars().collect::<Vec<_>>())
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+#[test]
+fn few_episodes_are_deterministic_finite_and_thread_independent() {
+    let env_cfg = tiny_env();
+    let mut env = Env::new(env_cfg.clone()).unwrap();
+    let mut a = Maddpg::new(&env_cfg, &tiny_cfg(), 7).unwrap();
+    let sa = play(&mut a, &mut env, 0, 3);
+    let mut b = Maddpg::new(&env_cfg, &tiny_cfg(), 7).unwrap();
+    b.set_threads(2);
+    let sb = play(&mut b, &mut env, 0, 3);
+    assert_eq!(a.counters(), (30, 5)); // updates at steps 10, 15, 20, 25, 30
+    assert_eq!(a.replay().len(), 30);
+    assert_eq!(sa.len(), 3);
+    for s in &sa[1..] {
+        assert!(s[0].is_finite() && s[1].is_finite(), "{s:?}");
+    }
+    assert_eq!(
+        sa.iter().map(|s| s.map(f64::to_bits)).collect::<Vec<_>>(),
+        sb.iter().map(|s| s.map(f64::to_bits)).collect::<Vec<_>>()
+    );
+    assert_eq!(all_params(&a), all_params(&b));
+    // the targets moved toward the online nets but are not equal to them
+    let (on, _) = a.params(0);
+    let (ta, _) = a.target_params(0);
+    assert!(on.max_abs_diff(ta) > 0.0);
+    // another seed differs
+    let mut c = Maddpg::new(&env_cfg, &tiny_cfg(), 8).unwrap();
+    play(&mut c, &mut env, 0, 3);
+    assert_ne!(all_params(&a), all_params(&c));
+}
+
+#[test]
+fn checkpoint_resume_equals_uninterrupted_run() {
+    let env_cfg = tiny_env();
+    let mut env = Env::new(env_cfg.clone()).unwrap();
+    let mut full = Maddpg::new(&env_cfg, &tiny_cfg(), 3).unwrap();
+    let s_full = play(&mut full, &mut env, 0, 3);
+    let mut first = Maddpg::new(&env_cfg, &tiny_cfg(), 3).unwrap();
+    play(&mut first, &mut env, 0, 2);
+    let dir = std::env::temp_dir().join(format!("uavmec_maddpg_ck_{}", std::process::id()));
+    first.save(&dir).unwrap();
+    let mut resumed = Maddpg::new(&env_cfg, &tiny_cfg(), 3).unwrap();
+    resumed.load(&dir).unwrap();
+    assert_eq!(all_params(&first), all_params(&resumed));
+    let s_res = play(&mut resumed, &mut env, 2, 1);
+    assert_eq!(s_res[0].map(f64::to_bits), s_full[2].map(f64::to_bits));
+    assert_eq!(all_params(&full), all_params(&resumed));
+    // a wrong layout is refused
+    let other = EnvConfig {
+        num_users: 9,
+        ..tiny_env()
+    };
+    let mut wrong = Maddpg::new(&other, &tiny_cfg(), 3).unwrap();
+    assert!(wrong.load(&dir).is_err());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn evaluation_acts_without_noise_and_stores_nothing() {
+    let env_cfg = tiny_env();
+    let mut env = Env::new(env_cfg.clone()).unwrap();
+    let mut l = Maddpg::new(&env_cfg, &tiny_cfg(), 5).unwrap();
+    env.reset(1);
+    let mut a1 = vec![Action::default(); 3];
+    let mut a2 = vec![Action::default(); 3];
+    l.begin_episode(1);
+    l.act(&env, &mut a1, false);
+    l.begin_episode(2);
+    l.act(&env, &mut a2, false);
+    assert_eq!(a1, a2, "noise-free actions do not depend on the RNG");
+    let o = env.step(&a1);
+    l.record(&env, o);
+    assert_eq!(l.replay().len(), 0);
+    for a in &a1 {
+        assert!(a.mv.iter().all(|x| x.abs() <= 1.0));
+        assert!(env.observations().action_mask.ncols() > a.serve);
+    }
+}
+
+#[test]
+fn config_validation_names_the_field() {
+    let bad = MaddpgConfig {
+        tau: 1.5,
+        ..MaddpgConfig::default()
+    };
+    let e = bad.validate().unwrap_err();
+    assert!(e.contains("maddpg.tau"), "{e}");
+    let j: Result<MaddpgConfig, _> = serde_json::from_str(r#"{"tua": 0.1}"#);
+    assert!(j.is_err());
+    let j: MaddpgConfig = serde_json::from_str(r#"{"tau": 0.05}"#).unwrap();
+    assert_eq!(j.tau, 0.05);
+    assert_eq!(j.batch_size, 1024);
+}

@@ -1,0 +1,215 @@
+//! The MADDPG replay buffer: what goes in comes out (maps bit-packed), the next
+//! slot respects episode ends, ring overwrite, sampling validity, binary round trip.
+
+use rand::rngs::SmallRng;
+use rand::SeedableRng;
+use uavmec::algo::replay::{ReplayBuffer, ReplayLayout, SlotRef};
+
+fn layout() -> ReplayLayout {
+    ReplayLayout {
+        num_agents: 2,
+        n_feat: 3,
+        map_len: 70, // more than one u64 word
+        n_cat: 3,
+        n_move: 2,
+        state_dim: 4,
+    }
+}
+
+/// Owned data of slot number `t` (distinct values per slot and agent).
+struct Slot {
+    state: Vec<f32>,
+    feats: Vec<f32>,
+    maps: Vec<f32>,
+    masks: Vec<bool>,
+    moves: Vec<f32>,
+    choices: Vec<usize>,
+    rewards: Vec<f32>,
+    done: bool,
+}
+
+fn slot(t: usize, done: bool) -> Slot {
+    let l = layout();
+    let m = l.num_agents;
+    Slot {
+        state: (0..l.state_dim).map(|i| (100 * t + i) as f32).collect(),
+        feats: (0..m * l.n_feat)
+            .map(|i| (t as f32) + 0.01 * i as f32)
+            .collect(),
+        maps: (0..m * l.map_len)
+            .map(|i| ((i * 7 + t * 3) % 5 == 0) as u8 as f32)
+            .collect(),
+        masks: (0..m * l.n_cat)
+            .map(|i| i % l.n_cat != 2 || t % 2 == 0)
+            .collect(),
+        moves: (0..m * l.n_move)
+            .map(|i| -0.5 + 0.1 * (t + i) as f32)
+            .collect(),
+        choices: (0..m).map(|a| (t + a) % 2).collect(),
+        rewards: (0..m).map(|a| t as f32 - a as f32).collect(),
+        done,
+    }
+}
+
+fn push(buf: &mut ReplayBuffer, s: &Slot) -> usize {
+    buf.push(&SlotRef {
+        state: &s.state,
+        feats: &s.feats,
+        maps: &s.maps,
+        masks: &s.masks,
+        moves: &s.moves,
+        choices: &s.choices,
+        rewards: &s.rewards,
+        done: s.done,
+    })
+}
+
+fn check_obs(buf: &ReplayBuffer, i: usize, s: &Slot) {
+    let l = layout();
+    let mut o = vec![0.0; l.obs_dim()];
+    for a in 0..l.num_agents {
+        buf.obs_into(i, a, &mut o);
+        assert_eq!(&o[..l.n_feat], &s.feats[a * l.n_feat..(a + 1) * l.n_feat]);
+        assert_eq!(&o[l.n_feat..], &s.maps[a * l.map_len..(a + 1) * l.map_len]);
+        assert_eq!(buf.choice(i, a), s.choices[a]);
+    }
+    assert_eq!(buf.state(i), &s.state[..]);
+    assert_eq!(buf.masks(i), &s.masks[..]);
+    assert_eq!(buf.moves(i), &s.moves[..]);
+    assert_eq!(buf.rewards(i), &s.rewards[..]);
+    assert_eq!(buf.done(i), s.done);
+}
+
+#[test]
+fn what_goes_in_comes_out_and_next_respects_done() {
+    let mut buf = ReplayBuffer::new(layout(), 100);
+    // episode A: slots 0,1,2 (2 done); episode B: 3,4 (open)
+    let slots: Vec<Slot> = (0..5).map(|t| slot(t, t == 2)).collect();
+    for (t, s) in slots.iter().enumerate() {
+        assert_eq!(push(&mut buf, s), t);
+    }
+    for (t, s) in slots.iter().enumerate() {
+        check_obs(&buf, t, s);
+    }
+    assert!(buf.sampleable(0) && buf.sampleable(1) && buf.sampleable(2) && buf.sampleable(3));
+    assert!(
+        !buf.sampleable(4),
+        "newest slot of a running episode has no successor"
+    );
+    assert_eq!(buf.next_of(1), 2);
+    assert_eq!(
+        buf.next_of(2),
+        2,
+        "a done slot does not chain into the next episode"
+    );
+    assert_eq!(buf.next_of(3), 4);
+    // the batch: next state / next obs are the successor's, actions one-hot
+    let batch = buf.gather(&[1, 2, 3], &[0, 1]);
+    let l = layout();
+    assert_eq!(batch.state.row(0).to_vec(), slots[1].state);
+    assert_eq!(batch.next_state.row(0).to_vec(), slots[2].state);
+    assert_eq!(batch.next_state.row(1).to_vec(), slots[2].state);
+    assert_eq!(batch.next_state.row(2).to_vec(), slots[4].state);
+    assert_eq!(batch.done, vec![false, true, false]);
+    for a in 0..2 {
+        let nf = l.n_feat;
+        assert_eq!(
+            batch.next_obs[a].row(2).to_vec()[..nf],
+            slots[4].feats[a * nf..(a + 1) * nf]
+        );
+        assert_eq!(
+            batch.obs[a].row(0).to_vec()[nf..],
+            slots[1].maps[a * l.map_len..(a + 1) * l.map_len]
+        );
+        for k in 0..l.n_cat {
+            assert_eq!(batch.next_mask[a][[0, k]], slots[2].masks[a * l.n_cat + k]);
+        }
+        let ad = l.action_dim();
+        let row = batch.actions.row(0).to_vec();
+        assert_eq!(row[a * ad..a * ad + 2], slots[1].moves[a * 2..a * 2 + 2]);
+        let oh = &row[a * ad + 2..(a + 1) * ad];
+        let mut want = vec![0.0; l.n_cat];
+        want[slots[1].choices[a]] = 1.0;
+        assert_eq!(oh, &want[..]);
+        assert_eq!(batch.rewards[[0, a]], slots[1].rewards[a]);
+    }
+    // slot 4 gains its successor
+    push(&mut buf, &slot(5, false));
+    assert!(buf.sampleable(4));
+    // an abandoned episode's last slot never gets a successor
+    buf.end_episode();
+    push(&mut buf, &slot(6, true));
+    assert!(!buf.sampleable(5));
+    assert!(buf.sampleable(6));
+}
+
+#[test]
+fn ring_overwrites_the_oldest_and_never_links_across_the_head() {
+    let mut buf = ReplayBuffer::new(layout(), 4);
+    for t in 0..6 {
+        push(&mut buf, &slot(t, false)); // one long episode
+    }
+    assert_eq!(buf.len(), 4);
+    // ring now holds t = 4, 5, 2, 3 at indices 0..4; newest is index 1 (t = 5)
+    check_obs(&buf, 0, &slot(4, false));
+    check_obs(&buf, 1, &slot(5, false));
+    check_obs(&buf, 2, &slot(2, false));
+    assert!(
+        !buf.sampleable(1),
+        "newest slot's successor would be the oldest"
+    );
+    assert!(
+        buf.sampleable(3) && buf.next_of(3) == 0,
+        "t=3 -> t=4 across the wrap"
+    );
+    let mut rng = SmallRng::seed_from_u64(1);
+    let idx = buf.sample_index(200, &mut rng).unwrap();
+    assert!(idx.iter().all(|&i| i != 1));
+    for i in [0, 2, 3] {
+        assert!(idx.contains(&i));
+    }
+    let idx2 = buf
+        .sample_index(200, &mut SmallRng::seed_from_u64(1))
+        .unwrap();
+    assert_eq!(idx, idx2);
+    assert!(ReplayBuffer::new(layout(), 4)
+        .sample_index(3, &mut rng)
+        .is_none());
+}
+
+#[test]
+fn binary_round_trip_and_memory_is_lean() {
+    let mut buf = ReplayBuffer::new(layout(), 8);
+    for t in 0..11 {
+        push(&mut buf, &slot(t, t % 4 == 3));
+    }
+    let mut bytes = Vec::new();
+    buf.write_to(&mut bytes).unwrap();
+    let back = ReplayBuffer::read_from(&mut bytes.as_slice(), &layout()).unwrap();
+    assert_eq!(back.len(), buf.len());
+    for i in 0..buf.len() {
+        assert_eq!(back.sampleable(i), buf.sampleable(i));
+        let (a, b) = (back.gather(&[i], &[0, 1]), buf.gather(&[i], &[0, 1]));
+        assert_eq!(a.obs, b.obs);
+        assert_eq!(a.next_obs, b.next_obs);
+        assert_eq!(a.actions, b.actions);
+        assert_eq!(a.rewards, b.rewards);
+        assert_eq!(a.done, b.done);
+    }
+    let mut other = layout();
+    other.n_feat = 4;
+    assert!(ReplayBuffer::read_from(&mut bytes.as_slice(), &other).is_err());
+    // memory: the map costs bits, not floats; estimate matches what is held
+    let l = layout();
+    assert_eq!(buf.heap_bytes(), 8 * l.bytes_per_slot());
+    // Table II size: 72 000 slots (900 episodes x 80) stay well under 1 GiB
+    let big = ReplayLayout {
+        num_agents: 10,
+        n_feat: 57,
+        map_len: 512,
+        n_cat: 9,
+        n_move: 2,
+        state_dim: 190,
+    };
+    assert!(72_000 * big.bytes_per_slot() < 400 << 20);
+}
