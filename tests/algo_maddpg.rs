@@ -30,7 +30,7 @@ fn arr(shape: &[usize], seed: u64) -> Array<f64> {
 fn mask(seed: u64) -> ArrayD<bool> {
     // slot 0 always allowed, others pseudo-random
     ArrayD::from_shape_fn(IxDyn(&[B, N_CAT]), |ix| {
-        ix[1] == 0 || (ix[0] * 7 + ix[1] * 3 + seed as usize) % 3 != 0
+        ix[1] == 0 || !(ix[0] * 7 + ix[1] * 3 + seed as usize).is_multiple_of(3)
     })
 }
 

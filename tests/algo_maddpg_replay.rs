@@ -37,10 +37,10 @@ fn slot(t: usize, done: bool) -> Slot {
             .map(|i| (t as f32) + 0.01 * i as f32)
             .collect(),
         maps: (0..m * l.map_len)
-            .map(|i| ((i * 7 + t * 3) % 5 == 0) as u8 as f32)
+            .map(|i| (i * 7 + t * 3).is_multiple_of(5) as u8 as f32)
             .collect(),
         masks: (0..m * l.n_cat)
-            .map(|i| i % l.n_cat != 2 || t % 2 == 0)
+            .map(|i| i % l.n_cat != 2 || t.is_multiple_of(2))
             .collect(),
         moves: (0..m * l.n_move)
             .map(|i| -0.5 + 0.1 * (t + i) as f32)
