@@ -1,0 +1,42 @@
+//! Shared helpers for the tensor tests.
+#![allow(dead_code)]
+
+use ndarray::{ArrayD, IxDyn};
+use rand::rngs::SmallRng;
+use rand::{Rng, SeedableRng};
+use uavmec::tensor::{Tape, Var};
+
+pub fn rng(seed: u64) -> SmallRng {
+    SmallRng::seed_from_u64(seed)
+}
+
+/// Uniform values in `[lo, hi)`.
+pub fn uniform(r: &mut SmallRng, shape: &[usize], lo: f64, hi: f64) -> ArrayD<f64> {
+    ArrayD::from_shape_fn(IxDyn(shape), |_| r.random_range(lo..hi))
+}
+
+/// Uniform in `[-1, 1)` but at least `margin` away from every kink.
+pub fn away_from(r: &mut SmallRng, shape: &[usize], kinks: &[f64], margin: f64) -> ArrayD<f64> {
+    ArrayD::from_shape_fn(IxDyn(shape), |_| loop {
+        let v: f64 = r.random_range(-1.0..1.0);
+        if kinks.iter().all(|k| (v - k).abs() > margin) {
+            return v;
+        }
+    })
+}
+
+/// A fixed, non-uniform weight tensor for `shape` (the same on every call).
+pub fn weights(shape: &[usize]) -> ArrayD<f64> {
+    let mut j = 0usize;
+    ArrayD::from_shape_fn(IxDyn(shape), |_| {
+        j += 1;
+        (j as f64 * 0.37 + 0.11).sin() * 1.3 + 0.2
+    })
+}
+
+/// `Σ R ⊙ y` with fixed weights `R`: a scalar loss whose gradient is not uniform.
+pub fn wsum(t: &mut Tape<f64>, y: Var) -> Var {
+    let r = t.constant(weights(t.shape(y)));
+    let p = t.mul(y, r);
+    t.sum_all(p)
+}
