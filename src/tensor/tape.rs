@@ -244,6 +244,11 @@ impl<F: Scalar> Tape<F> {
         self.nodes.len()
     }
 
+    /// Allocated node slots (kept by `clear` / `truncate`).
+    pub fn nodes_capacity(&self) -> usize {
+        self.nodes.capacity()
+    }
+
     /// True when no node is recorded.
     pub fn is_empty(&self) -> bool {
         self.nodes.is_empty()

@@ -1,0 +1,188 @@
+//! No-tape kernels against naive references and against the tape ops.
+
+mod common;
+
+use common::{rng, uniform};
+use ndarray::{s, Array2, Array4, ArrayD, Axis, Ix2, Ix4, IxDyn};
+use uavmec::tensor::{kernels, Tape};
+
+fn naive_matmul(a: &Array2<f64>, b: &Array2<f64>) -> Array2<f64> {
+    Array2::from_shape_fn((a.nrows(), b.ncols()), |(i, j)| {
+        (0..a.ncols()).map(|k| a[[i, k]] * b[[k, j]]).sum()
+    })
+}
+
+fn v2(a: &ArrayD<f64>) -> ndarray::ArrayView2<'_, f64> {
+    a.view().into_dimensionality::<Ix2>().unwrap()
+}
+
+fn close(a: impl IntoIterator<Item = f64>, b: impl IntoIterator<Item = f64>, tol: f64) {
+    let (a, b): (Vec<f64>, Vec<f64>) = (a.into_iter().collect(), b.into_iter().collect());
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        assert!((x - y).abs() <= tol, "{x} vs {y}");
+    }
+}
+
+#[test]
+fn gemm_handles_strided_and_transposed_views() {
+    let mut r = rng(1);
+    let a = uniform(&mut r, &[7, 5], -1.0, 1.0)
+        .into_dimensionality::<Ix2>()
+        .unwrap();
+    let b = uniform(&mut r, &[6, 5], -1.0, 1.0)
+        .into_dimensionality::<Ix2>()
+        .unwrap();
+    // a · bᵀ through a transposed view; and a column-strided slice of a.
+    let want = naive_matmul(&a, &b.t().to_owned());
+    close(kernels::matmul(a.view(), b.t()), want, 1e-12);
+    let a2 = a.slice(s![.., ..;2]); // [7,3], column stride 2
+    let b2 = b.slice(s![..3, ..]); // [3,5]
+    let want = naive_matmul(&a2.to_owned(), &b2.to_owned());
+    // out = a2·b2 + 2·out, into a preallocated buffer.
+    let mut out = Array2::from_elem((7, 5), 1.0);
+    kernels::matmul_into(a2, b2, out.view_mut(), 2.0);
+    close(out, want.mapv(|v| v + 2.0), 1e-12);
+}
+
+#[test]
+fn linear_into_and_bmm_into_match_tape() {
+    let mut r = rng(2);
+    let x = uniform(&mut r, &[4, 3], -1.0, 1.0);
+    let w = uniform(&mut r, &[3, 2], -1.0, 1.0);
+    let b = uniform(&mut r, &[2], -1.0, 1.0);
+    let mut t = Tape::<f64>::new();
+    let (vx, vw, vb) = (t.leaf(x.clone()), t.leaf(w.clone()), t.leaf(b.clone()));
+    let h = t.matmul(vx, vw);
+    let y = t.add(h, vb);
+    let mut out = Array2::zeros((4, 2));
+    kernels::linear_into(
+        v2(&x),
+        v2(&w),
+        Some(b.view().into_dimensionality().unwrap()),
+        out.view_mut(),
+    );
+    close(out, t.value(y).iter().copied(), 1e-12);
+
+    let a3 = uniform(&mut r, &[3, 2, 4], -1.0, 1.0);
+    let b3 = uniform(&mut r, &[3, 4, 5], -1.0, 1.0);
+    let (va, vb) = (t.leaf(a3.clone()), t.leaf(b3.clone()));
+    let y = t.bmm(va, vb);
+    let mut out = ndarray::Array3::zeros((3, 2, 5));
+    kernels::bmm_into(
+        a3.view().into_dimensionality().unwrap(),
+        b3.view().into_dimensionality().unwrap(),
+        out.view_mut(),
+        0.0,
+    );
+    close(out.iter().copied(), t.value(y).iter().copied(), 1e-12);
+    for i in 0..3 {
+        let (ai, bi) = (a3.index_axis(Axis(0), i), b3.index_axis(Axis(0), i));
+        let ai = ai.into_dimensionality::<Ix2>().unwrap().to_owned();
+        let want = naive_matmul(&ai, &bi.into_dimensionality::<Ix2>().unwrap().to_owned());
+        close(out.index_axis(Axis(0), i).iter().copied(), want, 1e-12);
+    }
+}
+
+fn naive_conv(
+    x: &Array4<f64>,
+    w: &Array4<f64>,
+    b: &[f64],
+    stride: usize,
+    pad: usize,
+) -> Array4<f64> {
+    let (bs, c, h, wd) = x.dim();
+    let (o, _, kh, kw) = w.dim();
+    let (ho, wo) = (
+        (h + 2 * pad - kh) / stride + 1,
+        (wd + 2 * pad - kw) / stride + 1,
+    );
+    Array4::from_shape_fn((bs, o, ho, wo), |(n, oc, oy, ox)| {
+        let mut s = b[oc];
+        for ci in 0..c {
+            for ki in 0..kh {
+                for kj in 0..kw {
+                    let (iy, ix) = (
+                        (oy * stride + ki) as isize - pad as isize,
+                        (ox * stride + kj) as isize - pad as isize,
+                    );
+                    if iy >= 0 && ix >= 0 && (iy as usize) < h && (ix as usize) < wd {
+                        s += x[[n, ci, iy as usize, ix as usize]] * w[[oc, ci, ki, kj]];
+                    }
+                }
+            }
+        }
+        s
+    })
+}
+
+#[test]
+fn conv2d_matches_direct_convolution() {
+    let mut r = rng(3);
+    // The map CNN's first layer (2→8, 3×3, stride 2, pad 1 on 16×16) and an odd geometry.
+    for (xs, ws, stride, pad) in [
+        ([3, 2, 16, 16], [8, 2, 3, 3], 2, 1),
+        ([2, 3, 7, 6], [4, 3, 2, 3], 1, 2),
+    ] {
+        let x = uniform(&mut r, &xs, -1.0, 1.0)
+            .into_dimensionality::<Ix4>()
+            .unwrap();
+        let w = uniform(&mut r, &ws, -1.0, 1.0)
+            .into_dimensionality::<Ix4>()
+            .unwrap();
+        let b = uniform(&mut r, &[ws[0]], -1.0, 1.0);
+        let want = naive_conv(&x, &w, b.as_slice().unwrap(), stride, pad);
+        let got = kernels::conv2d_forward(
+            x.view(),
+            w.view(),
+            Some(b.view().into_dimensionality().unwrap()),
+            stride,
+            pad,
+        );
+        assert_eq!(got.dim(), want.dim());
+        close(got, want.iter().copied(), 1e-12);
+    }
+}
+
+#[test]
+fn inplace_kernels_match_tape_ops() {
+    let mut r = rng(4);
+    let x = uniform(&mut r, &[3, 5], -2.0, 2.0);
+    let mask = ArrayD::from_shape_fn(IxDyn(&[3, 5]), |ix| (ix[0] + 2 * ix[1]) % 3 != 0);
+    let mut t = Tape::<f64>::new();
+    let v = t.leaf(x.clone());
+    let ys = [
+        t.relu(v),
+        t.tanh(v),
+        t.sigmoid(v),
+        t.leaky_relu(v, 0.2),
+        t.elu(v, 1.0),
+        t.clamp(v, -0.5, 0.5),
+    ];
+    let sm = t.softmax(v, 1, Some(&mask));
+    let lsm = t.log_softmax(v, 1, Some(&mask));
+    let kern: [fn(&mut ArrayD<f64>); 6] = [
+        |a| kernels::relu_inplace(a.view_mut()),
+        |a| kernels::tanh_inplace(a.view_mut()),
+        |a| kernels::sigmoid_inplace(a.view_mut()),
+        |a| kernels::leaky_relu_inplace(a.view_mut(), 0.2),
+        |a| kernels::elu_inplace(a.view_mut(), 1.0),
+        |a| kernels::clamp_inplace(a.view_mut(), -0.5, 0.5),
+    ];
+    for (y, k) in ys.iter().zip(kern) {
+        let mut a = x.clone();
+        k(&mut a);
+        assert_eq!(&a, t.value(*y));
+    }
+    let mut a = x.clone();
+    for (row, m) in a.outer_iter_mut().zip(mask.outer_iter()) {
+        kernels::softmax_masked_inplace(
+            row.into_dimensionality().unwrap(),
+            Some(m.into_dimensionality().unwrap()),
+        );
+    }
+    assert_eq!(&a, t.value(sm));
+    let mut a = x.clone();
+    kernels::log_softmax_axis_inplace(a.view_mut(), 1, Some(&mask));
+    assert_eq!(&a, t.value(lsm));
+}
