@@ -6,7 +6,7 @@
 //! receptive field per column, so the whole batch is one gemm:
 //! `Y = W·cols`; backward `dW = dY·colsᵀ`, `dcols = Wᵀ·dY`, `dX = col2im(dcols)`.
 
-use super::matmul::gemm;
+use super::matmul::product_new;
 use super::tape::{Acc, Op, Tape, Var};
 use super::{Array, Scalar};
 use ndarray::{Array2, Array4, ArrayView1, ArrayView2, ArrayView4, Axis, Ix1, Ix4};
@@ -138,8 +138,7 @@ pub fn conv2d_forward<F: Scalar>(
         .view()
         .into_shape_with_order((g.o, g.k()))
         .expect("standard layout");
-    let mut yt = Array2::zeros((g.o, g.n()));
-    gemm(F::one(), w2, cols.view(), F::zero(), yt.view_mut());
+    let mut yt = product_new(w2, cols.view(), ndarray::Ix2(g.o, g.n()));
     if let Some(bias) = b {
         assert_eq!(bias.len(), g.o, "conv2d: bias length");
         for (mut row, &bo) in yt.outer_iter_mut().zip(bias.iter()) {
@@ -227,17 +226,10 @@ pub(crate) fn conv2d_backward<F: Scalar>(
         .expect("standard layout");
     if acc.wants(w) {
         let cols = im2col(xv.as_slice().expect("standard layout"), &g);
-        let mut dw = Array::zeros(wv.raw_dim());
-        let dw2 = dw
-            .view_mut()
-            .into_shape_with_order((g.o, g.k()))
-            .expect("standard layout");
-        gemm(F::one(), gt.view(), cols.t(), F::zero(), dw2);
-        acc.add(w, dw);
+        acc.add(w, product_new(gt.view(), cols.t(), wv.raw_dim()));
     }
     if acc.wants(x) {
-        let mut dcols = Array2::zeros((g.k(), g.n()));
-        gemm(F::one(), w2.t(), gt.view(), F::zero(), dcols.view_mut());
+        let dcols = product_new(w2.t(), gt.view(), ndarray::Ix2(g.k(), g.n()));
         let mut dx = Array::zeros(xv.raw_dim());
         col2im(
             dcols.as_slice().expect("standard layout"),

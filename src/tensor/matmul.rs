@@ -56,6 +56,46 @@ pub fn gemm<F: Scalar>(
     }
 }
 
+/// `a·b` (`[m,k]·[k,n]`) into a new standard-layout array of `shape`
+/// (`m·n` elements), written by gemm with `beta = 0`: no zero-fill first.
+pub(crate) fn product_new<F: Scalar, D: ndarray::Dimension>(
+    a: ArrayView2<'_, F>,
+    b: ArrayView2<'_, F>,
+    shape: D,
+) -> ndarray::Array<F, D> {
+    let ((m, k), (k2, n)) = (a.dim(), b.dim());
+    assert_eq!(k, k2, "gemm: inner dimensions {m}x{k} · {k2}x{n}");
+    assert_eq!(shape.size(), m * n, "gemm: output size");
+    if k == 0 || m * n == 0 {
+        return ndarray::Array::zeros(shape);
+    }
+    let mut out = ndarray::Array::<F, D>::uninit(shape);
+    let (sa, sb) = (a.strides(), b.strides());
+    let cp = out.as_mut_ptr() as *mut F;
+    // SAFETY: `out` is a fresh standard-layout buffer of m·n elements, seen as
+    // an [m, n] row-major matrix; with beta = 0 gemm writes every element
+    // without reading it, so `assume_init` is sound afterwards.
+    unsafe {
+        F::gemm_raw(
+            m,
+            k,
+            n,
+            F::one(),
+            a.as_ptr(),
+            sa[0],
+            sa[1],
+            b.as_ptr(),
+            sb[0],
+            sb[1],
+            F::zero(),
+            cp,
+            n as isize,
+            1,
+        );
+        out.assume_init()
+    }
+}
+
 /// `out ← a·b + beta·out` (`a [n,k]`, `b [k,m]`, `out [n,m]`), the no-tape matmul.
 pub fn matmul_into<F: Scalar>(
     a: ArrayView2<'_, F>,
@@ -86,9 +126,8 @@ pub fn linear_into<F: Scalar>(
 
 /// `a·b` into a new array (`[n,k]·[k,m] → [n,m]`).
 pub fn matmul<F: Scalar>(a: ArrayView2<'_, F>, b: ArrayView2<'_, F>) -> Array2<F> {
-    let mut out = Array2::zeros((a.nrows(), b.ncols()));
-    gemm(F::one(), a, b, F::zero(), out.view_mut());
-    out
+    let dim = ndarray::Ix2(a.nrows(), b.ncols());
+    product_new(a, b, dim)
 }
 
 /// Batched product `[B,n,k]·[B,k,m] → [B,n,m]` written into `out`
@@ -190,15 +229,10 @@ pub(crate) fn matmul_backward<F: Scalar>(acc: &mut Acc<'_, F>, g: Array<F>, a: V
     let b2 = bv.view().into_dimensionality::<Ix2>().expect("2-D");
     let g2 = as_rows(&g, m);
     if acc.wants(b) {
-        let mut db = Array::zeros(IxDyn(&[k, m]));
-        let db2 = db.view_mut().into_dimensionality::<Ix2>().expect("2-D");
-        gemm(F::one(), as_rows(av, k).t(), g2, F::zero(), db2);
-        acc.add(b, db);
+        acc.add(b, product_new(as_rows(av, k).t(), g2, IxDyn(&[k, m])));
     }
     if acc.wants(a) {
-        let mut da = Array::zeros(av.raw_dim());
-        gemm(F::one(), g2, b2.t(), F::zero(), as_rows_mut(&mut da, k));
-        acc.add(a, da);
+        acc.add(a, product_new(g2, b2.t(), av.raw_dim()));
     }
 }
 
