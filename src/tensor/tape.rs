@@ -455,12 +455,19 @@ impl<'a, F: Scalar> Acc<'a, F> {
 
     /// Accumulates `g` into `v`'s gradient: moved in when it is the first
     /// contribution, added in place otherwise. Ignored if `v` wants none.
+    /// Stored gradients are always in standard layout.
     #[inline]
     pub(crate) fn add(&mut self, v: Var, g: Array<F>) {
         if !self.wants(v) {
             return;
         }
         debug_assert_eq!(g.shape(), self.val(v).shape(), "gradient shape of {:?}", v);
+        // Rules may rely on standard-layout gradients (reshape, gemm row views).
+        let g = if g.is_standard_layout() {
+            g
+        } else {
+            g.as_standard_layout().into_owned()
+        };
         match &mut self.grads[v.index()] {
             Some(acc) => *acc += &g,
             slot @ None => *slot = Some(g),
