@@ -2,9 +2,10 @@
 //! minimum, maximum) and the scalar ops (neg, add_scalar, mul_scalar).
 //! Backward of a broadcast operand sums the gradient over its broadcast axes.
 
+use super::broadcast::{bcast_strides, sum_into, zip3};
 use super::tape::{Acc, Op, Tape, Var};
 use super::{Array, Scalar};
-use ndarray::{ArrayViewD, Axis, IxDyn, Zip};
+use ndarray::{ArrayViewD, IxDyn, Zip};
 
 /// Numpy broadcast shape of `a` and `b` (trailing axes aligned; a size-1 axis
 /// stretches). Panics if the shapes are incompatible.
@@ -37,10 +38,44 @@ pub fn binary_map<F: Scalar>(a: &Array<F>, b: &Array<F>, f: impl Fn(F, F) -> F) 
     if a.shape() == b.shape() {
         Zip::from(a).and(b).map_collect(|&x, &y| f(x, y))
     } else {
-        let shape = broadcast_shape(a.shape(), b.shape());
-        let av = a.broadcast(shape.clone()).expect("broadcast a");
-        let bv = b.broadcast(shape).expect("broadcast b");
-        Zip::from(&av).and(&bv).map_collect(|&x, &y| f(x, y))
+        let mut out = Array::zeros(broadcast_shape(a.shape(), b.shape()));
+        zip_broadcast(&mut out, a, b, |o, x, y| *o = f(x, y));
+        out
+    }
+}
+
+/// `f(&mut out, a, b)` elementwise, `a` and `b` broadcast to `out`'s shape.
+pub(crate) fn zip_broadcast<F: Scalar>(
+    out: &mut Array<F>,
+    a: &Array<F>,
+    b: &Array<F>,
+    f: impl Fn(&mut F, F, F),
+) {
+    let shape = out.shape().to_vec();
+    let (a, b) = (a.as_standard_layout(), b.as_standard_layout());
+    let (sa, sb) = (
+        bcast_strides(a.shape(), &shape),
+        bcast_strides(b.shape(), &shape),
+    );
+    let (al, bl) = (
+        a.as_slice().expect("standard"),
+        b.as_slice().expect("standard"),
+    );
+    let ol = out.as_slice_mut().expect("standard layout output");
+    if a.shape() == &shape[..] && b.shape() == &shape[..] {
+        let n = [ol.len()];
+        zip3(&n, ol, (al, &[1]), (bl, &[1]), &f);
+    } else {
+        zip3(&shape, ol, (al, &sa), (bl, &sb), &f);
+    }
+}
+
+/// `f(&mut g, x)` elementwise, `x` broadcast to `g`'s shape.
+fn zip_broadcast_inplace<F: Scalar>(g: &mut Array<F>, x: &Array<F>, f: impl Fn(&mut F, F)) {
+    if g.shape() == x.shape() {
+        Zip::from(g).and(x).for_each(|g, &x| f(g, x));
+    } else {
+        zip_broadcast(g, x, x, |g, x, _| f(g, x));
     }
 }
 
@@ -60,26 +95,16 @@ pub fn reduce_view_to_shape<F: Scalar>(g: ArrayViewD<'_, F>, shape: &[usize]) ->
     if g.shape() == shape {
         return g.to_owned();
     }
-    let lead = g.ndim() - shape.len();
-    let mut r: Option<Array<F>> = None;
-    for _ in 0..lead {
-        r = Some(match r {
-            None => g.sum_axis(Axis(0)),
-            Some(x) => x.sum_axis(Axis(0)),
-        });
-    }
-    for (ax, &d) in shape.iter().enumerate() {
-        let cur = r.as_ref().map_or(g.shape()[lead + ax], |x| x.shape()[ax]);
-        if d == 1 && cur != 1 {
-            r = Some(match r {
-                None => g.sum_axis(Axis(lead + ax)).insert_axis(Axis(ax)),
-                Some(x) => x.sum_axis(Axis(ax)).insert_axis(Axis(ax)),
-            });
-        }
-    }
-    let r = r.unwrap_or_else(|| g.to_owned());
-    debug_assert_eq!(r.shape(), shape);
-    r
+    let g = g.as_standard_layout();
+    let mut out = Array::zeros(IxDyn(shape));
+    let so = bcast_strides(shape, g.shape());
+    sum_into(
+        g.shape(),
+        g.as_slice().expect("standard"),
+        out.as_slice_mut().expect("standard"),
+        &so,
+    );
+    out
 }
 
 impl<F: Scalar> Tape<F> {
@@ -199,11 +224,11 @@ fn binary_rule<F: Scalar>(
 pub(crate) fn mul_backward<F: Scalar>(acc: &mut Acc<'_, F>, g: Array<F>, a: Var, b: Var) {
     let (av, bv) = (acc.val(a), acc.val(b));
     let rule_a = |mut g: Array<F>| {
-        g.zip_mut_with(bv, |g, &o| *g *= o);
+        zip_broadcast_inplace(&mut g, bv, |g, b| *g *= b);
         reduce_to_shape(g, av.shape())
     };
     let rule_b = |mut g: Array<F>| {
-        g.zip_mut_with(av, |g, &o| *g *= o);
+        zip_broadcast_inplace(&mut g, av, |g, a| *g *= a);
         reduce_to_shape(g, bv.shape())
     };
     binary_rule(acc, g, a, b, rule_a, rule_b);
@@ -213,14 +238,11 @@ pub(crate) fn mul_backward<F: Scalar>(acc: &mut Acc<'_, F>, g: Array<F>, a: Var,
 pub(crate) fn div_backward<F: Scalar>(acc: &mut Acc<'_, F>, g: Array<F>, a: Var, b: Var, out: Var) {
     let (av, bv, y) = (acc.val(a), acc.val(b), acc.val(out));
     let rule_a = |mut g: Array<F>| {
-        g.zip_mut_with(bv, |g, &b| *g /= b);
+        zip_broadcast_inplace(&mut g, bv, |g, b| *g /= b);
         reduce_to_shape(g, av.shape())
     };
     let rule_b = |mut g: Array<F>| {
-        Zip::from(&mut g)
-            .and(y)
-            .and_broadcast(bv)
-            .for_each(|g, &y, &b| *g = -*g * y / b);
+        zip_broadcast(&mut g, y, bv, |g, y, b| *g = -*g * y / b);
         reduce_to_shape(g, bv.shape())
     };
     binary_rule(acc, g, a, b, rule_a, rule_b);
@@ -237,15 +259,10 @@ pub(crate) fn min_max_backward<F: Scalar>(
     let (av, bv) = (acc.val(a), acc.val(b));
     // Keep g where the selected operand is `a` (for a) or `b` (for b).
     let keep = |mut g: Array<F>, for_a: bool| {
-        Zip::from(&mut g)
-            .and_broadcast(av)
-            .and_broadcast(bv)
-            .for_each(|g, &x, &y| {
-                let picks_a = if is_max { x >= y } else { x <= y };
-                if picks_a != for_a {
-                    *g = F::zero();
-                }
-            });
+        zip_broadcast(&mut g, av, bv, |g, x, y| {
+            let picks_a = if is_max { x >= y } else { x <= y };
+            *g = if picks_a == for_a { *g } else { F::zero() };
+        });
         reduce_to_shape(g, if for_a { av.shape() } else { bv.shape() })
     };
     binary_rule(acc, g, a, b, |g| keep(g, true), |g| keep(g, false));

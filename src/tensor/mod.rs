@@ -10,6 +10,7 @@
 //! - [`bench_gemm`]: gemm throughput through the tape vs raw `matrixmultiply`.
 
 mod bench;
+mod broadcast;
 mod conv;
 mod elementwise;
 pub mod gradcheck;

@@ -1,9 +1,10 @@
 //! Reductions: sum/mean over one axis (optionally keeping it) and over all
 //! elements. Backward broadcasts the gradient back over the reduced axes.
 
+use super::broadcast::{bcast_strides, broadcast_copy, sum_into};
 use super::tape::{Acc, Op, Tape, Var};
 use super::{Array, Scalar};
-use ndarray::{arr0, Axis};
+use ndarray::{arr0, Axis, Dimension};
 
 impl<F: Scalar> Tape<F> {
     /// Sum over `axis`: `[.., n, ..] → [.., ..]` (or `[.., 1, ..]` with `keepdim`).
@@ -38,15 +39,25 @@ fn reduce_axis<F: Scalar>(x: &Array<F>, axis: usize, keepdim: bool, mean: bool) 
         "reduce: axis {axis} of shape {:?}",
         x.shape()
     );
-    let mut s = x.sum_axis(Axis(axis));
+    let mut kept = x.raw_dim();
+    kept[axis] = 1;
+    let x = x.as_standard_layout();
+    let mut s = Array::zeros(kept.clone());
+    let so = bcast_strides(kept.slice(), x.shape());
+    sum_into(
+        x.shape(),
+        x.as_slice().expect("standard"),
+        s.as_slice_mut().expect("standard"),
+        &so,
+    );
     if mean {
         let n = F::from_f64(x.shape()[axis] as f64);
         s.mapv_inplace(|v| v / n);
     }
     if keepdim {
-        s.insert_axis(Axis(axis))
-    } else {
         s
+    } else {
+        s.remove_axis(Axis(axis))
     }
 }
 
@@ -65,10 +76,10 @@ pub(crate) fn sum_axis_backward<F: Scalar>(
     } else {
         g.insert_axis(Axis(axis))
     };
-    let mut ga = g
-        .broadcast(x.raw_dim())
-        .expect("reduce backward broadcast")
-        .to_owned();
+    let mut ga = Array::zeros(x.raw_dim());
+    let ss = bcast_strides(g.shape(), x.shape());
+    let gl = g.as_slice().expect("standard");
+    broadcast_copy(x.shape(), gl, &ss, ga.as_slice_mut().expect("standard"));
     if mean {
         let n = F::from_f64(x.shape()[axis] as f64);
         ga.mapv_inplace(|v| v / n);

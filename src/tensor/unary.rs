@@ -180,11 +180,10 @@ fn zero_where<F: Scalar>(
     by: &Array<F>,
     cut: impl Fn(F) -> bool,
 ) {
-    Zip::from(&mut g).and(by).for_each(|g, &v| {
-        if cut(v) {
-            *g = F::zero();
-        }
-    });
+    // Select, not a branch: signs are unpredictable.
+    Zip::from(&mut g)
+        .and(by)
+        .for_each(|g, &v| *g = if cut(v) { F::zero() } else { *g });
     acc.add(a, g);
 }
 
@@ -256,11 +255,10 @@ pub(crate) fn elu_backward<F: Scalar>(
 ) {
     let (x, y) = (acc.val(a), acc.val(out));
     let alpha = F::from_f64(alpha);
-    Zip::from(&mut g).and(x).and(y).for_each(|g, &x, &y| {
-        if x <= F::zero() {
-            *g *= y + alpha;
-        }
-    });
+    Zip::from(&mut g)
+        .and(x)
+        .and(y)
+        .for_each(|g, &x, &y| *g *= if x > F::zero() { F::one() } else { y + alpha });
     acc.add(a, g);
 }
 
