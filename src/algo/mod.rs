@@ -5,9 +5,11 @@
 //! - [`gae`]: generalised advantage estimation (PPO, EPS-PPO);
 //! - [`gossip`]: parameter averaging across UAVs (Algorithm 1, SPEC §4);
 //! - [`real`]: the small float trait GAE and gossip are generic over (f32 / f64);
+//! - [`cartpole_ppo`]: PPO on CartPole-v1 as CleanRL's `ppo.py` (sanity bed of the PPO pieces);
 //! - [`bench`]: network, rollout and PPO-update benchmarks (`uavmec bench`).
 
 pub mod bench;
+pub mod cartpole_ppo;
 pub mod gae;
 pub mod gossip;
 pub mod learner;
