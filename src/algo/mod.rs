@@ -5,11 +5,13 @@
 //! - [`gae`]: generalised advantage estimation (PPO, EPS-PPO);
 //! - [`gossip`]: parameter averaging across UAVs (Algorithm 1, SPEC §4);
 //! - [`real`]: the small float trait GAE and gossip are generic over (f32 / f64);
+//! - [`cartpole_ppo`]: PPO on CartPole-v1 as CleanRL's `ppo.py` (sanity bed of the PPO pieces);
 //! - [`mappo`], [`maddpg`], [`replay`], [`ctde`]: the centralised-critic baselines
 //!   (MAPPO; MADDPG with its replay buffer) and their shared pieces (SPEC §4);
 //! - [`bench`]: network, rollout and PPO-update benchmarks (`uavmec bench`).
 
 pub mod bench;
+pub mod cartpole_ppo;
 pub mod ctde;
 pub mod gae;
 pub mod gossip;
