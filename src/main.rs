@@ -21,6 +21,10 @@ enum Command {
     Simulate(cli::simulate::Args),
     /// Micro-benchmarks, reported under the names of ../shared/bench.
     Bench(cli::bench::Args),
+    /// Train a learner (GAT-EPS-PPO and baselines) and write a run directory.
+    Train(cli::train::Args),
+    /// Test a trained checkpoint (or a heuristic) on K episodes.
+    Eval(cli::eval::Args),
 }
 
 fn main() -> ExitCode {
@@ -29,6 +33,8 @@ fn main() -> ExitCode {
         Command::Config(a) => cli::config::run(a),
         Command::Simulate(a) => cli::simulate::run(a),
         Command::Bench(a) => cli::bench::run(a),
+        Command::Train(a) => cli::train::run(a),
+        Command::Eval(a) => cli::eval::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

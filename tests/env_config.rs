@@ -1,7 +1,8 @@
 //! Config loading and validation: every error names its field; the CLI exits 2.
 
 use std::process::Command;
-use uavmec::env::{EnvConfig, RunConfig};
+use uavmec::algo::config::RunConfig;
+use uavmec::env::EnvConfig;
 
 fn field_of(text: &str) -> String {
     RunConfig::from_json_str(text).unwrap_err().field

@@ -67,4 +67,8 @@ pub trait Learner: Send {
     fn save(&self, dir: &Path) -> Result<(), TrainError>;
     /// Restores what [`Learner::save`] wrote.
     fn load(&mut self, dir: &Path) -> Result<(), TrainError>;
+    /// Seconds spent per phase so far, `(name, seconds)` (for performance reports).
+    fn profile(&self) -> Vec<(&'static str, f64)> {
+        Vec::new()
+    }
 }

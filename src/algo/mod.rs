@@ -5,11 +5,19 @@
 //! - [`gae`]: generalised advantage estimation (PPO, EPS-PPO);
 //! - [`gossip`]: parameter averaging across UAVs (Algorithm 1, SPEC §4);
 //! - [`real`]: the small float trait GAE and gossip are generic over (f32 / f64);
-//! - [`bench`]: network, rollout and PPO-update benchmarks (`uavmec bench`).
+//! - [`bench`]: network, rollout and PPO-update benchmarks (`uavmec bench`);
+//! - [`config`]: [`config::RunConfig`], every hyper-parameter of a run;
+//! - [`eps_ppo`]: decentralised GAT-EPS-PPO (Algorithm 1) and its variants;
+//! - [`train`]: the training loop, run directory, checkpoints;
+//! - [`evaluate`]: test episodes of a learner or a heuristic through one loop.
 
 pub mod bench;
+pub mod config;
+pub mod eps_ppo;
+pub mod evaluate;
 pub mod gae;
 pub mod gossip;
 pub mod learner;
 pub mod ppo;
 pub mod real;
+pub mod train;

@@ -8,7 +8,7 @@
 
 use crate::nn::{
     clip_grad_norm, collect_grads, dist, ActorCritic, ActorCriticConfig, Adam, AdamConfig, GatForm,
-    ParamStore, PolicyInputs,
+    ParamStore, PolicyInputs, PolicyOutputs,
 };
 use crate::tensor::{Array, Scalar, Tape, Var};
 use ndarray::{ArrayD, IxDyn};
@@ -208,6 +208,25 @@ impl<F: Scalar> PpoBuffer<F> {
         self.ret.push(s.ret);
     }
 
+    /// Sample `i` as slices (advantage and return as stored).
+    pub fn get(&self, i: usize) -> SampleRef<'_, F> {
+        let c = &self.cfg;
+        let w = |len: usize| i * len..(i + 1) * len;
+        SampleRef {
+            map: &self.maps[w(c.map_len())],
+            feats: &self.feats[w(c.n_feat)],
+            cat_mask: &self.cat_mask[w(c.n_cat)],
+            msg1: &self.msg1[w(c.k_nb * c.d_g())],
+            msg2: &self.msg2[w(c.k_nb * c.gat_width)],
+            nb_mask: &self.nb_mask[w(c.k_nb)],
+            a_move: &self.a_move[w(c.n_move)],
+            a_cat: self.a_cat[i],
+            logp_old: self.logp_old[i],
+            adv: self.adv[i],
+            ret: self.ret[i],
+        }
+    }
+
     /// Advantages, writable (set after GAE).
     pub fn adv_mut(&mut self) -> &mut [F] {
         &mut self.adv
@@ -298,6 +317,21 @@ pub fn ppo_loss_tape<F: Scalar>(
     mb: Minibatch<F>,
     cfg: &PpoConfig,
 ) -> (Var, PpoLossParts) {
+    ppo_loss_with(tape, vars, mb, cfg, |tape, vars, inputs| {
+        net.forward_tape(tape, vars, inputs, cfg.gat_form())
+    })
+}
+
+/// [`ppo_loss_tape`] with the network forward supplied by the caller
+/// (`forward(tape, vars, inputs) -> outputs`), so variants of the network
+/// (no GAT, stored `z`) share the loss. `log_std` of the outputs must be the leaf.
+pub fn ppo_loss_with<F: Scalar>(
+    tape: &mut Tape<F>,
+    vars: &[Var],
+    mb: Minibatch<F>,
+    cfg: &PpoConfig,
+    forward: impl FnOnce(&mut Tape<F>, &[Var], PolicyInputs<F>) -> PolicyOutputs,
+) -> (Var, PpoLossParts) {
     let Minibatch {
         inputs,
         cat_mask,
@@ -307,7 +341,7 @@ pub fn ppo_loss_tape<F: Scalar>(
         adv,
         ret,
     } = mb;
-    let out = net.forward_tape(tape, vars, inputs, cfg.gat_form());
+    let out = forward(tape, vars, inputs);
     let a_move = tape.constant(a_move);
     let logp_old = tape.constant(logp_old);
     let adv = tape.constant(adv);
@@ -402,6 +436,29 @@ pub fn ppo_update<F: Scalar>(
     rng: &mut SmallRng,
     tape: &mut Tape<F>,
 ) -> PpoStats {
+    ppo_update_with(
+        store,
+        adam,
+        buf,
+        cfg,
+        rng,
+        tape,
+        |tape, vars, _idx, inputs| net.forward_tape(tape, vars, inputs, cfg.gat_form()),
+    )
+}
+
+/// [`ppo_update`] with the network forward supplied by the caller:
+/// `forward(tape, vars, idx, inputs)` gets the minibatch's sample indices `idx`
+/// into `buf` as well (for inputs kept beside the buffer, e.g. stored `z`).
+pub fn ppo_update_with<F: Scalar>(
+    store: &mut ParamStore<F>,
+    adam: &mut Adam<F>,
+    buf: &PpoBuffer<F>,
+    cfg: &PpoConfig,
+    rng: &mut SmallRng,
+    tape: &mut Tape<F>,
+    mut forward: impl FnMut(&mut Tape<F>, &[Var], &[usize], PolicyInputs<F>) -> PolicyOutputs,
+) -> PpoStats {
     let n = buf.len();
     let mut st = PpoStats::default();
     if n == 0 {
@@ -416,7 +473,9 @@ pub fn ppo_update<F: Scalar>(
             let mb = buf.minibatch(idx, cfg.norm_adv);
             tape.clear();
             let vars = store.to_tape(tape);
-            let (loss, parts) = ppo_loss_tape(tape, net, &vars, mb, cfg);
+            let (loss, parts) = ppo_loss_with(tape, &vars, mb, cfg, |t, v, inputs| {
+                forward(t, v, idx, inputs)
+            });
             let mut grads = tape.backward(loss);
             let mut g = collect_grads(&mut grads, &vars, store);
             st.grad_norm += clip_grad_norm(&mut g, cfg.max_grad_norm);

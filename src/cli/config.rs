@@ -2,7 +2,7 @@
 
 use super::CliError;
 use std::path::PathBuf;
-use uavmec::env::RunConfig;
+use uavmec::algo::config::RunConfig;
 
 /// Arguments of `uavmec config`.
 #[derive(clap::Args)]
@@ -10,7 +10,7 @@ pub struct Args {
     /// Print the resolved configuration (defaults merged with --config) as JSON.
     #[arg(long)]
     pub print: bool,
-    /// Config file (JSON, `{"env": {...}}`); omitted fields take their defaults.
+    /// Config file (JSON, `{"env": {...}, "algo": {...}, "train": {...}, "eval": {...}}`); omitted fields take their defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,
 }

@@ -2,7 +2,9 @@
 
 pub mod bench;
 pub mod config;
+pub mod eval;
 pub mod simulate;
+pub mod train;
 
 /// An error to print and exit with: code 2 for bad input (config, arguments),
 /// 1 for failures while running.

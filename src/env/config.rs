@@ -1,8 +1,8 @@
 //! Environment configuration: every Table II value and every SPEC §1–2 choice
 //! as a field, in SI-named units, with range checks and field-naming errors.
 //!
-//! A config file is `{"env": {...}}` ([`RunConfig`]); every field is optional
-//! and defaults to Table II / SPEC. Unknown fields are errors.
+//! A config file is `{"env": {...}, "algo": {...}, ...}` (`algo::config::RunConfig`);
+//! every field is optional and defaults to Table II / SPEC. Unknown fields are errors.
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -458,8 +458,10 @@ impl EnvConfig {
 }
 
 /// Overlays `user` onto `base` leaf by leaf, checking after every leaf that the
-/// result still deserialises as `T`, so that a type error names its field.
-fn merge_named<T: serde::de::DeserializeOwned>(
+/// result still deserialises as `T`, so that a type error names its field
+/// (`root.path.to.leaf`). An unknown key is an error listing the allowed ones.
+/// Used for every config section (`algo::config::RunConfig`).
+pub fn merge_named<T: serde::de::DeserializeOwned>(
     mut base: Value,
     user: &Value,
     root: &str,
@@ -518,50 +520,4 @@ fn collect_leaves(
         path.pop();
     }
     Ok(())
-}
-
-/// A whole run's configuration file: `{"env": {...}}`. Other sections (e.g.
-/// `algo`) are added beside `env` here.
-#[derive(Debug, Clone, PartialEq, Serialize, Default)]
-pub struct RunConfig {
-    /// The environment section.
-    pub env: EnvConfig,
-}
-
-impl RunConfig {
-    /// Parses a config file's text; every error names its field.
-    pub fn from_json_str(text: &str) -> Result<RunConfig, ConfigError> {
-        let v: Value = serde_json::from_str(text).map_err(|e| ConfigError {
-            field: "<file>".into(),
-            message: format!("not valid JSON: {e}"),
-        })?;
-        let Some(obj) = v.as_object() else {
-            return Err(ConfigError {
-                field: "<file>".into(),
-                message: "must be a JSON object like {\"env\": {...}}".into(),
-            });
-        };
-        let mut run = RunConfig::default();
-        for (k, section) in obj {
-            match k.as_str() {
-                "env" => run.env = EnvConfig::from_json_value(section)?,
-                other => {
-                    return Err(ConfigError {
-                        field: other.into(),
-                        message: "unknown top-level section; allowed: env".into(),
-                    })
-                }
-            }
-        }
-        Ok(run)
-    }
-
-    /// Reads and parses a config file.
-    pub fn load(path: &std::path::Path) -> Result<RunConfig, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
-            field: "<file>".into(),
-            message: format!("cannot read {}: {e}", path.display()),
-        })?;
-        Self::from_json_str(&text)
-    }
 }

@@ -1,7 +1,7 @@
 //! The UAV-MEC simulator of paper §II as `../shared/SPEC.md` §1–2 resolves it,
 //! plus the heuristic reference policies of SPEC §4 (plain numbers: no autodiff).
 //!
-//! - [`config`]: [`EnvConfig`] (every Table II value and SPEC choice) and [`RunConfig`];
+//! - [`config`]: [`EnvConfig`] (every Table II value and SPEC choice);
 //! - [`physics`]: the equations (3)–(15) as functions;
 //! - [`sim`]: [`Env`], the parallel multi-agent API (`reset(seed)`, `step(&[Action])`);
 //! - [`types`]: actions, observations, graph, infos, metrics;
@@ -22,7 +22,7 @@ pub mod types;
 
 pub use config::{
     ConfigError, EnvConfig, FaultConfig, Grounding, MapFrame, MobilityConfig, MobilityModel,
-    ObsConfig, RewardConfig, RewardCredit, RewardScale, RunConfig, TaskConfig,
+    ObsConfig, RewardConfig, RewardCredit, RewardScale, TaskConfig,
 };
 pub use sim::{Env, StateOverride};
 pub use types::*;

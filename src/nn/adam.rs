@@ -59,6 +59,25 @@ impl<F: Scalar> Adam<F> {
         self.t
     }
 
+    /// The moments `(m, v)` (one array per parameter tensor, store order) and the step count,
+    /// for checkpoints.
+    pub fn state(&self) -> (&[Array<F>], &[Array<F>], u64) {
+        (&self.m, &self.v, self.t)
+    }
+
+    /// Restores what [`Adam::state`] returned. Panics if a shape differs from the current moments.
+    pub fn set_state(&mut self, m: &[Array<F>], v: &[Array<F>], t: u64) {
+        assert!(
+            m.len() == self.m.len() && v.len() == self.v.len(),
+            "Adam::set_state: tensor count"
+        );
+        for (dst, src) in self.m.iter_mut().zip(m).chain(self.v.iter_mut().zip(v)) {
+            assert_eq!(dst.shape(), src.shape(), "Adam::set_state: shape");
+            dst.assign(src);
+        }
+        self.t = t;
+    }
+
     /// Resets the moments and the step count.
     pub fn reset(&mut self) {
         for a in self.m.iter_mut().chain(self.v.iter_mut()) {

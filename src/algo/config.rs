@@ -1,0 +1,638 @@
+//! A whole run's configuration: `{"env": {...}, "algo": {...}, "train": {...}, "eval": {...}}`.
+//!
+//! Every hyper-parameter is named once here (or in the section type it lives
+//! beside: [`EnvConfig`], [`PpoConfig`]) with its default; every field is
+//! optional in a file, unknown fields are errors, and [`RunConfig::validate`]
+//! names the bad field and its allowed range.
+//!
+//! `--algo` presets ([`AlgoConfig::preset`]) only set fields, so the resolved
+//! config (what `manifest.json` records) says everything about a run:
+//!
+//! | preset | `eps.gat` | `eps.share_experience` | `eps.gossip` |
+//! |---|---|---|---|
+//! | `gat-eps-ppo` (Algorithm 1) | true | true | uniform |
+//! | `eps-ppo` | false | true | uniform |
+//! | `ps-ppo` | false | false | uniform |
+//! | `ippo` | false | false | none |
+//!
+//! Resolution order: defaults → preset of the algorithm (the `--algo` flag, else
+//! the file's `algo.name`, else `gat-eps-ppo`) → the file's fields → flags.
+
+use super::ppo::PpoConfig;
+use crate::env::config::merge_named;
+use crate::env::{ConfigError, EnvConfig};
+use crate::nn::ActorCriticConfig;
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+fn err(field: &str, message: impl Into<String>) -> ConfigError {
+    ConfigError {
+        field: field.into(),
+        message: message.into(),
+    }
+}
+
+fn check_count(field: &str, v: usize, lo: usize, hi: usize) -> Result<(), ConfigError> {
+    if (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(err(
+            field,
+            format!("must be an integer in {lo}..={hi}, got {v}"),
+        ))
+    }
+}
+
+fn check_range(field: &str, v: f64, lo: f64, hi: f64, lo_open: bool) -> Result<(), ConfigError> {
+    let ok = v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && v <= hi;
+    if ok {
+        Ok(())
+    } else {
+        let l = if lo_open { "(" } else { "[" };
+        Err(err(field, format!("must be in {l}{lo}, {hi}], got {v}")))
+    }
+}
+
+/// The `--algo` names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AlgoName {
+    /// Algorithm 1: GAT, experience sharing, gossip.
+    GatEpsPpo,
+    /// EPS-PPO without the GAT.
+    EpsPpo,
+    /// Parameter sharing (gossip) only.
+    PsPpo,
+    /// Independent PPO.
+    Ippo,
+    /// Shared actor, centralised critic (other module).
+    Mappo,
+    /// MADDPG (other module).
+    Maddpg,
+}
+
+impl AlgoName {
+    /// All names, in `--help` order.
+    pub const ALL: [AlgoName; 6] = [
+        AlgoName::GatEpsPpo,
+        AlgoName::EpsPpo,
+        AlgoName::PsPpo,
+        AlgoName::Ippo,
+        AlgoName::Mappo,
+        AlgoName::Maddpg,
+    ];
+
+    /// The `--algo` spelling.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            AlgoName::GatEpsPpo => "gat-eps-ppo",
+            AlgoName::EpsPpo => "eps-ppo",
+            AlgoName::PsPpo => "ps-ppo",
+            AlgoName::Ippo => "ippo",
+            AlgoName::Mappo => "mappo",
+            AlgoName::Maddpg => "maddpg",
+        }
+    }
+
+    /// Parses an `--algo` value; the error lists the allowed names.
+    pub fn parse(s: &str) -> Result<AlgoName, ConfigError> {
+        Self::ALL
+            .into_iter()
+            .find(|a| a.as_str() == s)
+            .ok_or_else(|| {
+                let names: Vec<&str> = Self::ALL.iter().map(|a| a.as_str()).collect();
+                err(
+                    "algo.name",
+                    format!("unknown algorithm `{s}`; allowed: {}", names.join(", ")),
+                )
+            })
+    }
+
+    /// True for the [`super::eps_ppo::EpsPpo`] family.
+    pub fn is_eps_family(&self) -> bool {
+        matches!(
+            self,
+            AlgoName::GatEpsPpo | AlgoName::EpsPpo | AlgoName::PsPpo | AlgoName::Ippo
+        )
+    }
+}
+
+/// Gossip after each update (SPEC §4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GossipMode {
+    /// No averaging (IPPO).
+    None,
+    /// Algorithm 1: plain mean over {m} ∪ N_m.
+    Uniform,
+    /// Metropolis–Hastings weights on the symmetrised graph (mean-preserving).
+    Metropolis,
+}
+
+impl GossipMode {
+    /// The [`super::gossip::GossipWeights`] of this mode (`None` for no gossip).
+    pub fn weights(&self) -> Option<super::gossip::GossipWeights> {
+        match self {
+            GossipMode::None => None,
+            GossipMode::Uniform => Some(super::gossip::GossipWeights::Uniform),
+            GossipMode::Metropolis => Some(super::gossip::GossipWeights::Metropolis),
+        }
+    }
+}
+
+/// What a buffer sample holds as the network input (SPEC §4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StoreMode {
+    /// Raw observation + received messages; z recomputed with current weights (default).
+    Inputs,
+    /// z as computed when sampled (the paper's literal reading; freezes encoder and GAT).
+    Z,
+}
+
+/// Network widths (SPEC §3). The input sizes (map side, features, neighbour
+/// slots, user choices) come from the env config.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NetConfig {
+    /// conv1 / conv2 channels (3×3, stride 2, pad 1).
+    pub conv1: usize,
+    pub conv2: usize,
+    /// CNN output width.
+    pub cnn_out: usize,
+    /// Feature-MLP width (both layers).
+    pub mlp: usize,
+    /// GAT heads and width.
+    pub gat_heads: usize,
+    pub gat_width: usize,
+    /// Actor / critic hidden width.
+    pub hidden: usize,
+}
+
+impl Default for NetConfig {
+    fn default() -> Self {
+        let d = ActorCriticConfig::default();
+        NetConfig {
+            conv1: d.conv1,
+            conv2: d.conv2,
+            cnn_out: d.cnn_out,
+            mlp: d.mlp,
+            gat_heads: d.gat_heads,
+            gat_width: d.gat_width,
+            hidden: d.hidden,
+        }
+    }
+}
+
+impl NetConfig {
+    /// The actor-critic for env `env`: map `[2, G, G]`, `F` features, `K` neighbour
+    /// slots, `U_max + 1` user choices, 2 move dims.
+    pub fn actor_critic(&self, env: &EnvConfig) -> ActorCriticConfig {
+        ActorCriticConfig {
+            grid: env.obs.grid_size,
+            map_channels: 2,
+            conv1: self.conv1,
+            conv2: self.conv2,
+            cnn_out: self.cnn_out,
+            n_feat: env.feature_dim(),
+            mlp: self.mlp,
+            gat_heads: self.gat_heads,
+            gat_width: self.gat_width,
+            k_nb: env.obs.num_neighbours,
+            hidden: self.hidden,
+            n_move: 2,
+            n_cat: env.obs.max_users + 1,
+        }
+    }
+}
+
+/// The EPS-PPO family's switches (SPEC §4, Algorithm 1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EpsConfig {
+    /// Two GAT rounds of message passing (false: z = [g ‖ 0], messages unused).
+    pub gat: bool,
+    /// D_m also receives each slot's samples of m's current neighbours.
+    pub share_experience: bool,
+    /// Parameter averaging with the current neighbours after every update.
+    pub gossip: GossipMode,
+    /// Sample content: `inputs` (default) or `z` (paper-literal ablation).
+    pub store: StoreMode,
+    /// Update every n slots (bootstrapping the cut); `null` = at episode end (default).
+    pub update_every_slots: Option<usize>,
+    /// Seed of the one initialisation every UAV starts from.
+    pub init_seed: u64,
+    /// Network widths.
+    pub net: NetConfig,
+}
+
+impl Default for EpsConfig {
+    fn default() -> Self {
+        EpsConfig {
+            gat: true,
+            share_experience: true,
+            gossip: GossipMode::Uniform,
+            store: StoreMode::Inputs,
+            update_every_slots: None,
+            init_seed: 0,
+            net: NetConfig::default(),
+        }
+    }
+}
+
+/// The learner section.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AlgoConfig {
+    /// Which learner (`--algo`).
+    pub name: AlgoName,
+    /// EPS-PPO family switches and network widths.
+    pub eps: EpsConfig,
+    /// PPO hyper-parameters (SPEC §4 defaults).
+    pub ppo: PpoConfig,
+    /// MAPPO's section (its `MappoConfig`; wired when that learner lands — any field is an error until then).
+    pub mappo: Value,
+    /// MADDPG's section (its `MaddpgConfig`; wired when that learner lands — any field is an error until then).
+    pub maddpg: Value,
+}
+
+impl Default for AlgoConfig {
+    fn default() -> Self {
+        AlgoConfig::preset(AlgoName::GatEpsPpo)
+    }
+}
+
+impl AlgoConfig {
+    /// The defaults with the preset of `name` applied (see the module table).
+    pub fn preset(name: AlgoName) -> AlgoConfig {
+        let mut eps = EpsConfig::default();
+        match name {
+            AlgoName::GatEpsPpo | AlgoName::Mappo | AlgoName::Maddpg => {}
+            AlgoName::EpsPpo => eps.gat = false,
+            AlgoName::PsPpo => {
+                eps.gat = false;
+                eps.share_experience = false;
+            }
+            AlgoName::Ippo => {
+                eps.gat = false;
+                eps.share_experience = false;
+                eps.gossip = GossipMode::None;
+            }
+        }
+        AlgoConfig {
+            name,
+            eps,
+            ppo: PpoConfig::default(),
+            mappo: Value::Object(Default::default()),
+            maddpg: Value::Object(Default::default()),
+        }
+    }
+}
+
+/// The training loop (`algo::train`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    /// Episodes E_max (Table II: 900).
+    pub episodes: usize,
+    /// Master seed: episode k plays env seed `episode_seed(seed, k)`.
+    pub seed: u64,
+    /// Worker threads for the per-agent updates; 0 = available cores.
+    pub threads: usize,
+    /// Checkpoint every this many episodes (and at the end).
+    pub checkpoint_every: usize,
+    /// Plain progress line every this many episodes (when stderr is not a terminal).
+    pub log_every: usize,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            episodes: 900,
+            seed: 0,
+            threads: 0,
+            checkpoint_every: 50,
+            log_every: 10,
+        }
+    }
+}
+
+impl TrainConfig {
+    /// `threads`, with 0 resolved to the available cores.
+    pub fn resolved_threads(&self) -> usize {
+        if self.threads > 0 {
+            self.threads
+        } else {
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        }
+    }
+}
+
+/// Testing a policy (`algo::evaluate`, `uavmec eval`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EvalConfig {
+    /// Test episodes (Fig. 11–13: 400).
+    pub episodes: usize,
+    /// Gaussian mean and argmax of the masked logits (true) or sampled actions.
+    pub deterministic: bool,
+    /// Eval episode k plays env seed `episode_seed(train.seed + seed_offset, k)`,
+    /// so test episodes are never training episodes.
+    pub seed_offset: u64,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        EvalConfig {
+            episodes: 400,
+            deterministic: true,
+            seed_offset: 1_000_000,
+        }
+    }
+}
+
+/// A whole run's configuration file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// The environment (Table II, SPEC §1–2).
+    pub env: EnvConfig,
+    /// The learner.
+    pub algo: AlgoConfig,
+    /// The training loop.
+    pub train: TrainConfig,
+    /// Evaluation.
+    pub eval: EvalConfig,
+}
+
+const SECTIONS: [&str; 4] = ["env", "algo", "train", "eval"];
+
+impl RunConfig {
+    /// Parses a config file's text over the defaults (preset of the file's
+    /// `algo.name`); every error names its field.
+    pub fn from_json_str(text: &str) -> Result<RunConfig, ConfigError> {
+        let v = parse_file(text)?;
+        RunConfig::resolve(Some(&v), None)
+    }
+
+    /// Reads and parses a config file.
+    pub fn load(path: &std::path::Path) -> Result<RunConfig, ConfigError> {
+        RunConfig::resolve(Some(&read_file(path)?), None)
+    }
+
+    /// Defaults → preset of `algo` (else the file's `algo.name`, else
+    /// `gat-eps-ppo`) → `file`'s fields; then `algo.name = algo`; validated.
+    pub fn resolve(file: Option<&Value>, algo: Option<AlgoName>) -> Result<RunConfig, ConfigError> {
+        let file_name = match file.and_then(|f| f.get("algo")).and_then(|a| a.get("name")) {
+            None => None,
+            Some(Value::String(s)) => Some(AlgoName::parse(s)?),
+            Some(other) => return Err(err("algo.name", format!("must be a string, got {other}"))),
+        };
+        let name = algo.or(file_name).unwrap_or(AlgoName::GatEpsPpo);
+        let base = RunConfig {
+            algo: AlgoConfig::preset(name),
+            ..RunConfig::default()
+        };
+        let mut cfg = match file {
+            Some(f) => base.overlay(f)?,
+            None => base,
+        };
+        cfg.algo.name = name;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// This config with `file`'s fields laid over it (sections merged leaf by leaf).
+    pub fn overlay(&self, file: &Value) -> Result<RunConfig, ConfigError> {
+        let Some(obj) = file.as_object() else {
+            return Err(err(
+                "<file>",
+                "must be a JSON object like {\"env\": {...}, \"algo\": {...}}",
+            ));
+        };
+        let mut out = self.clone();
+        for (k, section) in obj {
+            let to_value = |v: &dyn erased::Ser| v.value();
+            match k.as_str() {
+                "env" => {
+                    let v = merge_named::<EnvConfig>(to_value(&out.env), section, "env")?;
+                    out.env = from_value(v, "env")?;
+                }
+                "algo" => {
+                    let v = merge_named::<AlgoConfig>(to_value(&out.algo), section, "algo")?;
+                    out.algo = from_value(v, "algo")?;
+                }
+                "train" => {
+                    let v = merge_named::<TrainConfig>(to_value(&out.train), section, "train")?;
+                    out.train = from_value(v, "train")?;
+                }
+                "eval" => {
+                    let v = merge_named::<EvalConfig>(to_value(&out.eval), section, "eval")?;
+                    out.eval = from_value(v, "eval")?;
+                }
+                other => {
+                    return Err(err(
+                        other,
+                        format!(
+                            "unknown top-level section; allowed: {}",
+                            SECTIONS.join(", ")
+                        ),
+                    ))
+                }
+            }
+        }
+        out.validate()?;
+        Ok(out)
+    }
+
+    /// Checks every field against its allowed range; the error names the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.env.validate()?;
+        let a = &self.algo;
+        if !matches!(&a.mappo, Value::Object(o) if o.is_empty()) {
+            return Err(err(
+                "algo.mappo",
+                "MAPPO is not built yet; leave this section empty",
+            ));
+        }
+        if !matches!(&a.maddpg, Value::Object(o) if o.is_empty()) {
+            return Err(err(
+                "algo.maddpg",
+                "MADDPG is not built yet; leave this section empty",
+            ));
+        }
+        let e = &a.eps;
+        if let Some(n) = e.update_every_slots {
+            check_count("algo.eps.update_every_slots", n, 1, 1_000_000)?;
+        }
+        let n = &e.net;
+        for (f, v) in [
+            ("conv1", n.conv1),
+            ("conv2", n.conv2),
+            ("cnn_out", n.cnn_out),
+            ("mlp", n.mlp),
+            ("gat_heads", n.gat_heads),
+            ("gat_width", n.gat_width),
+            ("hidden", n.hidden),
+        ] {
+            check_count(&format!("algo.eps.net.{f}"), v, 1, 65_536)?;
+        }
+        let p = &a.ppo;
+        check_count("algo.ppo.epochs", p.epochs, 1, 10_000)?;
+        check_count("algo.ppo.minibatches", p.minibatches, 1, 1_000_000)?;
+        check_range("algo.ppo.clip", p.clip, 0.0, 10.0, true)?;
+        check_range("algo.ppo.ent_coef", p.ent_coef, 0.0, 1e6, false)?;
+        check_range("algo.ppo.vf_coef", p.vf_coef, 0.0, 1e6, false)?;
+        check_range(
+            "algo.ppo.max_grad_norm",
+            p.max_grad_norm,
+            0.0,
+            f64::MAX,
+            true,
+        )?;
+        check_range("algo.ppo.lr", p.lr, 0.0, f64::MAX, true)?;
+        check_range("algo.ppo.adam_eps", p.adam_eps, 0.0, 1.0, true)?;
+        check_range("algo.ppo.gamma", p.gamma, 0.0, 1.0, false)?;
+        check_range("algo.ppo.gae_lambda", p.gae_lambda, 0.0, 1.0, false)?;
+        let t = &self.train;
+        check_count("train.episodes", t.episodes, 1, 100_000_000)?;
+        check_count("train.threads", t.threads, 0, 1024)?;
+        check_count("train.checkpoint_every", t.checkpoint_every, 1, 100_000_000)?;
+        check_count("train.log_every", t.log_every, 1, 100_000_000)?;
+        check_count("eval.episodes", self.eval.episodes, 1, 100_000_000)?;
+        Ok(())
+    }
+
+    /// The config as a JSON value (what the manifest records).
+    pub fn to_value(&self) -> Value {
+        serde_json::to_value(self).expect("plain numbers and strings")
+    }
+
+    /// A config read back from a manifest or checkpoint (all fields present; validated).
+    pub fn from_value(v: &Value) -> Result<RunConfig, ConfigError> {
+        let cfg: RunConfig =
+            serde_json::from_value(v.clone()).map_err(|e| err("<manifest>", e.to_string()))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
+
+/// Reads a config file as JSON (not yet merged).
+pub fn read_file(path: &std::path::Path) -> Result<Value, ConfigError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| err("<file>", format!("cannot read {}: {e}", path.display())))?;
+    parse_file(&text)
+}
+
+fn parse_file(text: &str) -> Result<Value, ConfigError> {
+    serde_json::from_str(text).map_err(|e| err("<file>", format!("not valid JSON: {e}")))
+}
+
+fn from_value<T: serde::de::DeserializeOwned>(v: Value, field: &str) -> Result<T, ConfigError> {
+    serde_json::from_value(v).map_err(|e| err(field, e.to_string()))
+}
+
+/// Fields that differ between two configs, one line each:
+/// `train.seed: 0 -> 1` (dotted paths, leaves only, sorted by path).
+pub fn diff(a: &RunConfig, b: &RunConfig) -> Vec<String> {
+    let mut out = Vec::new();
+    diff_values(&a.to_value(), &b.to_value(), &mut String::new(), &mut out);
+    out
+}
+
+fn diff_values(a: &Value, b: &Value, path: &mut String, out: &mut Vec<String>) {
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) if !x.is_empty() || !y.is_empty() => {
+            let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+            keys.sort();
+            keys.dedup();
+            for k in keys {
+                let len = path.len();
+                if !path.is_empty() {
+                    path.push('.');
+                }
+                path.push_str(k);
+                let null = Value::Null;
+                diff_values(
+                    x.get(k).unwrap_or(&null),
+                    y.get(k).unwrap_or(&null),
+                    path,
+                    out,
+                );
+                path.truncate(len);
+            }
+        }
+        _ if a != b => out.push(format!("{path}: {a} -> {b}")),
+        _ => {}
+    }
+}
+
+mod erased {
+    /// Object-safe "serialise to a JSON value".
+    pub trait Ser {
+        fn value(&self) -> serde_json::Value;
+    }
+    impl<T: serde::Serialize> Ser for T {
+        fn value(&self) -> serde_json::Value {
+            serde_json::to_value(self).expect("plain numbers and strings")
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_set_only_their_switches() {
+        let i = AlgoConfig::preset(AlgoName::Ippo);
+        assert!(!i.eps.gat && !i.eps.share_experience && i.eps.gossip == GossipMode::None);
+        let g = AlgoConfig::preset(AlgoName::GatEpsPpo);
+        assert!(g.eps.gat && g.eps.share_experience && g.eps.gossip == GossipMode::Uniform);
+        assert_eq!(i.ppo, g.ppo);
+    }
+
+    #[test]
+    fn file_overrides_preset_and_flag_wins_name() {
+        let f: Value =
+            serde_json::from_str(r#"{"algo": {"name": "ippo", "eps": {"gossip": "metropolis"}}}"#)
+                .unwrap();
+        let c = RunConfig::resolve(Some(&f), None).unwrap();
+        assert_eq!(c.algo.name, AlgoName::Ippo);
+        assert_eq!(c.algo.eps.gossip, GossipMode::Metropolis);
+        assert!(!c.algo.eps.share_experience);
+        let c = RunConfig::resolve(Some(&f), Some(AlgoName::GatEpsPpo)).unwrap();
+        assert_eq!(c.algo.name, AlgoName::GatEpsPpo);
+        assert!(c.algo.eps.gat && c.algo.eps.share_experience);
+    }
+
+    #[test]
+    fn diff_names_leaves() {
+        let a = RunConfig::default();
+        let mut b = a.clone();
+        b.train.seed = 3;
+        b.env.obs.max_users = 4;
+        assert_eq!(
+            diff(&a, &b),
+            vec![
+                "env.obs.max_users: 8 -> 4".to_string(),
+                "train.seed: 0 -> 3".to_string()
+            ]
+        );
+        assert!(diff(&a, &a).is_empty());
+    }
+
+    #[test]
+    fn errors_name_fields() {
+        let e = RunConfig::from_json_str(r#"{"algo": {"ppo": {"epochs": 0}}}"#).unwrap_err();
+        assert_eq!(e.field, "algo.ppo.epochs");
+        let e = RunConfig::from_json_str(r#"{"algo": {"eps": {"bogus": 1}}}"#).unwrap_err();
+        assert_eq!(e.field, "algo.eps.bogus");
+        let e = RunConfig::from_json_str(r#"{"algo": {"maddpg": {"lr": 1}}}"#).unwrap_err();
+        assert_eq!(e.field, "algo.maddpg.lr");
+        let e = RunConfig::from_json_str(r#"{"nope": {}}"#).unwrap_err();
+        assert_eq!(e.field, "nope");
+        let e = RunConfig::from_json_str(r#"{"algo": {"name": "dqn"}}"#).unwrap_err();
+        assert_eq!(e.field, "algo.name");
+    }
+}

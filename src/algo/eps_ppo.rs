@@ -1,0 +1,907 @@
+//! Decentralised GAT-EPS-PPO (paper Algorithm 1, SPEC §3–4) and, from the same
+//! code, EPS-PPO without GAT, PS-PPO and IPPO ([`super::config::AlgoConfig::preset`]).
+//!
+//! Every UAV m owns θ_m/φ_m (one [`ParamStore`]: encoder, GAT, actor and critic),
+//! an Adam state and a buffer D_m. One slot ([`EpsPpo::act`], Algorithm 1 lines 6–10):
+//! 1. `g_m = encode(o_m)` with m's own weights (CNN on the map ‖ MLP on the features);
+//! 2. round 1: m receives `g_j` from j ∈ N_m(t), `h1_m = GAT1(g_m, {g_j})`;
+//! 3. round 2: m receives `h1_j`, `h2_m = GAT2(h1_m, {h1_j})`;
+//! 4. `z_m = [g_m ‖ h2_m]` (skip connection), `a_m ~ π_θm(·|z_m)`, `V_φm(z_m)`.
+//!
+//! The sample (own raw observation, received msg1/msg2 + neighbour mask, action,
+//! log-prob, value) goes to m's trajectory. After `env.step` ([`EpsPpo::record`])
+//! rewards and dones are added. At the update (episode end, or every
+//! `update_every_slots`; [`EpsPpo::update`]):
+//! - GAE on each sampler's own trajectory with the sampler's values;
+//! - experience sharing: D_m = m's samples ∪ the samples of every j that was in
+//!   N_m(t) at their slot t, with j's log-prob (ratio π_m/π_j,old), advantage and return;
+//! - clipped PPO on D_m for every m (threads over agents; received messages are
+//!   tape constants, so m's loss reaches only θ_m/φ_m);
+//! - gossip: θ_m ← Σ_j W_mj θ̃_j over the graph of that moment ([`gossip_stores`]).
+//!
+//! Variant switches ([`EpsConfig`]): `gat = false` keeps the GAT parameters but
+//! bypasses them (z = [g ‖ 0]; the unused weights get exactly zero gradient and never
+//! change); `store = z` keeps z as sampled (the paper's literal reading) and trains
+//! the heads on it.
+//!
+//! Determinism: UAV m's sampling RNG derives from (episode seed, m), its minibatch
+//! shuffles from (episode seed, update index, m); nothing depends on the thread count.
+
+// Per-UAV state lives in parallel arrays indexed by UAV id; index loops read best.
+#![allow(clippy::needless_range_loop)]
+
+use super::config::{AlgoName, EpsConfig, StoreMode};
+use super::gae::gae;
+use super::gossip::{Gossip, GossipWeights, NeighbourLists};
+use super::learner::{Learner, TrainError, UpdateStats};
+use super::ppo::{ppo_update_with, PpoBuffer, PpoConfig, PpoStats, SampleRef};
+use crate::env::physics::derive_seed;
+use crate::env::{Action, Env, EnvConfig, StepOutcome};
+use crate::nn::{
+    ActorCritic, ActorCriticConfig, Adam, InferPre, InferWorkspace, ParamStore, PolicyInputs,
+    PolicyOutputs,
+};
+use crate::tensor::{Array, Tape, Var};
+use ndarray::IxDyn;
+use rand::rngs::SmallRng;
+use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::time::Instant;
+
+/// RNG stream ids (derived from the episode seed).
+const STREAM_ACT: u64 = 0xAC7;
+const STREAM_UPDATE: u64 = 0x0BDA7E;
+
+/// One sampler's experience since the last update, in slot order.
+#[derive(Clone, Debug)]
+pub struct Trajectory {
+    /// Samples (advantage and return filled in by GAE at the update).
+    pub samples: PpoBuffer<f32>,
+    /// `[n]` critic values V_φj(z_j(t)) at sampling time.
+    pub values: Vec<f32>,
+    /// `[n]` rewards r_j(t).
+    pub rewards: Vec<f32>,
+    /// `[n]` episode (or this UAV's flight) ended after the slot.
+    pub dones: Vec<bool>,
+    /// `[n, d_z]` z as sampled (only for `store = z`).
+    pub z: Vec<f32>,
+    /// `(sample index, receiver m)`: m had this sampler in N_m at that slot.
+    pub receivers: Vec<(usize, usize)>,
+    /// V(s_{t+1}) after the last sample when the segment is cut mid-episode.
+    pub last_value: f32,
+}
+
+impl Trajectory {
+    fn new(cfg: &ActorCriticConfig) -> Self {
+        Trajectory {
+            samples: PpoBuffer::new(cfg),
+            values: Vec::new(),
+            rewards: Vec::new(),
+            dones: Vec::new(),
+            z: Vec::new(),
+            receivers: Vec::new(),
+            last_value: 0.0,
+        }
+    }
+    fn clear(&mut self) {
+        self.samples.clear();
+        self.values.clear();
+        self.rewards.clear();
+        self.dones.clear();
+        self.z.clear();
+        self.receivers.clear();
+        self.last_value = 0.0;
+    }
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.samples.len()
+    }
+    /// True when empty.
+    pub fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+}
+
+/// One UAV's learning state.
+struct Agent {
+    store: ParamStore<f32>,
+    adam: Adam<f32>,
+    pre: InferPre<f32>,
+    buf: PpoBuffer<f32>,
+    zbuf: Vec<f32>,
+    tape: Tape<f32>,
+}
+
+/// Widths a slot loop needs.
+#[derive(Clone, Copy, Debug)]
+struct Dims {
+    map_len: usize,
+    n_feat: usize,
+    d_g: usize,
+    gw: usize,
+    k: usize,
+    n_cat: usize,
+    n_move: usize,
+}
+
+/// Seconds spent in each phase since construction (for `docs/PERFORMANCE.md`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Profile {
+    /// CNN + MLP encoder at act time.
+    pub encode_s: f64,
+    /// Both GAT rounds (message gathering + attention) at act time.
+    pub message_passing_s: f64,
+    /// Heads + sampling + storing samples.
+    pub heads_s: f64,
+    /// GAE + building buffers + PPO epochs.
+    pub update_s: f64,
+    /// Gossip averaging + factored-GAT precomputation.
+    pub gossip_s: f64,
+}
+
+/// The EPS-PPO family learner (one per run; all UAVs inside).
+pub struct EpsPpo {
+    name: AlgoName,
+    cfg: EpsConfig,
+    ppo: PpoConfig,
+    threads: usize,
+    net: ActorCritic,
+    d: Dims,
+    agents: Vec<Agent>,
+    trajs: Vec<Trajectory>,
+    ws: InferWorkspace<f32>,
+    g: Vec<f32>,
+    h1: Vec<f32>,
+    h2: Vec<f32>,
+    msg1: Vec<f32>,
+    msg2: Vec<f32>,
+    nbm: Vec<bool>,
+    zeros: Vec<f32>,
+    mv: Vec<f32>,
+    mu: Vec<f32>,
+    logits: Vec<f32>,
+    rngs: Vec<SmallRng>,
+    stored: Vec<bool>,
+    episode_seed: u64,
+    update_index: u64,
+    seg_slots: usize,
+    graph: NeighbourLists,
+    active: Vec<bool>,
+    gossip: Gossip<f32>,
+    flat: Vec<Vec<f32>>,
+    pending_error: Option<TrainError>,
+    acc: PpoStats,
+    acc_n: usize,
+    acc_update_s: f64,
+    profile: Profile,
+}
+
+/// `learner.json` of a checkpoint.
+#[derive(Serialize, Deserialize)]
+struct LearnerFile {
+    algo: AlgoName,
+    num_agents: usize,
+    adam_steps: Vec<u64>,
+    network: ActorCriticConfig,
+}
+
+impl EpsPpo {
+    /// `env.num_uavs` agents, all initialised from `cfg.init_seed` (SPEC §4), network
+    /// widths `cfg.net` on the inputs of `env`; updates on `threads` threads.
+    pub fn new(
+        name: AlgoName,
+        env: &EnvConfig,
+        cfg: &EpsConfig,
+        ppo: &PpoConfig,
+        threads: usize,
+    ) -> Result<Self, TrainError> {
+        if !name.is_eps_family() {
+            return Err(TrainError::Config(format!(
+                "`{}` is not an EPS-PPO variant",
+                name.as_str()
+            )));
+        }
+        let ac = cfg.net.actor_critic(env);
+        let (net, init) = ActorCritic::new::<f32>(ac.clone(), cfg.init_seed);
+        let m = env.num_uavs;
+        let d = Dims {
+            map_len: ac.map_len(),
+            n_feat: ac.n_feat,
+            d_g: ac.d_g(),
+            gw: ac.gat_width,
+            k: ac.k_nb,
+            n_cat: ac.n_cat,
+            n_move: ac.n_move,
+        };
+        let pre = net.precompute(&init);
+        let agents = (0..m)
+            .map(|_| Agent {
+                adam: Adam::new(ppo.adam(), &init),
+                store: init.clone(),
+                pre: pre.clone(),
+                buf: PpoBuffer::new(&ac),
+                zbuf: Vec::new(),
+                tape: Tape::new(),
+            })
+            .collect();
+        Ok(EpsPpo {
+            name,
+            cfg: cfg.clone(),
+            ppo: ppo.clone(),
+            threads: threads.max(1),
+            ws: net.workspace(),
+            g: vec![0.0; m * d.d_g],
+            h1: vec![0.0; m * d.gw],
+            h2: vec![0.0; m * d.gw],
+            msg1: vec![0.0; m * d.k * d.d_g],
+            msg2: vec![0.0; m * d.k * d.gw],
+            nbm: vec![false; m * d.k],
+            zeros: vec![0.0; d.gw],
+            mv: vec![0.0; m * d.n_move],
+            mu: vec![0.0; d.n_move],
+            logits: vec![0.0; d.n_cat],
+            rngs: (0..m).map(|i| SmallRng::seed_from_u64(i as u64)).collect(),
+            stored: vec![false; m],
+            episode_seed: 0,
+            update_index: 0,
+            seg_slots: 0,
+            graph: NeighbourLists::from_lists(vec![Vec::new(); m]),
+            active: vec![true; m],
+            gossip: Gossip::new(m),
+            flat: vec![Vec::new(); m],
+            pending_error: None,
+            acc: PpoStats::default(),
+            acc_n: 0,
+            acc_update_s: 0.0,
+            profile: Profile::default(),
+            trajs: (0..m).map(|_| Trajectory::new(&ac)).collect(),
+            agents,
+            net,
+            d,
+        })
+    }
+
+    /// The network layout (ids shared by every agent's store).
+    pub fn net(&self) -> &ActorCritic {
+        &self.net
+    }
+    /// Number of agents M.
+    pub fn num_agents(&self) -> usize {
+        self.agents.len()
+    }
+    /// UAV m's parameters θ_m/φ_m.
+    pub fn store(&self, m: usize) -> &ParamStore<f32> {
+        &self.agents[m].store
+    }
+    /// UAV m's trajectory since the last update.
+    pub fn trajectory(&self, m: usize) -> &Trajectory {
+        &self.trajs[m]
+    }
+    /// Seconds per phase so far.
+    pub fn phase_profile(&self) -> Profile {
+        self.profile
+    }
+
+    /// Slices of UAV m's observation row.
+    fn obs_row<'a>(&self, env: &'a Env, m: usize) -> (&'a [f32], &'a [f32], &'a [bool]) {
+        let o = env.observations();
+        let d = self.d;
+        let maps = o.maps.as_slice().expect("standard layout");
+        let feats = o.feats.as_slice().expect("standard layout");
+        let mask = o.action_mask.as_slice().expect("standard layout");
+        (
+            &maps[m * d.map_len..(m + 1) * d.map_len],
+            &feats[m * d.n_feat..(m + 1) * d.n_feat],
+            &mask[m * d.n_cat..(m + 1) * d.n_cat],
+        )
+    }
+
+    /// Steps 1–3 of a slot for every active UAV: `g`, and (with GAT) the two
+    /// rounds of messages and `h1`, `h2`. UAV m reads only its own observation
+    /// row and what its graph neighbours send.
+    fn message_passing(&mut self, env: &Env) {
+        let d = self.d;
+        let active = env.active();
+        let graph = env.graph();
+        let t0 = Instant::now();
+        for m in 0..self.agents.len() {
+            if !active[m] {
+                continue;
+            }
+            let (map, feats, _) = self.obs_row(env, m);
+            self.net.encode_infer(
+                &self.agents[m].store,
+                &mut self.ws,
+                map,
+                feats,
+                &mut self.g[m * d.d_g..(m + 1) * d.d_g],
+            );
+        }
+        let t1 = Instant::now();
+        self.profile.encode_s += (t1 - t0).as_secs_f64();
+        if !self.cfg.gat {
+            self.msg1.fill(0.0);
+            self.msg2.fill(0.0);
+            self.nbm.fill(false);
+            return;
+        }
+        for layer in [1usize, 2] {
+            let (w, src, msgs) = if layer == 1 {
+                (d.d_g, &self.g, &mut self.msg1)
+            } else {
+                (d.gw, &self.h1, &mut self.msg2)
+            };
+            // Receive: slot s of m's inbox holds neighbour N_m[s]'s message (zeros if absent).
+            for m in 0..self.agents.len() {
+                if !active[m] {
+                    continue;
+                }
+                let inbox = &mut msgs[m * d.k * w..(m + 1) * d.k * w];
+                for s in 0..d.k {
+                    let present = graph.mask[[m, s]];
+                    self.nbm[m * d.k + s] = present;
+                    let dst = &mut inbox[s * w..(s + 1) * w];
+                    if present {
+                        let j = graph.neighbours[[m, s]];
+                        dst.copy_from_slice(&src[j * w..(j + 1) * w]);
+                    } else {
+                        dst.fill(0.0);
+                    }
+                }
+            }
+            for m in 0..self.agents.len() {
+                if !active[m] {
+                    continue;
+                }
+                let (x_self, inbox, out) = if layer == 1 {
+                    (
+                        &self.g[m * d.d_g..(m + 1) * d.d_g],
+                        &self.msg1[m * d.k * d.d_g..(m + 1) * d.k * d.d_g],
+                        &mut self.h1[m * d.gw..(m + 1) * d.gw],
+                    )
+                } else {
+                    (
+                        &self.h1[m * d.gw..(m + 1) * d.gw],
+                        &self.msg2[m * d.k * d.gw..(m + 1) * d.k * d.gw],
+                        &mut self.h2[m * d.gw..(m + 1) * d.gw],
+                    )
+                };
+                let a = &self.agents[m];
+                self.net.gat_infer(
+                    layer,
+                    &a.store,
+                    Some(&a.pre),
+                    &mut self.ws,
+                    x_self,
+                    inbox,
+                    &self.nbm[m * d.k..(m + 1) * d.k],
+                    out,
+                );
+            }
+        }
+        self.profile.message_passing_s += t1.elapsed().as_secs_f64();
+    }
+
+    /// `h2_m`, or zeros without GAT.
+    fn h2_of(&self, m: usize) -> &[f32] {
+        if self.cfg.gat {
+            &self.h2[m * self.d.gw..(m + 1) * self.d.gw]
+        } else {
+            &self.zeros
+        }
+    }
+
+    /// Critic values at the current env state (bootstrap of a cut segment) into the trajectories.
+    fn bootstrap_values(&mut self, env: &Env) {
+        self.message_passing(env);
+        let d = self.d;
+        for m in 0..self.agents.len() {
+            let t = &self.trajs[m];
+            if t.dones.last().is_none_or(|&done| done) || !env.active()[m] {
+                continue;
+            }
+            let h2 = self.h2_of(m).to_vec();
+            let v = self.net.heads_infer(
+                &self.agents[m].store,
+                &mut self.ws,
+                &self.g[m * d.d_g..(m + 1) * d.d_g],
+                &h2,
+                &mut self.mu,
+                &mut self.logits,
+            );
+            self.trajs[m].last_value = v;
+        }
+    }
+
+    /// Algorithm 1 lines 12–15 for every UAV: GAE per sampler, shared buffers,
+    /// PPO (threads over agents), gossip, finiteness check; clears the trajectories.
+    pub fn update(&mut self) -> Result<(), TrainError> {
+        let t0 = Instant::now();
+        let (gamma, lambda) = (self.ppo.gamma as f32, self.ppo.gae_lambda as f32);
+        for t in &mut self.trajs {
+            let n = t.len();
+            if n == 0 {
+                continue;
+            }
+            let mut adv = vec![0.0f32; n];
+            let mut ret = vec![0.0f32; n];
+            gae(
+                &t.rewards,
+                &t.values,
+                &t.dones,
+                t.last_value,
+                gamma,
+                lambda,
+                &mut adv,
+                &mut ret,
+            );
+            t.samples.adv_mut().copy_from_slice(&adv);
+            t.samples.ret_mut().copy_from_slice(&ret);
+        }
+        let m_all = self.agents.len();
+        let mut results = vec![PpoStats::default(); m_all];
+        let seed_base = derive_seed(self.episode_seed, STREAM_UPDATE ^ self.update_index);
+        {
+            let (trajs, net, ppo, cfg) = (&self.trajs, &self.net, &self.ppo, &self.cfg);
+            let work = |first: usize, agents: &mut [Agent], res: &mut [PpoStats]| {
+                for (k, (a, r)) in agents.iter_mut().zip(res.iter_mut()).enumerate() {
+                    let m = first + k;
+                    *r = update_agent(a, m, trajs, net, ppo, cfg, derive_seed(seed_base, m as u64));
+                }
+            };
+            let threads = self.threads.clamp(1, m_all.max(1));
+            if threads == 1 {
+                work(0, &mut self.agents, &mut results);
+            } else {
+                let chunk = m_all.div_ceil(threads);
+                std::thread::scope(|sc| {
+                    for (i, (ag, rs)) in self
+                        .agents
+                        .chunks_mut(chunk)
+                        .zip(results.chunks_mut(chunk))
+                        .enumerate()
+                    {
+                        sc.spawn(move || work(i * chunk, ag, rs));
+                    }
+                });
+            }
+        }
+        let t1 = Instant::now();
+        self.profile.update_s += (t1 - t0).as_secs_f64();
+        for (m, st) in results.iter().enumerate() {
+            if st.steps == 0 {
+                continue;
+            }
+            if !st.loss.is_finite() {
+                return Err(TrainError::NonFinite(format!(
+                    "UAV {m}: PPO loss {} (policy {}, value {}) in update {} of episode seed {}",
+                    st.loss, st.policy_loss, st.value_loss, self.update_index, self.episode_seed
+                )));
+            }
+            self.acc.loss += st.loss;
+            self.acc.policy_loss += st.policy_loss;
+            self.acc.value_loss += st.value_loss;
+            self.acc.entropy += st.entropy;
+            self.acc.approx_kl += st.approx_kl;
+            self.acc.clip_frac += st.clip_frac;
+            self.acc_n += 1;
+        }
+        if let Some(w) = self.cfg.gossip.weights() {
+            let mut stores: Vec<&mut ParamStore<f32>> =
+                self.agents.iter_mut().map(|a| &mut a.store).collect();
+            gossip_stores(
+                &mut stores,
+                &self.graph,
+                &self.active,
+                w,
+                &mut self.gossip,
+                &mut self.flat,
+            );
+        }
+        for (m, a) in self.agents.iter_mut().enumerate() {
+            if let Some((name, _)) = a
+                .store
+                .iter()
+                .find(|(_, arr)| arr.iter().any(|x| !x.is_finite()))
+            {
+                return Err(TrainError::NonFinite(format!(
+                    "UAV {m}: parameter `{name}` after update {} of episode seed {}",
+                    self.update_index, self.episode_seed
+                )));
+            }
+            a.pre = self.net.precompute(&a.store);
+        }
+        self.profile.gossip_s += t1.elapsed().as_secs_f64();
+        self.acc_update_s += t0.elapsed().as_secs_f64();
+        for t in &mut self.trajs {
+            t.clear();
+        }
+        self.seg_slots = 0;
+        self.update_index += 1;
+        Ok(())
+    }
+}
+
+/// Builds D_m (own samples, then — with sharing — every neighbour's samples of the
+/// slots where it was in N_m, sampler by sampler) and runs PPO on it.
+fn update_agent(
+    a: &mut Agent,
+    m: usize,
+    trajs: &[Trajectory],
+    net: &ActorCritic,
+    ppo: &PpoConfig,
+    cfg: &EpsConfig,
+    seed: u64,
+) -> PpoStats {
+    let store_z = cfg.store == StoreMode::Z;
+    let d_z = net.cfg.d_z();
+    let Agent {
+        store,
+        adam,
+        buf,
+        zbuf,
+        tape,
+        ..
+    } = a;
+    buf.clear();
+    zbuf.clear();
+    let mut push = |t: &Trajectory, i: usize| {
+        buf.push(&t.samples.get(i));
+        if store_z {
+            zbuf.extend_from_slice(&t.z[i * d_z..(i + 1) * d_z]);
+        }
+    };
+    let own = &trajs[m];
+    for i in 0..own.len() {
+        push(own, i);
+    }
+    if cfg.share_experience {
+        for (j, t) in trajs.iter().enumerate() {
+            if j == m {
+                continue;
+            }
+            for &(i, r) in &t.receivers {
+                if r == m {
+                    push(t, i);
+                }
+            }
+        }
+    }
+    let mut rng = SmallRng::seed_from_u64(seed);
+    let zbuf = &*zbuf;
+    ppo_update_with(
+        store,
+        adam,
+        buf,
+        ppo,
+        &mut rng,
+        tape,
+        |tape, vars, idx, inputs| forward_variant(net, cfg, ppo, tape, vars, idx, inputs, zbuf),
+    )
+}
+
+/// The network forward of the configured variant on a minibatch:
+/// GAT (`z = [g ‖ GAT2(GAT1(g, msg1), msg2)]`), no GAT (`z = [g ‖ 0]`) or stored z
+/// (`zbuf` rows `idx`, `[B, d_z]`, a constant).
+#[allow(clippy::too_many_arguments)]
+pub fn forward_variant(
+    net: &ActorCritic,
+    cfg: &EpsConfig,
+    ppo: &PpoConfig,
+    tape: &mut Tape<f32>,
+    vars: &[Var],
+    idx: &[usize],
+    inputs: PolicyInputs<f32>,
+    zbuf: &[f32],
+) -> PolicyOutputs {
+    let (b, d_z, gw) = (idx.len(), net.cfg.d_z(), net.cfg.gat_width);
+    let (g, z) = match (cfg.store, cfg.gat) {
+        (StoreMode::Inputs, true) => return net.forward_tape(tape, vars, inputs, ppo.gat_form()),
+        (StoreMode::Inputs, false) => {
+            let maps = tape.constant(inputs.maps);
+            let feats = tape.constant(inputs.feats);
+            let g = net.encode_tape(tape, vars, maps, feats);
+            let zero = tape.constant(Array::zeros(IxDyn(&[b, gw])));
+            (g, tape.concat(&[g, zero], 1))
+        }
+        (StoreMode::Z, _) => {
+            let mut rows = Vec::with_capacity(b * d_z);
+            for &i in idx {
+                rows.extend_from_slice(&zbuf[i * d_z..(i + 1) * d_z]);
+            }
+            let z = tape.constant(Array::from_shape_vec(IxDyn(&[b, d_z]), rows).expect("z rows"));
+            (z, z)
+        }
+    };
+    let (mu, logits, value) = net.heads_tape(tape, vars, z);
+    PolicyOutputs {
+        mu,
+        logits,
+        value,
+        log_std: vars[net.log_std],
+        g,
+        z,
+    }
+}
+
+/// One gossip round over actor-critic stores (SPEC §4): θ_m ← Σ_j W_mj θ̃_j for
+/// every parameter tensor, W from `graph`, `active` `[M]` and `weights`
+/// ([`super::gossip::gossip_average`] on the flattened stores; `flat` is reused scratch).
+pub fn gossip_stores(
+    stores: &mut [&mut ParamStore<f32>],
+    graph: &NeighbourLists,
+    active: &[bool],
+    weights: GossipWeights,
+    scratch: &mut Gossip<f32>,
+    flat: &mut Vec<Vec<f32>>,
+) {
+    flat.resize_with(stores.len(), Vec::new);
+    for (f, s) in flat.iter_mut().zip(stores.iter()) {
+        f.clear();
+        for a in s.arrays() {
+            f.extend_from_slice(a.as_slice().expect("contiguous"));
+        }
+    }
+    super::gossip::gossip_average(flat, graph, active, weights, scratch);
+    for (f, s) in flat.iter().zip(stores.iter_mut()) {
+        let mut off = 0;
+        for a in s.arrays_mut() {
+            let dst = a.as_slice_mut().expect("contiguous");
+            dst.copy_from_slice(&f[off..off + dst.len()]);
+            off += dst.len();
+        }
+    }
+}
+
+fn ckpt_err(what: &str, e: impl std::fmt::Display) -> TrainError {
+    TrainError::Checkpoint(format!("{what}: {e}"))
+}
+
+impl Learner for EpsPpo {
+    fn name(&self) -> &'static str {
+        self.name.as_str()
+    }
+
+    fn begin_episode(&mut self, seed: u64) {
+        self.episode_seed = seed;
+        let base = derive_seed(seed, STREAM_ACT);
+        for (m, r) in self.rngs.iter_mut().enumerate() {
+            *r = SmallRng::seed_from_u64(derive_seed(base, m as u64));
+        }
+        for t in &mut self.trajs {
+            t.clear();
+        }
+        self.stored.fill(false);
+        self.update_index = 0;
+        self.seg_slots = 0;
+        self.pending_error = None;
+    }
+
+    fn act(&mut self, env: &Env, actions: &mut [Action], explore: bool) {
+        let d = self.d;
+        let m_all = self.agents.len();
+        assert_eq!(actions.len(), m_all, "one action per UAV");
+        assert_eq!(env.num_uavs(), m_all, "env has a different number of UAVs");
+        self.message_passing(env);
+        let t0 = Instant::now();
+        let active = env.active();
+        for m in 0..m_all {
+            self.stored[m] = false;
+            if !active[m] {
+                actions[m] = Action::default();
+                continue;
+            }
+            let (map, feats, cat_mask) = self.obs_row(env, m);
+            let g = &self.g[m * d.d_g..(m + 1) * d.d_g];
+            let h2 = if self.cfg.gat {
+                &self.h2[m * d.gw..(m + 1) * d.gw]
+            } else {
+                &self.zeros[..]
+            };
+            let store = &self.agents[m].store;
+            let mv = &mut self.mv[m * d.n_move..(m + 1) * d.n_move];
+            let (choice, logp, value) = if explore {
+                let o =
+                    self.net
+                        .act_infer(store, &mut self.ws, g, h2, cat_mask, &mut self.rngs[m], mv);
+                (o.choice, o.logp, o.value)
+            } else {
+                let v = self.net.heads_infer(
+                    store,
+                    &mut self.ws,
+                    g,
+                    h2,
+                    &mut self.mu,
+                    &mut self.logits,
+                );
+                mv.copy_from_slice(&self.mu);
+                let mut best = 0;
+                for c in 1..d.n_cat {
+                    if cat_mask[c] && self.logits[c] > self.logits[best] {
+                        best = c;
+                    }
+                }
+                (best, 0.0, v)
+            };
+            actions[m] = Action {
+                mv: [mv[0], mv[1]],
+                serve: choice,
+            };
+            if explore {
+                let t = &mut self.trajs[m];
+                t.samples.push(&SampleRef {
+                    map,
+                    feats,
+                    cat_mask,
+                    msg1: &self.msg1[m * d.k * d.d_g..(m + 1) * d.k * d.d_g],
+                    msg2: &self.msg2[m * d.k * d.gw..(m + 1) * d.k * d.gw],
+                    nb_mask: &self.nbm[m * d.k..(m + 1) * d.k],
+                    a_move: mv,
+                    a_cat: choice,
+                    logp_old: logp,
+                    adv: 0.0,
+                    ret: 0.0,
+                });
+                t.values.push(value);
+                if self.cfg.store == StoreMode::Z {
+                    t.z.extend_from_slice(g);
+                    t.z.extend_from_slice(h2);
+                }
+                self.stored[m] = true;
+            }
+        }
+        if explore && self.cfg.share_experience {
+            let graph = env.graph();
+            for m in 0..m_all {
+                if !self.stored[m] {
+                    continue;
+                }
+                for s in 0..d.k {
+                    let j = graph.neighbours[[m, s]];
+                    if graph.mask[[m, s]] && j != m && self.stored[j] {
+                        let i = self.trajs[j].len() - 1;
+                        self.trajs[j].receivers.push((i, m));
+                    }
+                }
+            }
+        }
+        self.profile.heads_s += t0.elapsed().as_secs_f64();
+    }
+
+    fn record(&mut self, env: &Env, outcome: StepOutcome) {
+        if !self.stored.iter().any(|&s| s) {
+            return;
+        }
+        let r = env.rewards();
+        for m in 0..self.agents.len() {
+            if self.stored[m] {
+                self.trajs[m].rewards.push(r[m] as f32);
+                self.trajs[m].dones.push(outcome.done() || !env.active()[m]);
+                self.stored[m] = false;
+            }
+        }
+        let g = env.graph();
+        self.graph.set_from_padded(&g.neighbours, &g.mask);
+        self.active.copy_from_slice(env.active());
+        self.seg_slots += 1;
+        if let Some(n) = self.cfg.update_every_slots {
+            if self.seg_slots >= n && !outcome.done() && self.pending_error.is_none() {
+                self.bootstrap_values(env);
+                if let Err(e) = self.update() {
+                    self.pending_error = Some(e);
+                }
+            }
+        }
+    }
+
+    fn end_episode(&mut self) -> Result<UpdateStats, TrainError> {
+        if let Some(e) = self.pending_error.take() {
+            return Err(e);
+        }
+        if self.trajs.iter().any(|t| !t.is_empty()) {
+            self.update()?;
+        }
+        let n = self.acc_n.max(1) as f64;
+        let nan_if_none = |x: f64| if self.acc_n == 0 { f64::NAN } else { x / n };
+        let st = UpdateStats {
+            policy_loss: nan_if_none(self.acc.policy_loss),
+            value_loss: nan_if_none(self.acc.value_loss),
+            entropy: nan_if_none(self.acc.entropy),
+            approx_kl: nan_if_none(self.acc.approx_kl),
+            clip_frac: nan_if_none(self.acc.clip_frac),
+            update_s: self.acc_update_s,
+        };
+        self.acc = PpoStats::default();
+        self.acc_n = 0;
+        self.acc_update_s = 0.0;
+        Ok(st)
+    }
+
+    fn save(&self, dir: &Path) -> Result<(), TrainError> {
+        std::fs::create_dir_all(dir).map_err(|e| ckpt_err(&dir.display().to_string(), e))?;
+        for (m, a) in self.agents.iter().enumerate() {
+            a.store
+                .save(&dir.join(format!("agent_{m}.params.json")))
+                .map_err(|e| ckpt_err("save parameters", e))?;
+            let (mm, vv, _) = a.adam.state();
+            for (tag, arrs) in [("adam_m", mm), ("adam_v", vv)] {
+                let mut s = ParamStore::<f32>::new();
+                for (name, arr) in a.store.names().iter().zip(arrs) {
+                    s.add(name, arr.clone());
+                }
+                s.save(&dir.join(format!("agent_{m}.{tag}.json")))
+                    .map_err(|e| ckpt_err("save Adam moments", e))?;
+            }
+        }
+        let file = LearnerFile {
+            algo: self.name,
+            num_agents: self.agents.len(),
+            adam_steps: self.agents.iter().map(|a| a.adam.state().2).collect(),
+            network: self.net.cfg.clone(),
+        };
+        let text = serde_json::to_string_pretty(&file).expect("plain data");
+        crate::report::files::atomic_write(&dir.join("learner.json"), text.as_bytes())
+            .map_err(|e| ckpt_err("learner.json", e))
+    }
+
+    /// Loads a checkpoint of `n` agents; with a different M (evaluation across swarm
+    /// sizes) UAV m takes agent `m mod n`'s weights.
+    fn load(&mut self, dir: &Path) -> Result<(), TrainError> {
+        let lf = dir.join("learner.json");
+        let text = std::fs::read_to_string(&lf)
+            .map_err(|e| ckpt_err(&format!("cannot read {}", lf.display()), e))?;
+        let file: LearnerFile = serde_json::from_str(&text)
+            .map_err(|e| ckpt_err(&format!("{} is corrupt", lf.display()), e))?;
+        if file.network != self.net.cfg {
+            return Err(TrainError::Checkpoint(format!(
+                "the checkpoint's network ({:?}) differs from this config's ({:?}); \
+                 map size, features, neighbour slots and user slots must match",
+                file.network, self.net.cfg
+            )));
+        }
+        if file.num_agents == 0 || file.adam_steps.len() != file.num_agents {
+            return Err(TrainError::Checkpoint(format!(
+                "{} is corrupt: {} agents, {} Adam step counts",
+                lf.display(),
+                file.num_agents,
+                file.adam_steps.len()
+            )));
+        }
+        let mut loaded = Vec::with_capacity(self.agents.len());
+        for m in 0..self.agents.len() {
+            let src = m % file.num_agents;
+            let mut store = self.agents[m].store.clone();
+            let p = dir.join(format!("agent_{src}.params.json"));
+            store
+                .load(&p)
+                .map_err(|e| ckpt_err(&p.display().to_string(), e))?;
+            let mut moments = Vec::new();
+            for tag in ["adam_m", "adam_v"] {
+                let mut s = store.zeros_like();
+                let p = dir.join(format!("agent_{src}.{tag}.json"));
+                s.load(&p)
+                    .map_err(|e| ckpt_err(&p.display().to_string(), e))?;
+                moments.push(s);
+            }
+            loaded.push((store, moments, file.adam_steps[src]));
+        }
+        for (a, (store, mom, t)) in self.agents.iter_mut().zip(loaded) {
+            a.store = store;
+            a.adam.set_state(mom[0].arrays(), mom[1].arrays(), t);
+            a.pre = self.net.precompute(&a.store);
+        }
+        Ok(())
+    }
+
+    fn profile(&self) -> Vec<(&'static str, f64)> {
+        let p = self.profile;
+        vec![
+            ("encode_s", p.encode_s),
+            ("message_passing_s", p.message_passing_s),
+            ("heads_s", p.heads_s),
+            ("update_s", p.update_s),
+            ("gossip_s", p.gossip_s),
+        ]
+    }
+}

@@ -1,0 +1,179 @@
+//! `uavmec eval`: tests a trained checkpoint (or a heuristic) on K episodes.
+
+use super::CliError;
+use std::path::PathBuf;
+use uavmec::algo::config::{diff, read_file, RunConfig};
+use uavmec::algo::evaluate::{eval_base_seed, evaluate, EvalResult, Player};
+use uavmec::algo::learner::UpdateStats;
+use uavmec::algo::train::{self, MetricsRow, RunError};
+use uavmec::env::heuristics::Heuristic;
+use uavmec::env::Env;
+use uavmec::report::csv::{CsvRecord, CsvWriter};
+use uavmec::report::files::{create_run_dir, Manifest};
+
+/// Arguments of `uavmec eval`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// A run directory (or its checkpoint/); its own config is used unless --config overrides fields.
+    #[arg(long, value_name = "DIR", conflicts_with = "policy")]
+    pub checkpoint: Option<PathBuf>,
+    /// Evaluate a heuristic instead: random | hover | greedy | oracle.
+    #[arg(long)]
+    pub policy: Option<String>,
+    /// Config file laid over the run's config (e.g. another num_uavs or r_cov_m).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Test episodes (`eval.episodes`, default 400).
+    #[arg(long)]
+    pub episodes: Option<usize>,
+    /// Training seed the test seeds derive from (`train.seed`; test episode k plays
+    /// seed + eval.seed_offset + k).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Sample actions instead of the deterministic mean / argmax.
+    #[arg(long)]
+    pub stochastic: bool,
+    /// Write manifest.json and eval.csv (one row per episode) into this directory.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Overwrite a previous run in --out.
+    #[arg(long)]
+    pub force: bool,
+}
+
+fn run_err(e: RunError) -> CliError {
+    match e {
+        RunError::Config(_) => CliError::usage(e.to_string()),
+        _ => CliError::failure(e.to_string()),
+    }
+}
+
+fn apply_flags(cfg: &mut RunConfig, a: &Args) -> Result<(), CliError> {
+    if let Some(e) = a.episodes {
+        cfg.eval.episodes = e;
+    }
+    if let Some(s) = a.seed {
+        cfg.train.seed = s;
+    }
+    if a.stochastic {
+        cfg.eval.deterministic = false;
+    }
+    cfg.validate().map_err(|e| CliError::usage(e.to_string()))
+}
+
+/// Runs the subcommand.
+pub fn run(args: Args) -> Result<(), CliError> {
+    let file = match &args.config {
+        Some(p) => Some(read_file(p).map_err(|e| CliError::usage(e.to_string()))?),
+        None => None,
+    };
+    let (cfg, label, result) = if let Some(path) = &args.checkpoint {
+        let ckpt = train::find_checkpoint(path).map_err(run_err)?;
+        let (_, run_cfg) = train::read_checkpoint_state(&ckpt).map_err(run_err)?;
+        let mut cfg = match &file {
+            Some(f) => run_cfg
+                .overlay(f)
+                .map_err(|e| CliError::usage(e.to_string()))?,
+            None => run_cfg.clone(),
+        };
+        apply_flags(&mut cfg, &args)?;
+        for line in diff(&run_cfg, &cfg) {
+            println!("override: {line}");
+        }
+        let mut learner = train::build_learner(&cfg, 1).map_err(run_err)?;
+        learner
+            .load(&ckpt)
+            .map_err(|e| CliError::failure(format!("{}: {e}", ckpt.display())))?;
+        let mut env = Env::new(cfg.env.clone()).map_err(|e| CliError::usage(e.to_string()))?;
+        let mut player = Player::Learner {
+            learner: learner.as_mut(),
+            explore: !cfg.eval.deterministic,
+            record: false,
+        };
+        let base = eval_base_seed(cfg.train.seed, cfg.eval.seed_offset);
+        let r = evaluate(
+            &mut env,
+            &mut player,
+            cfg.eval.episodes,
+            base,
+            &mut |_, _| {},
+        );
+        (cfg.clone(), cfg.algo.name.as_str().to_string(), r)
+    } else if let Some(name) = &args.policy {
+        let kind = Heuristic::parse(name).ok_or_else(|| {
+            CliError::usage(format!(
+                "--policy must be one of random, hover, greedy, oracle; got `{name}`"
+            ))
+        })?;
+        let mut cfg =
+            RunConfig::resolve(file.as_ref(), None).map_err(|e| CliError::usage(e.to_string()))?;
+        apply_flags(&mut cfg, &args)?;
+        let mut env = Env::new(cfg.env.clone()).map_err(|e| CliError::usage(e.to_string()))?;
+        let mut policy = kind.build();
+        let mut player = Player::Policy(policy.as_mut());
+        let base = eval_base_seed(cfg.train.seed, cfg.eval.seed_offset);
+        let r = evaluate(
+            &mut env,
+            &mut player,
+            cfg.eval.episodes,
+            base,
+            &mut |_, _| {},
+        );
+        (cfg, kind.name().to_string(), r)
+    } else {
+        return Err(CliError::usage("give --checkpoint DIR or --policy NAME"));
+    };
+    print_mean(&label, &result);
+    if let Some(out) = &args.out {
+        write_out(out, args.force, &cfg, &result)?;
+        println!("wrote {}", out.join("eval.csv").display());
+    }
+    Ok(())
+}
+
+fn write_out(
+    out: &std::path::Path,
+    force: bool,
+    cfg: &RunConfig,
+    r: &EvalResult,
+) -> Result<(), CliError> {
+    create_run_dir(out, force).map_err(|e| CliError::usage(e.to_string()))?;
+    Manifest::new(cfg.to_value(), cfg.train.seed, 1)
+        .write(out)
+        .map_err(|e| CliError::failure(format!("manifest.json: {e}")))?;
+    let path = out.join("eval.csv");
+    let io = |e: std::io::Error| CliError::failure(format!("{}: {e}", path.display()));
+    let mut w = CsvWriter::create(&path, MetricsRow::FIELDS).map_err(io)?;
+    let none = UpdateStats {
+        policy_loss: f64::NAN,
+        value_loss: f64::NAN,
+        entropy: f64::NAN,
+        approx_kl: f64::NAN,
+        clip_frac: f64::NAN,
+        update_s: 0.0,
+    };
+    for (k, m) in r.episodes.iter().enumerate() {
+        w.write_record(&MetricsRow::new(k, m, &none, 0.0))
+            .map_err(io)?;
+    }
+    Ok(())
+}
+
+fn print_mean(label: &str, r: &EvalResult) {
+    let m = &r.mean;
+    let ept = m
+        .energy_per_task_j
+        .map_or("-".into(), |e| format!("{e:.2}"));
+    println!(
+        "{label}: {} episodes: processed {:.2}% (sd {:.2}), return {:.3} (disc {:.3}), collisions {:.2}, \
+         border {:.2}, energy {:.1} J ({ept} J/task)",
+        m.episodes,
+        m.processed_pct,
+        m.processed_pct_std,
+        m.return_sum,
+        m.return_discounted,
+        m.collisions,
+        m.border_violations,
+        m.energy_j
+    );
+}
