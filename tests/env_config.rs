@@ -70,7 +70,7 @@ fn bad_values_name_the_field_and_range() {
 fn unknown_fields_and_bad_types_name_the_field() {
     assert_eq!(field_of(r#"{"env": {"foo": 1}}"#), "env.foo");
     assert_eq!(field_of(r#"{"env": {"obs": {"k": 4}}}"#), "env.obs.k");
-    assert_eq!(field_of(r#"{"algo": {}}"#), "algo");
+    assert_eq!(field_of(r#"{"nope": {}}"#), "nope");
     assert_eq!(field_of(r#"{"env": {"r_com_m": "far"}}"#), "env.r_com_m");
     assert_eq!(
         field_of(r#"{"env": {"reward": {"scale": "big"}}}"#),

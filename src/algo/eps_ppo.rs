@@ -41,7 +41,7 @@ use crate::nn::{
     ActorCritic, ActorCriticConfig, Adam, InferPre, InferWorkspace, ParamStore, PolicyInputs,
     PolicyOutputs,
 };
-use crate::tensor::{Array, Tape, Var};
+use crate::tensor::{Array, Scalar, Tape, Var};
 use ndarray::IxDyn;
 use rand::rngs::SmallRng;
 use rand::SeedableRng;
@@ -273,6 +273,10 @@ impl EpsPpo {
     /// UAV m's parameters θ_m/φ_m.
     pub fn store(&self, m: usize) -> &ParamStore<f32> {
         &self.agents[m].store
+    }
+    /// Size of D_m at UAV m's last update (own samples + shared ones).
+    pub fn buffer_len(&self, m: usize) -> usize {
+        self.agents[m].buf.len()
     }
     /// UAV m's trajectory since the last update.
     pub fn trajectory(&self, m: usize) -> &Trajectory {
@@ -585,15 +589,15 @@ fn update_agent(
 /// GAT (`z = [g ‖ GAT2(GAT1(g, msg1), msg2)]`), no GAT (`z = [g ‖ 0]`) or stored z
 /// (`zbuf` rows `idx`, `[B, d_z]`, a constant).
 #[allow(clippy::too_many_arguments)]
-pub fn forward_variant(
+pub fn forward_variant<F: Scalar>(
     net: &ActorCritic,
     cfg: &EpsConfig,
     ppo: &PpoConfig,
-    tape: &mut Tape<f32>,
+    tape: &mut Tape<F>,
     vars: &[Var],
     idx: &[usize],
-    inputs: PolicyInputs<f32>,
-    zbuf: &[f32],
+    inputs: PolicyInputs<F>,
+    zbuf: &[F],
 ) -> PolicyOutputs {
     let (b, d_z, gw) = (idx.len(), net.cfg.d_z(), net.cfg.gat_width);
     let (g, z) = match (cfg.store, cfg.gat) {
@@ -602,7 +606,7 @@ pub fn forward_variant(
             let maps = tape.constant(inputs.maps);
             let feats = tape.constant(inputs.feats);
             let g = net.encode_tape(tape, vars, maps, feats);
-            let zero = tape.constant(Array::zeros(IxDyn(&[b, gw])));
+            let zero = tape.constant(Array::from_elem(IxDyn(&[b, gw]), F::zero()));
             (g, tape.concat(&[g, zero], 1))
         }
         (StoreMode::Z, _) => {

@@ -1,0 +1,112 @@
+//! `uavmec train` / `uavmec eval` from the command line: exit codes, messages,
+//! overrides printed, a heuristic through the same evaluation path.
+
+use std::fs;
+use std::process::Command;
+
+fn uavmec(args: &[&str]) -> (i32, String, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_uavmec"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn train_then_eval_with_overrides() {
+    let base = std::env::temp_dir().join(format!("uavmec-cli-{}", std::process::id()));
+    let _ = fs::remove_dir_all(&base);
+    fs::create_dir_all(&base).unwrap();
+    let cfg = base.join("tiny.json");
+    fs::write(
+        &cfg,
+        r#"{"env": {"num_uavs": 3, "num_users": 8, "num_slots": 8, "area_m": 120},
+            "algo": {"eps": {"net": {"conv1": 2, "conv2": 2, "cnn_out": 6, "mlp": 6,
+                "gat_heads": 2, "gat_width": 6, "hidden": 6}}},
+            "train": {"threads": 1}}"#,
+    )
+    .unwrap();
+    let run = base.join("run");
+    let (c, out, err) = uavmec(&[
+        "train",
+        "--algo",
+        "gat-eps-ppo",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--episodes",
+        "3",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert_eq!(c, 0, "{out}{err}");
+    assert!(
+        err.contains("episode 3/3"),
+        "plain progress lines off a terminal: {err}"
+    );
+    assert!(out.contains("last 20 episodes"), "{out}");
+    // again without --force: refused with exit 2
+    let (c, _, err) = uavmec(&[
+        "train",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert_eq!(c, 2, "{err}");
+    assert!(err.contains("--force"), "{err}");
+    // resume with another seed: exit 2 naming the field
+    let (c, _, err) = uavmec(&["train", "--resume", run.to_str().unwrap(), "--seed", "9"]);
+    assert_eq!(c, 2);
+    assert!(err.contains("train.seed: 0 -> 9"), "{err}");
+    // eval on more UAVs and another coverage radius: overrides printed
+    let over = base.join("over.json");
+    fs::write(&over, r#"{"env": {"num_uavs": 5, "r_cov_m": 40}}"#).unwrap();
+    let (c, out, err) = uavmec(&[
+        "eval",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--episodes",
+        "2",
+        "--config",
+        over.to_str().unwrap(),
+        "--out",
+        base.join("ev").to_str().unwrap(),
+    ]);
+    assert_eq!(c, 0, "{err}");
+    assert!(out.contains("override: env.num_uavs: 3 -> 5"), "{out}");
+    assert!(out.contains("override: env.r_cov_m: 25.0 -> 40.0"), "{out}");
+    let rows = fs::read_to_string(base.join("ev/eval.csv")).unwrap();
+    assert_eq!(rows.lines().count(), 3);
+    // a heuristic through the same loop
+    let (c, out, _) = uavmec(&[
+        "eval",
+        "--policy",
+        "greedy",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--episodes",
+        "2",
+    ]);
+    assert_eq!(c, 0);
+    assert!(out.starts_with("greedy: 2 episodes"), "{out}");
+    // a missing checkpoint and a not-yet-built algorithm
+    let (c, _, err) = uavmec(&["eval", "--checkpoint", base.join("nope").to_str().unwrap()]);
+    assert_eq!(c, 2);
+    assert!(err.contains("no checkpoint"), "{err}");
+    let (c, _, err) = uavmec(&[
+        "train",
+        "--algo",
+        "maddpg",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        base.join("m").to_str().unwrap(),
+    ]);
+    assert_eq!(c, 2);
+    assert!(err.contains("not built yet"), "{err}");
+    let _ = fs::remove_dir_all(&base);
+}

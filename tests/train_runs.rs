@@ -1,0 +1,199 @@
+//! The training loop: bitwise-reproducible metrics.csv whatever the thread
+//! count, resume ≡ uninterrupted, run-directory safety, checkpoint errors,
+//! non-finite stop keeping the last good checkpoint.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use uavmec::algo::config::{AlgoName, RunConfig};
+use uavmec::algo::learner::TrainError;
+use uavmec::algo::train::{train, RunError, Start};
+
+fn tmp(name: &str) -> PathBuf {
+    let p = std::env::temp_dir().join(format!("uavmec-train-{}-{name}", std::process::id()));
+    let _ = fs::remove_dir_all(&p);
+    p
+}
+
+fn tiny(algo: AlgoName, episodes: usize, threads: usize) -> RunConfig {
+    let text = format!(
+        r#"{{"env": {{"num_uavs": 3, "num_users": 8, "num_slots": 10, "area_m": 120}},
+        "algo": {{"name": "{}", "eps": {{"net": {{"conv1": 2, "conv2": 2, "cnn_out": 6, "mlp": 6,
+            "gat_heads": 2, "gat_width": 6, "hidden": 6}}}}}},
+        "train": {{"episodes": {episodes}, "threads": {threads}, "checkpoint_every": 2, "seed": 11}}}}"#,
+        algo.as_str()
+    );
+    RunConfig::from_json_str(&text).unwrap()
+}
+
+/// metrics.csv without the wall_s column (the only non-reproducible one).
+fn metrics(dir: &Path) -> String {
+    let text = fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let header = text.lines().next().unwrap();
+    assert!(header.ends_with(",wall_s"), "wall_s is the last column");
+    text.lines()
+        .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+fn quiet() -> impl FnMut(&uavmec::algo::train::EpisodeReport<'_>) {
+    |_| {}
+}
+
+#[test]
+fn same_seed_same_metrics_whatever_the_threads_and_resume_equals_uninterrupted() {
+    for algo in [AlgoName::GatEpsPpo, AlgoName::Ippo] {
+        let a = tmp(&format!("a-{}", algo.as_str()));
+        let b = tmp(&format!("b-{}", algo.as_str()));
+        let c = tmp(&format!("c-{}", algo.as_str()));
+        train(
+            &tiny(algo, 6, 1),
+            &a,
+            Start::Fresh { force: false },
+            &mut quiet(),
+        )
+        .unwrap();
+        train(
+            &tiny(algo, 6, 2),
+            &b,
+            Start::Fresh { force: false },
+            &mut quiet(),
+        )
+        .unwrap();
+        assert_eq!(metrics(&a), metrics(&b), "{algo:?}: 1 vs 2 threads");
+        assert_eq!(metrics(&a).lines().count(), 7);
+        // interrupted: 4 episodes checkpointed, then a 5th logged but not checkpointed
+        train(
+            &tiny(algo, 4, 1),
+            &c,
+            Start::Fresh { force: false },
+            &mut quiet(),
+        )
+        .unwrap();
+        let mut torn = fs::read_to_string(c.join("metrics.csv")).unwrap();
+        torn.push_str("4,1,2,3,4,5,6,7,8,9,10,11,12,13,14,15,16\n5,1,2");
+        fs::write(c.join("metrics.csv"), torn).unwrap();
+        train(&tiny(algo, 6, 2), &c, Start::Resume, &mut quiet()).unwrap();
+        assert_eq!(metrics(&a), metrics(&c), "{algo:?}: resumed run differs");
+        for f in [
+            "manifest.json",
+            "reward.svg",
+            "processed.svg",
+            "collisions.svg",
+        ] {
+            assert!(a.join(f).is_file(), "{f} missing");
+        }
+        let m: serde_json::Value =
+            serde_json::from_str(&fs::read_to_string(a.join("manifest.json")).unwrap()).unwrap();
+        assert_eq!(m["seed"], 11);
+        assert_eq!(m["config"]["algo"]["name"], algo.as_str());
+        assert_eq!(m["config"]["env"]["num_uavs"], 3);
+        assert!(m["git_revision"].is_string() && m["threads"].as_u64().unwrap() >= 1);
+        for d in [a, b, c] {
+            let _ = fs::remove_dir_all(d);
+        }
+    }
+}
+
+#[test]
+fn run_directories_are_not_overwritten_and_resume_checks_the_config() {
+    let d = tmp("safety");
+    train(
+        &tiny(AlgoName::GatEpsPpo, 2, 1),
+        &d,
+        Start::Fresh { force: false },
+        &mut quiet(),
+    )
+    .unwrap();
+    let e = train(
+        &tiny(AlgoName::GatEpsPpo, 2, 1),
+        &d,
+        Start::Fresh { force: false },
+        &mut quiet(),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(&e, RunError::Config(s) if s.contains("--force")),
+        "{e}"
+    );
+    // resume with another seed / algorithm: refused, naming the fields
+    let mut other = tiny(AlgoName::GatEpsPpo, 4, 1);
+    other.train.seed = 12;
+    other.algo.ppo.lr = 1e-3;
+    let e = train(&other, &d, Start::Resume, &mut quiet())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("train.seed: 11 -> 12") && e.contains("algo.ppo.lr"),
+        "{e}"
+    );
+    // corrupt checkpoint
+    fs::write(d.join("checkpoint/agent_1.params.json"), "{not json").unwrap();
+    let e = train(
+        &tiny(AlgoName::GatEpsPpo, 4, 1),
+        &d,
+        Start::Resume,
+        &mut quiet(),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(&e, RunError::Train(TrainError::Checkpoint(s)) if s.contains("agent_1.params.json")),
+        "{e}"
+    );
+    // missing checkpoint
+    fs::remove_dir_all(d.join("checkpoint")).unwrap();
+    let e = train(
+        &tiny(AlgoName::GatEpsPpo, 4, 1),
+        &d,
+        Start::Resume,
+        &mut quiet(),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("no checkpoint"), "{e}");
+    // --force replaces the run
+    train(
+        &tiny(AlgoName::Ippo, 2, 1),
+        &d,
+        Start::Fresh { force: true },
+        &mut quiet(),
+    )
+    .unwrap();
+    assert!(d.join("checkpoint/train_state.json").is_file());
+    let _ = fs::remove_dir_all(d);
+}
+
+#[test]
+fn non_finite_parameters_stop_training_and_keep_the_last_good_checkpoint() {
+    let d = tmp("nan");
+    train(
+        &tiny(AlgoName::GatEpsPpo, 2, 1),
+        &d,
+        Start::Fresh { force: false },
+        &mut quiet(),
+    )
+    .unwrap();
+    let good = fs::read_to_string(d.join("checkpoint/agent_0.params.json")).unwrap();
+    // the same run, continued with an absurd step size (config edited in both records)
+    let mut bad = tiny(AlgoName::GatEpsPpo, 6, 1);
+    bad.algo.ppo.lr = 1e38;
+    for f in ["manifest.json", "checkpoint/train_state.json"] {
+        let p = d.join(f);
+        let mut v: serde_json::Value =
+            serde_json::from_str(&fs::read_to_string(&p).unwrap()).unwrap();
+        v["config"] = bad.to_value();
+        fs::write(&p, serde_json::to_string(&v).unwrap()).unwrap();
+    }
+    let e = train(&bad, &d, Start::Resume, &mut quiet()).unwrap_err();
+    let s = e.to_string();
+    assert!(
+        matches!(e, RunError::Train(TrainError::NonFinite(_))),
+        "{s}"
+    );
+    assert!(s.contains("last good checkpoint: 2 episodes"), "{s}");
+    assert_eq!(
+        fs::read_to_string(d.join("checkpoint/agent_0.params.json")).unwrap(),
+        good,
+        "the good checkpoint was replaced"
+    );
+    let _ = fs::remove_dir_all(d);
+}
