@@ -1,7 +1,8 @@
 //! Config loading and validation: every error names its field; the CLI exits 2.
 
 use std::process::Command;
-use uavmec::env::{EnvConfig, RunConfig};
+use uavmec::algo::config::RunConfig;
+use uavmec::env::EnvConfig;
 
 fn field_of(text: &str) -> String {
     RunConfig::from_json_str(text).unwrap_err().field
@@ -69,7 +70,7 @@ fn bad_values_name_the_field_and_range() {
 fn unknown_fields_and_bad_types_name_the_field() {
     assert_eq!(field_of(r#"{"env": {"foo": 1}}"#), "env.foo");
     assert_eq!(field_of(r#"{"env": {"obs": {"k": 4}}}"#), "env.obs.k");
-    assert_eq!(field_of(r#"{"algo": {}}"#), "algo");
+    assert_eq!(field_of(r#"{"nope": {}}"#), "nope");
     assert_eq!(field_of(r#"{"env": {"r_com_m": "far"}}"#), "env.r_com_m");
     assert_eq!(
         field_of(r#"{"env": {"reward": {"scale": "big"}}}"#),
