@@ -18,6 +18,8 @@
 //! Resolution order: defaults → preset of the algorithm (the `--algo` flag, else
 //! the file's `algo.name`, else `gat-eps-ppo`) → the file's fields → flags.
 
+use super::maddpg::MaddpgConfig;
+use super::mappo::MappoConfig;
 use super::ppo::PpoConfig;
 use crate::env::config::merge_named;
 use crate::env::{ConfigError, EnvConfig};
@@ -250,10 +252,10 @@ pub struct AlgoConfig {
     pub eps: EpsConfig,
     /// PPO hyper-parameters (SPEC §4 defaults).
     pub ppo: PpoConfig,
-    /// MAPPO's section (its `MappoConfig`; wired when that learner lands — any field is an error until then).
-    pub mappo: Value,
-    /// MADDPG's section (its `MaddpgConfig`; wired when that learner lands — any field is an error until then).
-    pub maddpg: Value,
+    /// MAPPO's hyper-parameters (`--algo mappo`).
+    pub mappo: MappoConfig,
+    /// MADDPG's hyper-parameters (`--algo maddpg`; openai/maddpg defaults).
+    pub maddpg: MaddpgConfig,
 }
 
 impl Default for AlgoConfig {
@@ -283,8 +285,8 @@ impl AlgoConfig {
             name,
             eps,
             ppo: PpoConfig::default(),
-            mappo: Value::Object(Default::default()),
-            maddpg: Value::Object(Default::default()),
+            mappo: MappoConfig::default(),
+            maddpg: MaddpgConfig::default(),
         }
     }
 }
@@ -449,17 +451,12 @@ impl RunConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.env.validate()?;
         let a = &self.algo;
-        if !matches!(&a.mappo, Value::Object(o) if o.is_empty()) {
-            return Err(err(
-                "algo.mappo",
-                "MAPPO is not built yet; leave this section empty",
-            ));
-        }
-        if !matches!(&a.maddpg, Value::Object(o) if o.is_empty()) {
-            return Err(err(
-                "algo.maddpg",
-                "MADDPG is not built yet; leave this section empty",
-            ));
+        for r in [a.mappo.validate(), a.maddpg.validate()] {
+            // The learners' messages read `mappo.<field> must be ...`.
+            if let Err(msg) = r {
+                let (field, rest) = msg.split_once(' ').unwrap_or((msg.as_str(), ""));
+                return Err(err(&format!("algo.{field}"), rest.trim_start()));
+            }
         }
         let e = &a.eps;
         if let Some(n) = e.update_every_slots {

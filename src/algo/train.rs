@@ -13,6 +13,8 @@
 
 use super::config::{diff, AlgoName, RunConfig};
 use super::eps_ppo::EpsPpo;
+use super::maddpg::Maddpg;
+use super::mappo::Mappo;
 use super::evaluate::{play_episode, EpisodeTimes, Player};
 use super::learner::{Learner, TrainError, UpdateStats};
 use crate::env::runner::episode_seed;
@@ -133,10 +135,12 @@ pub fn build_learner(cfg: &RunConfig, threads: usize) -> Result<Box<dyn Learner>
         AlgoName::GatEpsPpo | AlgoName::EpsPpo | AlgoName::PsPpo | AlgoName::Ippo => Ok(Box::new(
             EpsPpo::new(a.name, &cfg.env, &a.eps, &a.ppo, threads)?,
         )),
-        AlgoName::Mappo | AlgoName::Maddpg => Err(RunError::Config(format!(
-            "`--algo {}` is not built yet in this build (its learner lands with the MAPPO/MADDPG branch)",
-            a.name.as_str()
-        ))),
+        AlgoName::Mappo => Ok(Box::new(Mappo::new(&cfg.env, &a.mappo, cfg.train.seed)?)),
+        AlgoName::Maddpg => {
+            let mut m = Maddpg::new(&cfg.env, &a.maddpg, cfg.train.seed)?;
+            m.set_threads(threads);
+            Ok(Box::new(m))
+        }
     }
 }
 
