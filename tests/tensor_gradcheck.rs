@@ -207,6 +207,63 @@ fn linalg_cases(cases: &mut Vec<Case>, seed: u64) {
     ));
 }
 
+/// Fused ops: linear (each activation, with and without bias, 3-D input) and
+/// the factored-GAT attention with masked neighbours.
+fn fused_cases(cases: &mut Vec<Case>, seed: u64) {
+    use uavmec::tensor::Act;
+    let mut r = rng(seed);
+    for (act, tag) in [
+        (Act::Identity, "id"),
+        (Act::Relu, "relu"),
+        (Act::Tanh, "tanh"),
+    ] {
+        // relu: pre-activations kept away from the kink by a large bias offset mix
+        let x = uniform(&mut r, &[4, 3], -1.0, 1.0);
+        let w = uniform(&mut r, &[3, 5], -1.0, 1.0);
+        let b = away_from(&mut r, &[5], &[0.0], 0.3);
+        cases.push(case(
+            format!("linear x[4,3] w[3,5] b[5] {tag}"),
+            vec![x, w, b],
+            move |t, v| {
+                let y = t.linear(v[0], v[1], Some(v[2]), act);
+                wsum(t, y)
+            },
+        ));
+    }
+    cases.push(case(
+        "linear x[2,3,4] w[4,2] no bias tanh",
+        vec![
+            uniform(&mut r, &[2, 3, 4], -1.0, 1.0),
+            uniform(&mut r, &[4, 2], -1.0, 1.0),
+        ],
+        |t, v| {
+            let y = t.linear(v[0], v[1], None, Act::Tanh);
+            wsum(t, y)
+        },
+    ));
+    // gat_attend: B=3, K=3, d=4, H=2; sample 0 has no neighbour, sample 2 all.
+    let mask = ArrayD::from_shape_vec(
+        IxDyn(&[3, 3]),
+        vec![false, false, false, true, false, true, true, true, true],
+    )
+    .expect("[3,3]");
+    for slope in [0.2, 1.0] {
+        let m = mask.clone();
+        cases.push(case(
+            format!("gat_attend B3 K3 d4 H2 masked slope {slope}"),
+            vec![
+                uniform(&mut r, &[3, 4], -1.0, 1.0),
+                uniform(&mut r, &[3, 3, 4], -1.0, 1.0),
+                uniform(&mut r, &[4, 2], -1.5, 1.5),
+            ],
+            move |t, v| {
+                let y = t.gat_attend(v[0], v[1], v[2], &m, slope);
+                wsum(t, y)
+            },
+        ));
+    }
+}
+
 fn reduce_cases(cases: &mut Vec<Case>, seed: u64) {
     let mut r = rng(seed);
     let s = [
@@ -406,6 +463,7 @@ fn every_op_matches_finite_differences_and_all_kinds_are_covered() {
         softmax_cases(&mut cases, 40 + seed);
         shape_cases(&mut cases, 50 + seed);
         autodiff_cases(&mut cases, 60 + seed);
+        fused_cases(&mut cases, 70 + seed);
     }
     let failures: Vec<String> = cases
         .iter()

@@ -269,8 +269,9 @@ impl ActorCritic {
         let c = self.conv2.forward_tape(tape, vars, c);
         let c = tape.relu(c);
         let c = tape.reshape(c, &[b, self.cfg.cnn_flat()]);
-        let c = self.cnn_fc.forward_tape(tape, vars, c);
-        let c = tape.relu(c);
+        let c = self
+            .cnn_fc
+            .forward_tape_act(tape, vars, c, Activation::Relu);
         let e = self.feat_mlp.forward_tape(tape, vars, feats);
         tape.concat(&[c, e], 1)
     }

@@ -107,13 +107,13 @@ impl GatLayer {
         let b = tape.shape(x_self)[0];
         let k = tape.shape(x_nb)[1];
         let n = 1 + k;
-        let keep = self.score_mask(nb_mask);
-        let xs = tape.reshape(x_self, &[b, 1, d]);
-        let x = tape.concat(&[xs, x_nb], 1); // [B, N, d]
-        let x2 = tape.reshape(x, &[b * n, d]);
         let (w, a) = (vars[self.w], vars[self.a]);
         let out = match form {
             GatForm::Direct => {
+                let keep = self.score_mask(nb_mask);
+                let xs = tape.reshape(x_self, &[b, 1, d]);
+                let x = tape.concat(&[xs, x_nb], 1); // [B, N, d]
+                let x2 = tape.reshape(x, &[b * n, d]);
                 let hh = tape.matmul(x2, w); // [B*N, H*C]
                 let h4 = tape.reshape(hh, &[b, n, h, c]);
                 let ha = tape.mul(h4, a); // broadcast a [H, C]
@@ -129,13 +129,8 @@ impl GatLayer {
                 let w3 = tape.reshape(w, &[d, h, c]);
                 let wa_full = tape.mul(w3, a);
                 let wa = tape.sum_axis(wa_full, 2, false); // [d, H]
-                let s = tape.matmul(x2, wa); // [B*N, H]
-                let s = tape.reshape(s, &[b, n, h]);
-                let s = tape.leaky_relu(s, F::from_f64(GAT_LEAKY_SLOPE));
-                let alpha = tape.softmax(s, 1, Some(&keep));
-                let at = tape.transpose(alpha, 1, 2); // [B, H, N]
-                let xa = tape.bmm(at, x); // [B, H, d]
-                let xa2 = tape.reshape(xa, &[b, h * d]);
+                                                           // scores, masked softmax and Σ_j α_jk x_j in one op: [B, H*d]
+                let xa2 = tape.gat_attend(x_self, x_nb, wa, nb_mask, F::from_f64(GAT_LEAKY_SLOPE));
                 let wt = tape.transpose(w3, 0, 1); // [H, d, C]
                 let wr = tape.reshape(wt, &[h * d, c]);
                 let o = tape.matmul(xa2, wr);

@@ -5,7 +5,7 @@
 use super::init::{orthogonal_array, orthogonal_linear};
 use super::kernels::{self, ConvGeom};
 use super::params::{ParamId, ParamStore};
-use crate::tensor::{Array, Scalar, Tape, Var};
+use crate::tensor::{Act, Array, Scalar, Tape, Var};
 use ndarray::IxDyn;
 use rand::rngs::SmallRng;
 
@@ -38,10 +38,21 @@ impl Linear {
         Linear { w, b, d_in, d_out }
     }
 
-    /// `x [B, d_in] -> [B, d_out]`.
+    /// `x [B, d_in] -> [B, d_out]` (one fused tape node).
     pub fn forward_tape<F: Scalar>(&self, tape: &mut Tape<F>, vars: &[Var], x: Var) -> Var {
-        let y = tape.matmul(x, vars[self.w]);
-        tape.add(y, vars[self.b])
+        self.forward_tape_act(tape, vars, x, Activation::Identity)
+    }
+
+    /// `act(x W + b)`: `x [B, d_in] -> [B, d_out]`, one fused tape node
+    /// (matmul, bias and activation with one backward rule).
+    pub fn forward_tape_act<F: Scalar>(
+        &self,
+        tape: &mut Tape<F>,
+        vars: &[Var],
+        x: Var,
+        act: Activation,
+    ) -> Var {
+        tape.linear(x, vars[self.w], Some(vars[self.b]), act.fused())
     }
 
     /// One sample: `x [d_in] -> out [d_out]`.
@@ -144,6 +155,15 @@ impl Activation {
         }
     }
 
+    /// The tape's fused-activation tag.
+    pub fn fused(self) -> Act {
+        match self {
+            Activation::Relu => Act::Relu,
+            Activation::Tanh => Act::Tanh,
+            Activation::Identity => Act::Identity,
+        }
+    }
+
     /// In place on a slice.
     pub fn apply<F: Scalar>(self, x: &mut [F]) {
         match self {
@@ -187,8 +207,7 @@ impl Mlp {
     /// `x [B, dims[0]] -> [B, dims[last]]`.
     pub fn forward_tape<F: Scalar>(&self, tape: &mut Tape<F>, vars: &[Var], mut x: Var) -> Var {
         for l in &self.layers {
-            let y = l.forward_tape(tape, vars, x);
-            x = self.act.tape(tape, y);
+            x = l.forward_tape_act(tape, vars, x, self.act);
         }
         x
     }

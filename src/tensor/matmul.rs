@@ -152,13 +152,6 @@ fn as_rows<F: Scalar>(x: &Array<F>, k: usize) -> ArrayView2<'_, F> {
         .expect("standard layout")
 }
 
-fn as_rows_mut<F: Scalar>(x: &mut Array<F>, k: usize) -> ArrayViewMut2<'_, F> {
-    let rows = x.shape()[..x.ndim() - 1].iter().product();
-    x.view_mut()
-        .into_shape_with_order((rows, k))
-        .expect("standard layout")
-}
-
 impl<F: Scalar> Tape<F> {
     /// Matrix product `a [..., k] · b [k, m] → [..., m]` (leading axes of `a`
     /// are flattened into rows; `[n,k]·[k,m] → [n,m]` is the plain case).
@@ -180,15 +173,8 @@ impl<F: Scalar> Tape<F> {
         );
         let mut shape = av.shape().to_vec();
         *shape.last_mut().expect("ndim >= 1") = m;
-        let mut out = Array::zeros(IxDyn(&shape));
         let b2 = bv.view().into_dimensionality::<Ix2>().expect("2-D");
-        gemm(
-            F::one(),
-            as_rows(av, k),
-            b2,
-            F::zero(),
-            as_rows_mut(&mut out, m),
-        );
+        let out = product_new(as_rows(av, k), b2, IxDyn(&shape));
         self.push(Op::Matmul { a, b }, out)
     }
 
@@ -219,6 +205,113 @@ impl<F: Scalar> Tape<F> {
             F::zero(),
         );
         self.push(Op::Bmm { a, b }, out)
+    }
+}
+
+/// Activation fused into [`Tape::linear`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Act {
+    /// `y = xW + b`.
+    Identity,
+    /// `y = max(xW + b, 0)`.
+    Relu,
+    /// `y = tanh(xW + b)`.
+    Tanh,
+}
+
+impl<F: Scalar> Tape<F> {
+    /// Fused affine layer `y = act(x·w + b)`: `x [..., k]`, `w [k, m]`, `b [m]`
+    /// → `[..., m]`, one node instead of matmul + add (+ activation). Same
+    /// values as the unfused ops up to the bias being added inside the gemm.
+    pub fn linear(&mut self, x: Var, w: Var, b: Option<Var>, act: Act) -> Var {
+        let (xv, wv) = (self.value(x), self.value(w));
+        assert!(
+            xv.ndim() >= 1 && wv.ndim() == 2 && xv.shape()[xv.ndim() - 1] == wv.shape()[0],
+            "linear: shapes {:?} · {:?}",
+            xv.shape(),
+            wv.shape()
+        );
+        let (k, m) = (wv.shape()[0], wv.shape()[1]);
+        let mut shape = xv.shape().to_vec();
+        *shape.last_mut().expect("ndim >= 1") = m;
+        let w2 = wv.view().into_dimensionality::<Ix2>().expect("2-D");
+        let mut out = match b {
+            None => product_new(as_rows(xv, k), w2, IxDyn(&shape)),
+            Some(b) => {
+                let bv = self.value(b);
+                assert_eq!(bv.shape(), [m], "linear: bias shape");
+                let bl = bv.as_slice().expect("standard layout");
+                let rows: usize = shape[..shape.len() - 1].iter().product();
+                let mut data = Vec::with_capacity(rows * m);
+                for _ in 0..rows {
+                    data.extend_from_slice(bl);
+                }
+                let mut out = Array::from_shape_vec(IxDyn(&shape), data).expect("rows·m");
+                {
+                    let o2 = out
+                        .view_mut()
+                        .into_shape_with_order((rows, m))
+                        .expect("standard layout");
+                    gemm(F::one(), as_rows(xv, k), w2, F::one(), o2);
+                }
+                out
+            }
+        };
+        let o = out.as_slice_mut().expect("standard layout");
+        match act {
+            Act::Identity => {}
+            Act::Relu => o
+                .iter_mut()
+                .for_each(|v| *v = if *v > F::zero() { *v } else { F::zero() }),
+            Act::Tanh => o.iter_mut().for_each(|v| *v = v.tanh()),
+        }
+        self.push(Op::Linear { x, w, b, act }, out)
+    }
+}
+
+/// linear: `G ← G ⊙ act'(y)`, `db = Σ_rows G`, `dW = xᵀ·G`, `dx = G·Wᵀ`.
+pub(crate) fn linear_backward<F: Scalar>(
+    acc: &mut Acc<'_, F>,
+    mut g: Array<F>,
+    x: Var,
+    w: Var,
+    b: Option<Var>,
+    act: Act,
+    out: Var,
+) {
+    let y = acc.val(out).as_slice().expect("standard layout");
+    {
+        let gl = g.as_slice_mut().expect("standard layout");
+        match act {
+            Act::Identity => {}
+            // Select, not a branch: exact 0 even if g is not finite.
+            Act::Relu => gl.iter_mut().zip(y).for_each(|(g, &y)| {
+                *g = if y > F::zero() { *g } else { F::zero() };
+            }),
+            Act::Tanh => gl
+                .iter_mut()
+                .zip(y)
+                .for_each(|(g, &y)| *g *= F::one() - y * y),
+        }
+    }
+    let (xv, wv) = (acc.val(x), acc.val(w));
+    let (k, m) = (wv.shape()[0], wv.shape()[1]);
+    if let Some(b) = b {
+        if acc.wants(b) {
+            let mut db = vec![F::zero(); m];
+            for row in g.as_slice().expect("standard layout").chunks_exact(m) {
+                db.iter_mut().zip(row).for_each(|(d, &v)| *d += v);
+            }
+            acc.add(b, Array::from_shape_vec(IxDyn(&[m]), db).expect("[m]"));
+        }
+    }
+    let w2 = wv.view().into_dimensionality::<Ix2>().expect("2-D");
+    let g2 = as_rows(&g, m);
+    if acc.wants(w) {
+        acc.add(w, product_new(as_rows(xv, k).t(), g2, IxDyn(&[k, m])));
+    }
+    if acc.wants(x) {
+        acc.add(x, product_new(g2, w2.t(), xv.raw_dim()));
     }
 }
 

@@ -9,6 +9,7 @@
 //! - [`gradcheck`]: finite-difference gradient checks (used by tests);
 //! - [`bench_gemm`]: gemm throughput through the tape vs raw `matrixmultiply`.
 
+mod attention;
 mod bench;
 mod broadcast;
 mod conv;
@@ -25,6 +26,7 @@ mod tape;
 mod unary;
 
 pub use bench::{bench_gemm, GemmResult};
+pub use matmul::Act;
 pub use scalar::Scalar;
 pub use softmax::MASKED_LOG_PROB;
 pub use tape::{Grads, Op, Tape, Var};

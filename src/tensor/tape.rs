@@ -2,7 +2,10 @@
 //! and its one exhaustive backward `match` (each arm calls the rule that sits
 //! beside the op's forward in its family file).
 
-use super::{conv, elementwise, index, matmul, reduce, shape, softmax, unary, Array, Scalar};
+use super::matmul::Act;
+use super::{
+    attention, conv, elementwise, index, matmul, reduce, shape, softmax, unary, Array, Scalar,
+};
 use ndarray::ArrayD;
 use std::sync::Arc;
 
@@ -94,10 +97,13 @@ define_ops! {
     Clamp { a: Var, lo: f64, hi: f64 } => "clamp",
     /// `[..., k] · [k, m] → [..., m]`.
     Matmul { a: Var, b: Var } => "matmul",
+    /// Fused `act(x·w + b)`, `x [..., k]`, `w [k, m]`, `b [m]`.
+    Linear { x: Var, w: Var, b: Option<Var>, act: Act } => "linear",
     /// `[B, n, k] · [B, k, m] → [B, n, m]`.
     Bmm { a: Var, b: Var } => "bmm",
-    /// 2-D convolution (cross-correlation), im2col + gemm.
-    Conv2d { x: Var, w: Var, b: Option<Var>, stride: usize, pad: usize } => "conv2d",
+    /// 2-D convolution (cross-correlation), im2col + gemm; `cols` is the
+    /// constant node holding the forward's patches `[C·kh·kw, B·H'·W']`.
+    Conv2d { x: Var, w: Var, b: Option<Var>, stride: usize, pad: usize, cols: Var } => "conv2d",
     /// Sum over one axis.
     SumAxis { a: Var, axis: usize, keepdim: bool } => "sum_axis",
     /// Mean over one axis.
@@ -110,6 +116,9 @@ define_ops! {
     Softmax { a: Var, axis: usize, mask: Option<ArrayD<bool>> } => "softmax",
     /// Masked log-softmax over `axis`.
     LogSoftmax { a: Var, axis: usize, mask: Option<ArrayD<bool>> } => "log_softmax",
+    /// Fused factored-GAT attention (`attention.rs`); `aux` holds α and the
+    /// LeakyReLU factors `[B, 1+K, H, 2]`.
+    GatAttend { x_self: Var, x_nb: Var, wa: Var, mask: ArrayD<bool>, aux: Var } => "gat_attend",
     /// Same elements, new shape.
     Reshape { a: Var } => "reshape",
     /// Swap two axes.
@@ -169,12 +178,32 @@ impl Op {
                 f(*a);
                 f(*b);
             }
-            Conv2d { x, w, b, .. } => {
+            Conv2d { x, w, b, cols, .. } => {
+                f(*cols);
                 f(*x);
                 f(*w);
                 if let Some(b) = b {
                     f(*b);
                 }
+            }
+            Linear { x, w, b, .. } => {
+                f(*x);
+                f(*w);
+                if let Some(b) = b {
+                    f(*b);
+                }
+            }
+            GatAttend {
+                x_self,
+                x_nb,
+                wa,
+                aux,
+                ..
+            } => {
+                f(*x_self);
+                f(*x_nb);
+                f(*wa);
+                f(*aux);
             }
             Concat { parts, .. } => parts.iter().copied().for_each(f),
         }
@@ -398,13 +427,15 @@ fn backward_node<F: Scalar>(acc: &mut Acc<'_, F>, op: &Op, out: Var, g: Array<F>
         Clamp { a, lo, hi } => unary::clamp_backward(acc, g, *a, *lo, *hi),
         Matmul { a, b } => matmul::matmul_backward(acc, g, *a, *b),
         Bmm { a, b } => matmul::bmm_backward(acc, g, *a, *b),
+        Linear { x, w, b, act } => matmul::linear_backward(acc, g, *x, *w, *b, *act, out),
         Conv2d {
             x,
             w,
             b,
             stride,
             pad,
-        } => conv::conv2d_backward(acc, g, *x, *w, *b, *stride, *pad),
+            cols,
+        } => conv::conv2d_backward(acc, g, *x, *w, *b, *stride, *pad, *cols),
         SumAxis { a, axis, keepdim } => {
             reduce::sum_axis_backward(acc, g, *a, *axis, *keepdim, false)
         }
@@ -419,6 +450,13 @@ fn backward_node<F: Scalar>(acc: &mut Acc<'_, F>, op: &Op, out: Var, g: Array<F>
         LogSoftmax { a, axis, mask } => {
             softmax::log_softmax_backward(acc, g, *a, *axis, mask.as_ref(), out)
         }
+        GatAttend {
+            x_self,
+            x_nb,
+            wa,
+            mask,
+            aux,
+        } => attention::gat_attend_backward(acc, g, *x_self, *x_nb, *wa, mask, *aux),
         Reshape { a } => shape::reshape_backward(acc, g, *a),
         Transpose { a, ax0, ax1 } => shape::transpose_backward(acc, g, *a, *ax0, *ax1),
         Concat { parts, axis } => shape::concat_backward(acc, g, parts, *axis),
