@@ -95,13 +95,14 @@ impl<F: Scalar> Adam<F> {
             );
             let ms = self.m[i].as_slice_mut().expect("contiguous");
             let vs = self.v[i].as_slice_mut().expect("contiguous");
-            for j in 0..ps.len() {
-                let gj = gs[j];
-                let m = b1 * ms[j] + ob1 * gj;
-                let v = b2 * vs[j] + ob2 * gj * gj;
-                ms[j] = m;
-                vs[j] = v;
-                ps[j] -= step * m / (v.sqrt() * inv_bc2 + eps);
+            assert!(gs.len() == ps.len() && ms.len() == ps.len() && vs.len() == ps.len());
+            // zip, no indexing: no bounds checks, so the loop vectorises
+            for (((p, &gj), m), v) in ps.iter_mut().zip(gs).zip(ms.iter_mut()).zip(vs.iter_mut()) {
+                let mj = b1 * *m + ob1 * gj;
+                let vj = b2 * *v + ob2 * gj * gj;
+                *m = mj;
+                *v = vj;
+                *p -= step * mj / (vj.sqrt() * inv_bc2 + eps);
             }
         }
     }
@@ -110,12 +111,27 @@ impl<F: Scalar> Adam<F> {
 /// Global L2 norm of all gradients, then scales them by `max_norm / (norm + 1e-6)`
 /// when that is below 1 (PyTorch's `clip_grad_norm_`). Returns the norm before clipping.
 pub fn clip_grad_norm<F: Scalar>(grads: &mut [Array<F>], max_norm: f64) -> f64 {
+    // Eight interleaved f64 partial sums per tensor (fixed order: deterministic,
+    // independent of threads) instead of one serial chain.
     let sq: f64 = grads
         .iter()
-        .flat_map(|g| g.iter())
-        .map(|&x| {
-            let x = x.to_f64();
-            x * x
+        .map(|g| {
+            let gs = g.as_standard_layout();
+            let gs = gs.as_slice().expect("standard layout");
+            let mut acc = [0.0f64; 8];
+            let mut chunks = gs.chunks_exact(8);
+            for c in &mut chunks {
+                for (a, &x) in acc.iter_mut().zip(c) {
+                    let x = x.to_f64();
+                    *a += x * x;
+                }
+            }
+            let tail: f64 = chunks
+                .remainder()
+                .iter()
+                .map(|&x| x.to_f64() * x.to_f64())
+                .sum();
+            acc.iter().sum::<f64>() + tail
         })
         .sum();
     let norm = sq.sqrt();
@@ -123,7 +139,10 @@ pub fn clip_grad_norm<F: Scalar>(grads: &mut [Array<F>], max_norm: f64) -> f64 {
     if coef < 1.0 {
         let c = F::from_f64(coef);
         for g in grads.iter_mut() {
-            g.mapv_inplace(|x| x * c);
+            match g.as_slice_mut() {
+                Some(gs) => gs.iter_mut().for_each(|x| *x *= c),
+                None => g.mapv_inplace(|x| x * c),
+            }
         }
     }
     norm
@@ -141,7 +160,11 @@ pub fn collect_grads<F: Scalar>(
         .map(|(&v, a)| match grads.take(v) {
             Some(g) => {
                 assert_eq!(g.shape(), a.shape(), "gradient shape");
-                g.as_standard_layout().into_owned()
+                if g.is_standard_layout() {
+                    g
+                } else {
+                    g.as_standard_layout().into_owned()
+                }
             }
             None => Array::zeros(a.raw_dim()),
         })

@@ -271,21 +271,30 @@ pub(crate) fn conv2d_backward<F: Scalar>(
     // dY [B,O,H'W'] → dYᵀ [O, B·H'W'] (one pass), bias gradient on the way.
     let src = gy.as_slice().expect("standard layout");
     let mut gt = Vec::with_capacity(g.o * g.n());
-    let want_b = b.is_some_and(|b| acc.wants(b));
-    let mut db = vec![F::zero(); if want_b { g.o } else { 0 }];
     for o in 0..g.o {
-        let mut s = F::zero();
         for bi in 0..g.b {
-            let row = &src[(bi * g.o + o) * hw..(bi * g.o + o + 1) * hw];
-            if want_b {
-                s = row.iter().fold(s, |s, &v| s + v);
-            }
-            gt.extend_from_slice(row);
-        }
-        if want_b {
-            db[o] = s;
+            gt.extend_from_slice(&src[(bi * g.o + o) * hw..(bi * g.o + o + 1) * hw]);
         }
     }
+    let want_b = b.is_some_and(|b| acc.wants(b));
+    let db: Vec<F> = if want_b {
+        // eight interleaved partial sums per channel (fixed order)
+        gt.chunks_exact(g.n())
+            .map(|row| {
+                let mut a = [F::zero(); 8];
+                let mut it = row.chunks_exact(8);
+                for c in &mut it {
+                    for i in 0..8 {
+                        a[i] += c[i];
+                    }
+                }
+                let s = ((a[0] + a[4]) + (a[1] + a[5])) + ((a[2] + a[6]) + (a[3] + a[7]));
+                it.remainder().iter().fold(s, |s, &v| s + v)
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
     let gt = Array2::from_shape_vec((g.o, g.n()), gt).expect("O·N elements");
     if let (Some(b), true) = (b, want_b) {
         acc.add(
