@@ -93,20 +93,21 @@ fn train_then_eval_with_overrides() {
     ]);
     assert_eq!(c, 0);
     assert!(out.starts_with("greedy: 2 episodes"), "{out}");
-    // a missing checkpoint and a not-yet-built algorithm
+    // a missing checkpoint and an unknown algorithm
     let (c, _, err) = uavmec(&["eval", "--checkpoint", base.join("nope").to_str().unwrap()]);
     assert_eq!(c, 2);
     assert!(err.contains("no checkpoint"), "{err}");
     let (c, _, err) = uavmec(&[
         "train",
         "--algo",
-        "maddpg",
+        "dqn",
         "--config",
         cfg.to_str().unwrap(),
         "--out",
         base.join("m").to_str().unwrap(),
     ]);
     assert_eq!(c, 2);
-    assert!(err.contains("not built yet"), "{err}");
+    assert!(err.contains("unknown algorithm `dqn`"), "{err}");
+    assert!(!base.join("m").exists(), "a refused run writes nothing");
     let _ = fs::remove_dir_all(&base);
 }

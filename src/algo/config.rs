@@ -625,8 +625,10 @@ mod tests {
         assert_eq!(e.field, "algo.ppo.epochs");
         let e = RunConfig::from_json_str(r#"{"algo": {"eps": {"bogus": 1}}}"#).unwrap_err();
         assert_eq!(e.field, "algo.eps.bogus");
-        let e = RunConfig::from_json_str(r#"{"algo": {"maddpg": {"lr": 1}}}"#).unwrap_err();
+        let e = RunConfig::from_json_str(r#"{"algo": {"maddpg": {"lr": 0}}}"#).unwrap_err();
         assert_eq!(e.field, "algo.maddpg.lr");
+        let e = RunConfig::from_json_str(r#"{"algo": {"mappo": {"bogus": 1}}}"#).unwrap_err();
+        assert_eq!(e.field, "algo.mappo.bogus");
         let e = RunConfig::from_json_str(r#"{"nope": {}}"#).unwrap_err();
         assert_eq!(e.field, "nope");
         let e = RunConfig::from_json_str(r#"{"algo": {"name": "dqn"}}"#).unwrap_err();

@@ -13,10 +13,10 @@
 
 use super::config::{diff, AlgoName, RunConfig};
 use super::eps_ppo::EpsPpo;
-use super::maddpg::Maddpg;
-use super::mappo::Mappo;
 use super::evaluate::{play_episode, EpisodeTimes, Player};
 use super::learner::{Learner, TrainError, UpdateStats};
+use super::maddpg::Maddpg;
+use super::mappo::Mappo;
 use crate::env::runner::episode_seed;
 use crate::env::{Env, EpisodeMetrics};
 use crate::report::csv::{CsvRecord, CsvTable, CsvWriter};
