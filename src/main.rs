@@ -19,6 +19,8 @@ enum Command {
     Config(cli::config::Args),
     /// Run a heuristic policy in the simulator and print episode metrics.
     Simulate(cli::simulate::Args),
+    /// PPO on CartPole-v1 (CleanRL settings): the sanity bed of our PPO.
+    Cartpole(cli::cartpole::Args),
     /// Micro-benchmarks, reported under the names of ../shared/bench.
     Bench(cli::bench::Args),
     /// Train a learner (GAT-EPS-PPO and baselines) and write a run directory.
@@ -33,6 +35,7 @@ fn main() -> ExitCode {
         Command::Config(a) => cli::config::run(a),
         Command::Simulate(a) => cli::simulate::run(a),
         Command::Bench(a) => cli::bench::run(a),
+        Command::Cartpole(a) => cli::cartpole::run(a),
         Command::Train(a) => cli::train::run(a),
         Command::Eval(a) => cli::eval::run(a),
     };

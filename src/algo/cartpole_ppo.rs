@@ -689,3 +689,88 @@ mod tests {
         assert!(m.abs() < 1e-6 && (v - 1.0).abs() < 1e-5);
     }
 }
+
+/// One seed's outcome in [`cartpole_experiment`].
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct CartPoleSeedSummary {
+    /// The run's seed.
+    pub seed: u64,
+    /// Mean return of the last `return_window` episodes at the end.
+    pub final_mean_return_last20: f64,
+    /// First step at which the window mean reached `target_return` (None: never).
+    pub steps_to_475: Option<usize>,
+    /// Episodes finished.
+    pub episodes: usize,
+    /// Environment steps taken.
+    pub total_steps: usize,
+    /// Mean return of 10 greedy (argmax) test episodes of the trained policy.
+    pub greedy_eval_mean_10: f64,
+    /// Wall seconds of the training run.
+    pub wall_seconds: f64,
+}
+
+/// The CartPole sanity experiment (docs/CARTPOLE.md): trains every seed with
+/// `cfg`, then writes `out/curves.csv` (one row per update, one column per
+/// seed), `out/summary.json` and `out/learning_curve.svg` (mean ± std over seeds).
+/// `on_seed` is called after each seed.
+pub fn cartpole_experiment(
+    cfg: &CartPoleConfig,
+    seeds: &[u64],
+    out: &std::path::Path,
+    mut on_seed: impl FnMut(&CartPoleSeedSummary),
+) -> std::io::Result<Vec<CartPoleSeedSummary>> {
+    use crate::report::files::atomic_write;
+    use crate::report::stats::mean_std_across;
+    use crate::report::svg::{line_chart, Chart, Series};
+    std::fs::create_dir_all(out)?;
+    let (mut curves, mut steps_axis, mut summary) = (Vec::new(), Vec::new(), Vec::new());
+    for &seed in seeds {
+        let t0 = std::time::Instant::now();
+        let r = run_cartpole_ppo(cfg, seed, |_| {});
+        let wall_seconds = t0.elapsed().as_secs_f64();
+        let greedy = evaluate_greedy(&r.agent, &r.params, 10, seed);
+        let s = CartPoleSeedSummary {
+            seed,
+            final_mean_return_last20: r.final_mean_return,
+            steps_to_475: r.steps_to_target,
+            episodes: r.episodes.len(),
+            total_steps: r.total_steps,
+            greedy_eval_mean_10: greedy.iter().sum::<f64>() / greedy.len().max(1) as f64,
+            wall_seconds,
+        };
+        on_seed(&s);
+        summary.push(s);
+        steps_axis = r.curve.iter().map(|p| p.global_step as f64).collect();
+        curves.push(r.curve.iter().map(|p| p.mean_return).collect::<Vec<f64>>());
+    }
+    let mut csv = String::from("global_step");
+    for s in seeds {
+        csv.push_str(&format!(",seed{s}"));
+    }
+    csv.push('\n');
+    for (k, x) in steps_axis.iter().enumerate() {
+        csv.push_str(&format!("{x}"));
+        for c in &curves {
+            csv.push_str(&format!(",{}", c[k]));
+        }
+        csv.push('\n');
+    }
+    atomic_write(&out.join("curves.csv"), csv.as_bytes())?;
+    let js = serde_json::json!({ "config": cfg, "seeds": summary });
+    let text = serde_json::to_string_pretty(&js).expect("plain data");
+    atomic_write(&out.join("summary.json"), text.as_bytes())?;
+    let (m, sd) = mean_std_across(&curves);
+    let target = vec![cfg.target_return; steps_axis.len()];
+    let chart = Chart::new(
+        format!(
+            "PPO on CartPole-v1 ({} seeds, CleanRL defaults)",
+            seeds.len()
+        ),
+        "environment steps",
+        "mean return of last 20 episodes",
+    )
+    .with_series(Series::new("mean ± std over seeds", steps_axis.clone(), m).with_spread(&sd))
+    .with_series(Series::new("target 475", steps_axis, target));
+    line_chart(&out.join("learning_curve.svg"), &chart)?;
+    Ok(summary)
+}

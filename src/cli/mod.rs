@@ -1,6 +1,7 @@
 //! One file per subcommand. Each has `Args` (clap) and `run(Args) -> Result<(), CliError>`.
 
 pub mod bench;
+pub mod cartpole;
 pub mod config;
 pub mod eval;
 pub mod simulate;
