@@ -12,6 +12,29 @@ use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 use std::path::Path;
 
+/// `Ok` iff `v` is finite and in `(lo, hi]` (`lo_open`) or `[lo, hi]`; the error
+/// names `field` (e.g. `maddpg.tau`) and the range.
+pub fn range_f(field: &str, v: f64, lo: f64, hi: f64, lo_open: bool) -> Result<(), String> {
+    let ok = v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && v <= hi;
+    if ok {
+        Ok(())
+    } else {
+        let l = if lo_open { "(" } else { "[" };
+        Err(format!("{field} must be in {l}{lo}, {hi}], got {v}"))
+    }
+}
+
+/// `Ok` iff `lo <= v <= hi`; the error names `field` and the range.
+pub fn range_u(field: &str, v: usize, lo: usize, hi: usize) -> Result<(), String> {
+    if (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(format!(
+            "{field} must be an integer in {lo}..={hi}, got {v}"
+        ))
+    }
+}
+
 /// RNG stream tags (mixed into seeds with [`derive_seed`]).
 pub mod stream {
     /// Network initialisation.

@@ -18,7 +18,7 @@
 //!
 //! Hyper-parameter sources: `docs/ALGORITHMS_CTDE.md`.
 
-use super::ctde::{self, stream};
+use super::ctde::{self, range_f, range_u, stream};
 use super::learner::{Learner, TrainError, UpdateStats};
 use super::replay::{ReplayBatch, ReplayBuffer, ReplayLayout, SlotRef};
 use crate::env::physics::derive_seed;
@@ -91,48 +91,44 @@ impl Default for MaddpgConfig {
     }
 }
 
-fn range_f(field: &str, v: f64, lo: f64, hi: f64, lo_open: bool) -> Result<(), String> {
-    let ok = v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && v <= hi;
-    if ok {
-        Ok(())
-    } else {
-        let l = if lo_open { "(" } else { "[" };
-        Err(format!("maddpg.{field} must be in {l}{lo}, {hi}], got {v}"))
-    }
-}
-
-fn range_u(field: &str, v: usize, lo: usize, hi: usize) -> Result<(), String> {
-    if (lo..=hi).contains(&v) {
-        Ok(())
-    } else {
-        Err(format!(
-            "maddpg.{field} must be an integer in {lo}..={hi}, got {v}"
-        ))
-    }
-}
-
 impl MaddpgConfig {
     /// Checks every field; the error names the field and its allowed range.
     pub fn validate(&self) -> Result<(), String> {
-        range_f("lr", self.lr, 0.0, 10.0, true)?;
-        range_f("adam_eps", self.adam_eps, 0.0, 1.0, true)?;
-        range_f("gamma", self.gamma, 0.0, 1.0, false)?;
-        range_u("batch_size", self.batch_size, 1, 1 << 20)?;
-        range_u("num_units", self.num_units, 1, 4096)?;
-        range_f("tau", self.tau, 0.0, 1.0, true)?;
-        range_f("max_grad_norm", self.max_grad_norm, 0.0, 1e9, true)?;
-        range_u("update_every", self.update_every, 1, 1 << 30)?;
-        range_u("buffer_capacity", self.buffer_capacity, 2, 100_000_000)?;
-        range_u("learning_starts", self.learning_starts, 1, 100_000_000)?;
-        range_f("actor_reg", self.actor_reg, 0.0, 1e6, false)?;
+        range_f("maddpg.lr", self.lr, 0.0, 10.0, true)?;
+        range_f("maddpg.adam_eps", self.adam_eps, 0.0, 1.0, true)?;
+        range_f("maddpg.gamma", self.gamma, 0.0, 1.0, false)?;
+        range_u("maddpg.batch_size", self.batch_size, 1, 1 << 20)?;
+        range_u("maddpg.num_units", self.num_units, 1, 4096)?;
+        range_f("maddpg.tau", self.tau, 0.0, 1.0, true)?;
+        range_f("maddpg.max_grad_norm", self.max_grad_norm, 0.0, 1e9, true)?;
+        range_u("maddpg.update_every", self.update_every, 1, 1 << 30)?;
+        range_u(
+            "maddpg.buffer_capacity",
+            self.buffer_capacity,
+            2,
+            100_000_000,
+        )?;
+        range_u(
+            "maddpg.learning_starts",
+            self.learning_starts,
+            1,
+            100_000_000,
+        )?;
+        range_f("maddpg.actor_reg", self.actor_reg, 0.0, 1e6, false)?;
         range_f(
-            "gumbel_temperature",
+            "maddpg.gumbel_temperature",
             self.gumbel_temperature,
             0.0,
             1e6,
             true,
         )?;
-        range_f("move_noise_std", self.move_noise_std, 0.0, 1e3, false)?;
+        range_f(
+            "maddpg.move_noise_std",
+            self.move_noise_std,
+            0.0,
+            1e3,
+            false,
+        )?;
         Ok(())
     }
 

@@ -12,7 +12,7 @@
 //! 1e-5, entropy 0.01, value 0.5·½·MSE, grad clip 0.5, per-minibatch advantage
 //! normalisation) — the loss of `algo::ppo::ppo_loss_tape` on this network.
 
-use super::ctde::{self, stream};
+use super::ctde::{self, range_f, range_u, stream};
 use super::gae::gae;
 use super::learner::{Learner, TrainError, UpdateStats};
 use super::ppo::{permutation, PpoLossParts};
@@ -91,44 +91,24 @@ impl Default for MappoConfig {
     }
 }
 
-fn range_f(field: &str, v: f64, lo: f64, hi: f64, lo_open: bool) -> Result<(), String> {
-    let ok = v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && v <= hi;
-    if ok {
-        Ok(())
-    } else {
-        let l = if lo_open { "(" } else { "[" };
-        Err(format!("mappo.{field} must be in {l}{lo}, {hi}], got {v}"))
-    }
-}
-
-fn range_u(field: &str, v: usize, lo: usize, hi: usize) -> Result<(), String> {
-    if (lo..=hi).contains(&v) {
-        Ok(())
-    } else {
-        Err(format!(
-            "mappo.{field} must be an integer in {lo}..={hi}, got {v}"
-        ))
-    }
-}
-
 impl MappoConfig {
     /// Checks every field; the error names the field and its allowed range.
     pub fn validate(&self) -> Result<(), String> {
-        range_u("epochs", self.epochs, 1, 1000)?;
-        range_u("minibatches", self.minibatches, 1, 100_000)?;
-        range_f("clip", self.clip, 0.0, 1.0, true)?;
-        range_f("ent_coef", self.ent_coef, 0.0, 1e3, false)?;
-        range_f("vf_coef", self.vf_coef, 0.0, 1e3, false)?;
-        range_f("max_grad_norm", self.max_grad_norm, 0.0, 1e9, true)?;
-        range_f("lr", self.lr, 0.0, 10.0, true)?;
-        range_f("adam_eps", self.adam_eps, 0.0, 1.0, true)?;
-        range_f("gamma", self.gamma, 0.0, 1.0, false)?;
-        range_f("gae_lambda", self.gae_lambda, 0.0, 1.0, false)?;
-        range_u("hidden", self.hidden, 1, 4096)?;
-        range_u("conv1", self.conv1, 1, 1024)?;
-        range_u("conv2", self.conv2, 1, 1024)?;
-        range_u("cnn_out", self.cnn_out, 1, 4096)?;
-        range_u("mlp", self.mlp, 1, 4096)?;
+        range_u("mappo.epochs", self.epochs, 1, 1000)?;
+        range_u("mappo.minibatches", self.minibatches, 1, 100_000)?;
+        range_f("mappo.clip", self.clip, 0.0, 1.0, true)?;
+        range_f("mappo.ent_coef", self.ent_coef, 0.0, 1e3, false)?;
+        range_f("mappo.vf_coef", self.vf_coef, 0.0, 1e3, false)?;
+        range_f("mappo.max_grad_norm", self.max_grad_norm, 0.0, 1e9, true)?;
+        range_f("mappo.lr", self.lr, 0.0, 10.0, true)?;
+        range_f("mappo.adam_eps", self.adam_eps, 0.0, 1.0, true)?;
+        range_f("mappo.gamma", self.gamma, 0.0, 1.0, false)?;
+        range_f("mappo.gae_lambda", self.gae_lambda, 0.0, 1.0, false)?;
+        range_u("mappo.hidden", self.hidden, 1, 4096)?;
+        range_u("mappo.conv1", self.conv1, 1, 1024)?;
+        range_u("mappo.conv2", self.conv2, 1, 1024)?;
+        range_u("mappo.cnn_out", self.cnn_out, 1, 4096)?;
+        range_u("mappo.mlp", self.mlp, 1, 4096)?;
         Ok(())
     }
 
