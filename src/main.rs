@@ -25,6 +25,10 @@ enum Command {
     Train(cli::train::Args),
     /// Test a trained checkpoint (or a heuristic) on K episodes.
     Eval(cli::eval::Args),
+    /// Reproduce the paper's figures (Fig. 6–15, robustness, reward scale): run points, merge.
+    Reproduce(cli::reproduce::Args),
+    /// Merge reproduce point files (e.g. from --shard workers) into figures and tables.
+    Merge(cli::reproduce::MergeArgs),
 }
 
 fn main() -> ExitCode {
@@ -35,6 +39,8 @@ fn main() -> ExitCode {
         Command::Bench(a) => cli::bench::run(a),
         Command::Train(a) => cli::train::run(a),
         Command::Eval(a) => cli::eval::run(a),
+        Command::Reproduce(a) => cli::reproduce::run(a),
+        Command::Merge(a) => cli::reproduce::run_merge(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

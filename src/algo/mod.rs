@@ -28,4 +28,5 @@ pub mod mappo;
 pub mod ppo;
 pub mod real;
 pub mod replay;
+pub mod reproduce;
 pub mod train;

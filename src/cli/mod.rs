@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod config;
 pub mod eval;
+pub mod reproduce;
 pub mod simulate;
 pub mod train;
 

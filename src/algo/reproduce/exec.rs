@@ -1,0 +1,503 @@
+//! Runs training and evaluation points in parallel, one result file per point.
+//!
+//! A point whose file exists is skipped, so an interrupted `reproduce` picks up
+//! where it stopped (a training point with a checkpoint but no file resumes from
+//! the checkpoint). `--shard i/n` runs the points whose index in the sorted
+//! point list is ≡ i (mod n). An evaluation of a trained model waits until that
+//! model's training point file exists (reported as "waiting", not run).
+
+use super::{merge_json, EvalKind, EvalSpec, PlayerSpec, TrainSpec};
+use crate::algo::config::RunConfig;
+use crate::algo::evaluate::{eval_base_seed, evaluate, Player};
+use crate::algo::learner::Learner;
+use crate::algo::train::{self, Start, METRICS_FILE};
+use crate::env::heuristics::{Heuristic, Policy};
+use crate::env::runner::{episode_seed, policy_seed};
+use crate::env::{Action, Env, EpisodeMetrics};
+use crate::report::csv::CsvTable;
+use crate::report::files::atomic_write;
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// Columns kept per test episode (docs/RUNS.md names).
+pub const EVAL_COLUMNS: [&str; 7] = [
+    "processed_pct",
+    "collisions",
+    "border_violations",
+    "energy_j",
+    "energy_per_task_j",
+    "return_sum",
+    "return_discounted",
+];
+
+/// `points/train/<key>.json`: a finished training point.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct TrainPoint {
+    /// What was trained.
+    pub spec: TrainSpec,
+    /// Wall seconds of the training (this invocation).
+    pub wall_s: f64,
+    /// Episodes in `metrics.csv`.
+    pub episodes_done: usize,
+    /// Run directory, relative to `--out`.
+    pub run_dir: String,
+}
+
+/// Positions of one test episode and the coverage they give (Fig. 9–10).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Trace {
+    /// Side L of the area, m.
+    pub area_m: f64,
+    /// R_cov, m.
+    pub r_cov_m: f64,
+    /// UAV positions `[M][slots + 1][x, y]` (start of every slot, then the end).
+    pub uavs: Vec<Vec<[f64; 2]>>,
+    /// Active flag of each UAV at the end `[M]`.
+    pub uav_active_end: Vec<bool>,
+    /// User positions `[N][slots + 1][x, y]`.
+    pub users: Vec<Vec<[f64; 2]>>,
+    /// Coverage cell side, m.
+    pub cell_m: f64,
+    /// Fraction of slots each cell centre was within R_cov of an active UAV,
+    /// `[rows = y cells][cols = x cells]`.
+    pub coverage: Vec<Vec<f64>>,
+}
+
+/// `points/eval/<key>.json`: a finished evaluation point.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct EvalPoint {
+    /// What was evaluated.
+    pub spec: EvalSpec,
+    /// Wall seconds of the evaluation.
+    pub wall_s: f64,
+    /// Per-episode values of [`EVAL_COLUMNS`] (`energy_per_task_j` NaN → null).
+    pub episodes: BTreeMap<String, Vec<Option<f64>>>,
+    /// Means over the episodes (`energy_per_task_j` = Σ energy / Σ processed;
+    /// null when not finite, e.g. nothing processed).
+    pub mean: BTreeMap<String, Option<f64>>,
+    /// Positions, for `EvalKind::Trace`.
+    pub trace: Option<Trace>,
+}
+
+/// Which points to run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    /// Training points only.
+    Train,
+    /// Evaluation points only (their models must be trained).
+    Eval,
+    /// Training, then evaluation.
+    All,
+}
+
+/// How to run.
+#[derive(Clone, Copy, Debug)]
+pub struct ExecOptions {
+    /// Points run at once (`--jobs`).
+    pub jobs: usize,
+    /// Update threads of each training point (`train.threads`).
+    pub threads: usize,
+    /// `(i, n)`: run points with index ≡ i (mod n).
+    pub shard: (usize, usize),
+    /// Which points.
+    pub stage: Stage,
+}
+
+/// What a run did.
+#[derive(Clone, Debug, Default)]
+pub struct ExecReport {
+    /// Points run now.
+    pub done: Vec<String>,
+    /// Points already done before.
+    pub skipped: usize,
+    /// Evaluations whose model is not trained yet.
+    pub waiting: Vec<String>,
+    /// `(key, error)`.
+    pub failed: Vec<(String, String)>,
+    /// Wall seconds.
+    pub wall_s: f64,
+}
+
+/// `out/points/train/<key>.json`.
+pub fn train_point_path(out: &Path, key: &str) -> PathBuf {
+    out.join("points").join("train").join(format!("{key}.json"))
+}
+
+/// `out/points/eval/<key>.json`.
+pub fn eval_point_path(out: &Path, key: &str) -> PathBuf {
+    out.join("points").join("eval").join(format!("{key}.json"))
+}
+
+/// `out/runs/<key>/`.
+pub fn run_dir(out: &Path, key: &str) -> PathBuf {
+    out.join("runs").join(key)
+}
+
+/// Every n-th item starting at i (`--shard i/n`).
+pub fn shard<T: Clone>(items: &[T], i: usize, n: usize) -> Vec<T> {
+    items
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| n <= 1 || k % n == i)
+        .map(|(_, x)| x.clone())
+        .collect()
+}
+
+/// Runs `f` on every item with `jobs` worker threads.
+fn pool<T: Sync>(items: &[T], jobs: usize, f: &(dyn Fn(&T) + Sync)) {
+    let next = AtomicUsize::new(0);
+    std::thread::scope(|sc| {
+        for _ in 0..jobs.max(1).min(items.len().max(1)) {
+            sc.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some(x) = items.get(i) else { break };
+                f(x);
+            });
+        }
+    });
+}
+
+fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<(), String> {
+    if let Some(d) = path.parent() {
+        std::fs::create_dir_all(d).map_err(|e| format!("{}: {e}", d.display()))?;
+    }
+    let text = serde_json::to_string(v).map_err(|e| e.to_string())?;
+    atomic_write(path, text.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Reads a point file.
+pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// The resolved config of a training point.
+pub fn train_config(spec: &TrainSpec, threads: usize) -> Result<RunConfig, String> {
+    let train =
+        json!({"train": {"seed": spec.seed, "episodes": spec.episodes, "threads": threads}});
+    RunConfig::resolve(Some(&merge_json(&spec.overlay, &train)), Some(spec.algo))
+        .map_err(|e| e.to_string())
+}
+
+/// Trains one point in `out/runs/<key>/` (resuming a checkpoint there) and
+/// writes its point file.
+pub fn run_train(out: &Path, spec: &TrainSpec, threads: usize) -> Result<TrainPoint, String> {
+    let cfg = train_config(spec, threads)?;
+    let dir = run_dir(out, &spec.key);
+    let start = if dir.join("manifest.json").is_file() && train::find_checkpoint(&dir).is_ok() {
+        Start::Resume
+    } else {
+        Start::Fresh { force: true }
+    };
+    let t0 = Instant::now();
+    let sum = train::train(&cfg, &dir, start, &mut |_| {}).map_err(|e| e.to_string())?;
+    let p = TrainPoint {
+        spec: spec.clone(),
+        wall_s: t0.elapsed().as_secs_f64(),
+        episodes_done: sum.episodes_done,
+        run_dir: format!("runs/{}", spec.key),
+    };
+    write_json(&train_point_path(out, &spec.key), &p)?;
+    Ok(p)
+}
+
+/// A training point's per-episode column (from its `metrics.csv`).
+pub fn train_curve(out: &Path, key: &str, column: &str) -> Result<Vec<f64>, String> {
+    let path = run_dir(out, key).join(METRICS_FILE);
+    let t = CsvTable::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    t.column_f64(column)
+        .map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Why an evaluation cannot run yet.
+enum EvalError {
+    Waiting,
+    Failed(String),
+}
+
+/// The config of an evaluation and what plays it (a learner or a heuristic).
+type EvalSetup = (RunConfig, Option<Box<dyn Learner>>, Option<Box<dyn Policy>>);
+
+fn eval_setup(out: &Path, spec: &EvalSpec) -> Result<EvalSetup, EvalError> {
+    let fail = |e: String| EvalError::Failed(e);
+    match &spec.player {
+        PlayerSpec::Trained(k) => {
+            if !train_point_path(out, k).is_file() {
+                return Err(EvalError::Waiting);
+            }
+            let ckpt = train::find_checkpoint(&run_dir(out, k)).map_err(|e| fail(e.to_string()))?;
+            let (_, run_cfg) =
+                train::read_checkpoint_state(&ckpt).map_err(|e| fail(e.to_string()))?;
+            let mut cfg = run_cfg
+                .overlay(&spec.overlay)
+                .map_err(|e| fail(e.to_string()))?;
+            cfg.eval.episodes = spec.episodes;
+            let mut l = train::build_learner(&cfg, 1).map_err(|e| fail(e.to_string()))?;
+            l.load(&ckpt)
+                .map_err(|e| fail(format!("{}: {e}", ckpt.display())))?;
+            Ok((cfg, Some(l), None))
+        }
+        PlayerSpec::Heuristic(h) => {
+            let kind = Heuristic::parse(h).ok_or_else(|| fail(format!("unknown heuristic {h}")))?;
+            let mut cfg =
+                RunConfig::resolve(Some(&spec.overlay), None).map_err(|e| fail(e.to_string()))?;
+            cfg.train.seed = spec.seed;
+            cfg.eval.episodes = spec.episodes;
+            Ok((cfg, None, Some(kind.build())))
+        }
+    }
+}
+
+fn metric_values(m: &EpisodeMetrics) -> [Option<f64>; 7] {
+    [
+        Some(m.processed_pct),
+        Some(m.collisions as f64),
+        Some(m.border_violations as f64),
+        Some(m.energy_j),
+        m.energy_per_task_j,
+        Some(m.return_sum),
+        Some(m.return_discounted),
+    ]
+}
+
+type Summary = (
+    BTreeMap<String, Vec<Option<f64>>>,
+    BTreeMap<String, Option<f64>>,
+);
+
+fn summarise(ms: &[EpisodeMetrics]) -> Summary {
+    let mut eps: BTreeMap<String, Vec<Option<f64>>> = BTreeMap::new();
+    for m in ms {
+        for (c, v) in EVAL_COLUMNS.iter().zip(metric_values(m)) {
+            eps.entry(c.to_string()).or_default().push(v);
+        }
+    }
+    let mm = crate::env::runner::mean_metrics(ms);
+    let vals = [
+        mm.processed_pct,
+        mm.collisions,
+        mm.border_violations,
+        mm.energy_j,
+        mm.energy_per_task_j.unwrap_or(f64::NAN),
+        mm.return_sum,
+        mm.return_discounted,
+    ];
+    let mean = EVAL_COLUMNS
+        .iter()
+        .zip(vals)
+        .map(|(c, v)| (c.to_string(), v.is_finite().then_some(v)))
+        .collect();
+    (eps, mean)
+}
+
+/// Coverage cell side of the Fig. 10 heat map, m.
+pub const COVERAGE_CELL_M: f64 = 5.0;
+
+/// Plays one episode recording positions and coverage.
+fn trace_episode(
+    env: &mut Env,
+    learner: Option<&mut (dyn Learner + '_)>,
+    policy: Option<&mut (dyn Policy + '_)>,
+    seed: u64,
+    explore: bool,
+) -> (EpisodeMetrics, Trace) {
+    let c = env.config().clone();
+    let n_cells = (c.area_m / COVERAGE_CELL_M).ceil() as usize;
+    let mut counts = vec![vec![0usize; n_cells]; n_cells];
+    let mut tr = Trace {
+        area_m: c.area_m,
+        r_cov_m: c.r_cov_m,
+        uavs: vec![Vec::new(); env.num_uavs()],
+        users: vec![Vec::new(); env.num_users()],
+        cell_m: COVERAGE_CELL_M,
+        ..Trace::default()
+    };
+    env.reset(seed);
+    let (mut learner, mut policy) = (learner, policy);
+    if let Some(l) = learner.as_deref_mut() {
+        l.begin_episode(seed);
+    }
+    if let Some(p) = policy.as_deref_mut() {
+        p.reset(policy_seed(seed));
+    }
+    let mut actions = vec![Action::default(); env.num_uavs()];
+    let mut covered = vec![vec![false; n_cells]; n_cells];
+    let mut slots = 0usize;
+    let snap = |env: &Env, tr: &mut Trace| {
+        for m in 0..env.num_uavs() {
+            tr.uavs[m].push([env.uav_x()[m], env.uav_y()[m]]);
+        }
+        for u in 0..env.num_users() {
+            tr.users[u].push([env.user_x()[u], env.user_y()[u]]);
+        }
+    };
+    loop {
+        snap(env, &mut tr);
+        for row in covered.iter_mut() {
+            row.iter_mut().for_each(|b| *b = false);
+        }
+        for m in (0..env.num_uavs()).filter(|&m| env.active()[m]) {
+            let (x, y) = (env.uav_x()[m], env.uav_y()[m]);
+            for (iy, row) in covered.iter_mut().enumerate() {
+                let cy = (iy as f64 + 0.5) * COVERAGE_CELL_M;
+                for (ix, b) in row.iter_mut().enumerate() {
+                    let cx = (ix as f64 + 0.5) * COVERAGE_CELL_M;
+                    if (cx - x).powi(2) + (cy - y).powi(2) <= c.r_cov_m * c.r_cov_m {
+                        *b = true;
+                    }
+                }
+            }
+        }
+        for (crow, brow) in counts.iter_mut().zip(&covered) {
+            for (n, &b) in crow.iter_mut().zip(brow) {
+                *n += b as usize;
+            }
+        }
+        slots += 1;
+        if let Some(l) = learner.as_deref_mut() {
+            l.act(env, &mut actions, explore);
+        }
+        if let Some(p) = policy.as_deref_mut() {
+            p.act(env, &mut actions);
+        }
+        if env.step(&actions).done() {
+            break;
+        }
+    }
+    snap(env, &mut tr);
+    tr.uav_active_end = env.active().to_vec();
+    tr.coverage = counts
+        .iter()
+        .map(|r| r.iter().map(|&n| n as f64 / slots as f64).collect())
+        .collect();
+    (env.metrics(), tr)
+}
+
+fn run_eval(out: &Path, spec: &EvalSpec) -> Result<EvalPoint, EvalError> {
+    let (cfg, mut learner, mut policy) = eval_setup(out, spec)?;
+    let t0 = Instant::now();
+    let mut env = Env::new(cfg.env.clone()).map_err(|e| EvalError::Failed(e.to_string()))?;
+    let base = eval_base_seed(cfg.train.seed, cfg.eval.seed_offset);
+    let explore = !cfg.eval.deterministic;
+    let (ms, trace) = match spec.kind {
+        EvalKind::Metrics => {
+            let mut player = match (&mut learner, &mut policy) {
+                (Some(l), _) => Player::Learner {
+                    learner: l.as_mut(),
+                    explore,
+                    record: false,
+                },
+                (None, Some(p)) => Player::Policy(p.as_mut()),
+                (None, None) => unreachable!("eval_setup returns a player"),
+            };
+            let r = evaluate(&mut env, &mut player, spec.episodes, base, &mut |_, _| {});
+            (r.episodes, None)
+        }
+        EvalKind::Trace => {
+            let (m, tr) = trace_episode(
+                &mut env,
+                learner.as_deref_mut(),
+                policy.as_deref_mut(),
+                episode_seed(base, 0),
+                explore,
+            );
+            (vec![m], Some(tr))
+        }
+    };
+    let (episodes, mean) = summarise(&ms);
+    let p = EvalPoint {
+        spec: spec.clone(),
+        wall_s: t0.elapsed().as_secs_f64(),
+        episodes,
+        mean,
+        trace,
+    };
+    write_json(&eval_point_path(out, &spec.key), &p).map_err(EvalError::Failed)?;
+    Ok(p)
+}
+
+/// Runs the selected points of `trains` and `evals` (already deduplicated and
+/// sorted, e.g. by [`super::plan::points_of`]). `log` gets one line per point.
+pub fn run_points(
+    out: &Path,
+    trains: &[TrainSpec],
+    evals: &[EvalSpec],
+    opts: &ExecOptions,
+    log: &(dyn Fn(&str) + Sync),
+) -> ExecReport {
+    let t0 = Instant::now();
+    let rep = Mutex::new(ExecReport::default());
+    let (i, n) = opts.shard;
+    if opts.stage != Stage::Eval {
+        let todo: Vec<TrainSpec> = shard(trains, i, n)
+            .into_iter()
+            .filter(|t| {
+                let done = train_point_path(out, &t.key).is_file();
+                if done {
+                    rep.lock().unwrap().skipped += 1;
+                }
+                !done
+            })
+            .collect();
+        let total = todo.len();
+        let count = AtomicUsize::new(0);
+        pool(&todo, opts.jobs, &|t: &TrainSpec| {
+            let r = run_train(out, t, opts.threads);
+            let k = count.fetch_add(1, Ordering::Relaxed) + 1;
+            let mut g = rep.lock().unwrap();
+            match r {
+                Ok(p) => {
+                    log(&format!(
+                        "[train {k}/{total}] {} ({} episodes, {:.1} s)",
+                        t.key, p.episodes_done, p.wall_s
+                    ));
+                    g.done.push(t.key.clone());
+                }
+                Err(e) => {
+                    log(&format!("[train {k}/{total}] {} FAILED: {e}", t.key));
+                    g.failed.push((t.key.clone(), e));
+                }
+            }
+        });
+    }
+    if opts.stage != Stage::Train {
+        let todo: Vec<EvalSpec> = shard(evals, i, n)
+            .into_iter()
+            .filter(|e| {
+                let done = eval_point_path(out, &e.key).is_file();
+                if done {
+                    rep.lock().unwrap().skipped += 1;
+                }
+                !done
+            })
+            .collect();
+        let total = todo.len();
+        let count = AtomicUsize::new(0);
+        pool(&todo, opts.jobs, &|e: &EvalSpec| {
+            let r = run_eval(out, e);
+            let k = count.fetch_add(1, Ordering::Relaxed) + 1;
+            let mut g = rep.lock().unwrap();
+            match r {
+                Ok(p) => {
+                    if p.wall_s > 1.0 {
+                        log(&format!("[eval {k}/{total}] {} ({:.1} s)", e.key, p.wall_s));
+                    }
+                    g.done.push(e.key.clone());
+                }
+                Err(EvalError::Waiting) => g.waiting.push(e.key.clone()),
+                Err(EvalError::Failed(msg)) => {
+                    log(&format!("[eval {k}/{total}] {} FAILED: {msg}", e.key));
+                    g.failed.push((e.key.clone(), msg));
+                }
+            }
+        });
+    }
+    let mut r = rep.into_inner().unwrap();
+    r.wall_s = t0.elapsed().as_secs_f64();
+    r
+}

@@ -1,0 +1,199 @@
+//! `uavmec reproduce`: every figure of the paper (Fig. 6–15, SPEC §5) plus the
+//! robustness, reward-scale, paper-literal and w1/w2 trade-off figures, as
+//! declarative plans of independent *points* run by a job pool.
+//!
+//! - [`plan`]: which runs a figure needs — training points (algo × config
+//!   overlay × seed) and evaluation points (a trained model or a heuristic ×
+//!   env overlay × seed) — and how it is drawn ([`plan::Draw`]);
+//! - [`exec`]: runs points in parallel (`--jobs`), one result file per point
+//!   under `--out`, skips points already done, `--shard i/n`;
+//! - [`merge`]: reads the point files of a figure and writes its CSV, SVG(s)
+//!   and a table of mean, std, IQM and 95 % stratified-bootstrap CI over seeds.
+//!
+//! Layout of `--out` (docs/REPRODUCTION.md):
+//! `runs/<train key>/` (a normal run directory, docs/RUNS.md),
+//! `points/train/<key>.json`, `points/eval/<key>.json`, `fig<id>/…`.
+
+pub mod exec;
+pub mod merge;
+pub mod plan;
+
+use super::config::AlgoName;
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+/// Sizes of a reproduction: the paper's (`full`) or a smoke-test (`quick`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Scale {
+    /// Training episodes per run (paper: 900).
+    pub episodes: usize,
+    /// Seeds of every figure except the headline curves (issue: ≥ 3).
+    pub seeds: usize,
+    /// Seeds of the headline learning curves, Fig. 6–8 (issue: 5).
+    pub headline_seeds: usize,
+    /// Test episodes per evaluation point and seed (paper: 400).
+    pub eval_episodes: usize,
+    /// Trailing window of the learning curves and of the "final" score (SPEC: 20).
+    pub window: usize,
+    /// Train a model at every sweep value of Fig. 11/12 (true) or evaluate the
+    /// headline models with the changed radius (false, default: ×10 cheaper).
+    pub sweep_train: bool,
+    /// True for `--quick` (recorded in the point files and the tables).
+    pub quick: bool,
+}
+
+impl Scale {
+    /// The paper's sizes: 900 episodes, 3 seeds (5 for the headline), 400 test episodes.
+    pub fn full() -> Scale {
+        Scale {
+            episodes: 900,
+            seeds: 3,
+            headline_seeds: 5,
+            eval_episodes: 400,
+            window: 20,
+            sweep_train: false,
+            quick: false,
+        }
+    }
+
+    /// `--quick`: 6 episodes, 2 seeds, 8 test episodes, window 3 (a smoke test,
+    /// not a reproduction: learners have not learned anything after 6 episodes).
+    pub fn quick() -> Scale {
+        Scale {
+            episodes: 6,
+            seeds: 2,
+            headline_seeds: 2,
+            eval_episodes: 8,
+            window: 3,
+            sweep_train: false,
+            quick: true,
+        }
+    }
+}
+
+/// One training run: `algo` with `overlay` (a config file's JSON, laid over the
+/// algorithm's preset), `train.seed = seed`, `train.episodes = episodes`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainSpec {
+    /// Unique, file-name-safe id: `<algo>__<tag>__s<seed>__e<episodes>`.
+    pub key: String,
+    /// The learner.
+    pub algo: AlgoName,
+    /// Short name of the overlay (`default`, `M7`, `paper-scale`, …).
+    pub tag: String,
+    /// Config overlay `{"env": {...}, "algo": {...}}`.
+    pub overlay: Value,
+    /// `train.seed`.
+    pub seed: u64,
+    /// `train.episodes`.
+    pub episodes: usize,
+}
+
+impl TrainSpec {
+    /// A spec with its key.
+    pub fn new(algo: AlgoName, tag: &str, overlay: Value, seed: u64, episodes: usize) -> Self {
+        TrainSpec {
+            key: format!("{}__{tag}__s{seed}__e{episodes}", algo.as_str()),
+            algo,
+            tag: tag.to_string(),
+            overlay,
+            seed,
+            episodes,
+        }
+    }
+}
+
+/// What an evaluation plays.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum PlayerSpec {
+    /// The final checkpoint of a training point (its key).
+    Trained(String),
+    /// A heuristic of `env::heuristics` by name (`hover`, `greedy`, `oracle`, `random`).
+    Heuristic(String),
+}
+
+/// Kind of evaluation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum EvalKind {
+    /// `episodes` test episodes; per-episode metrics and their means.
+    Metrics,
+    /// One test episode with every slot's positions and a coverage count (Fig. 9–10).
+    Trace,
+}
+
+/// One evaluation: `player` on the env of its training run (or the defaults,
+/// for a heuristic) with `overlay` laid over it; test seeds from `seed`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EvalSpec {
+    /// Unique id: `<player>__<tag>__s<seed>__k<episodes>` (+ `__trace`).
+    pub key: String,
+    /// Trained model or heuristic.
+    pub player: PlayerSpec,
+    /// Short name of the overlay (`rcov15`, `ground3`, `default`, …).
+    pub tag: String,
+    /// Config overlay laid over the model's (or the default) config.
+    pub overlay: Value,
+    /// Training seed the test seeds derive from (`train.seed` for a heuristic;
+    /// a trained model uses its own).
+    pub seed: u64,
+    /// Test episodes.
+    pub episodes: usize,
+    /// Metrics or trace.
+    pub kind: EvalKind,
+}
+
+impl EvalSpec {
+    /// A spec with its key.
+    pub fn new(
+        player: PlayerSpec,
+        tag: &str,
+        overlay: Value,
+        seed: u64,
+        episodes: usize,
+        kind: EvalKind,
+    ) -> Self {
+        let who = match &player {
+            PlayerSpec::Trained(k) => k.clone(),
+            PlayerSpec::Heuristic(h) => format!("{h}__s{seed}"),
+        };
+        let suffix = match kind {
+            EvalKind::Metrics => "",
+            EvalKind::Trace => "__trace",
+        };
+        EvalSpec {
+            key: format!("{who}__{tag}__k{episodes}{suffix}"),
+            player,
+            tag: tag.to_string(),
+            overlay,
+            seed,
+            episodes,
+            kind,
+        }
+    }
+
+    /// The training point this evaluation needs, if any.
+    pub fn needs(&self) -> Option<&str> {
+        match &self.player {
+            PlayerSpec::Trained(k) => Some(k),
+            PlayerSpec::Heuristic(_) => None,
+        }
+    }
+}
+
+/// Laid-over JSON: `b`'s leaves over `a` (objects merged key by key).
+pub fn merge_json(a: &Value, b: &Value) -> Value {
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            let mut out = x.clone();
+            for (k, v) in y {
+                let merged = match out.get(k) {
+                    Some(old) => merge_json(old, v),
+                    None => v.clone(),
+                };
+                out.insert(k.clone(), merged);
+            }
+            Value::Object(out)
+        }
+        (_, b) => b.clone(),
+    }
+}

@@ -1,0 +1,727 @@
+//! Declarative figure plans: which training and evaluation points a figure
+//! needs and how [`super::merge`] draws it. Plans are pure functions of the
+//! figure id and the [`Scale`], so `reproduce`, `--shard` workers and `merge`
+//! all see the same points.
+
+use super::{merge_json, EvalKind, EvalSpec, PlayerSpec, Scale, TrainSpec};
+use crate::algo::config::AlgoName;
+use serde_json::{json, Value};
+use std::collections::BTreeMap;
+
+/// Every figure id, in `--all` order.
+pub const FIGURES: [&str; 15] = [
+    "6",
+    "7",
+    "8",
+    "9",
+    "10",
+    "11",
+    "12",
+    "13",
+    "14",
+    "15",
+    "robust-ground",
+    "robust-links",
+    "reward-scale",
+    "literal",
+    "tradeoff",
+];
+
+/// The four learners of the headline curves.
+pub const HEADLINE: [AlgoName; 4] = [
+    AlgoName::GatEpsPpo,
+    AlgoName::Maddpg,
+    AlgoName::Ippo,
+    AlgoName::Mappo,
+];
+
+/// The heuristic references (SPEC §4).
+pub const REFERENCES: [&str; 3] = ["hover", "greedy", "oracle"];
+
+/// The legend name of a learner.
+pub fn label(a: AlgoName) -> &'static str {
+    match a {
+        AlgoName::GatEpsPpo => "GAT-EPS-PPO",
+        AlgoName::EpsPpo => "EPS-PPO",
+        AlgoName::PsPpo => "PS-PPO",
+        AlgoName::Ippo => "IPPO",
+        AlgoName::Mappo => "MAPPO",
+        AlgoName::Maddpg => "MADDPG",
+    }
+}
+
+/// A column of `metrics.csv` / an eval score, with its axis label.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Metric {
+    /// Column name (`processed_pct`, `collisions`, …; docs/RUNS.md).
+    pub column: &'static str,
+    /// Axis label.
+    pub label: &'static str,
+}
+
+const fn metric(column: &'static str, label: &'static str) -> Metric {
+    Metric { column, label }
+}
+
+/// Processed-task % (Fig. 7, 11–13).
+pub const PROCESSED: Metric = metric("processed_pct", "processed tasks (%)");
+/// Collisions per episode (Fig. 8, 12).
+pub const COLLISIONS: Metric = metric("collisions", "collisions per episode");
+/// Sum discounted reward (Fig. 6).
+pub const DISCOUNTED: Metric = metric("return_discounted", "sum discounted reward");
+/// Energy per processed task (Fig. 14).
+pub const ENERGY_PER_TASK: Metric = metric("energy_per_task_j", "energy per processed task (J)");
+/// Total energy (Fig. 15).
+pub const ENERGY: Metric = metric("energy_j", "total energy per episode (J)");
+
+/// A learning-curve series: one training point per seed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CurveSeries {
+    /// Legend name.
+    pub label: String,
+    /// Training keys, one per seed.
+    pub runs: Vec<String>,
+}
+
+/// A sweep series: at each x, one evaluation point per seed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SweepSeries {
+    /// Legend name.
+    pub label: String,
+    /// `(x, eval keys per seed)`.
+    pub points: Vec<(f64, Vec<String>)>,
+}
+
+/// How a figure is drawn from its points.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Draw {
+    /// Learning curves (mean over seeds of the trailing mean, ± std shaded),
+    /// heuristic references as flat lines (their test mean).
+    Curves {
+        /// One SVG per metric.
+        metrics: Vec<Metric>,
+        /// Learners.
+        series: Vec<CurveSeries>,
+        /// `(label, eval keys per seed)` of the heuristics.
+        refs: Vec<(String, Vec<String>)>,
+    },
+    /// y(x) over a sweep (mean over seeds of the test mean, ± std shaded).
+    Sweep {
+        /// x-axis label.
+        x_label: &'static str,
+        /// One SVG per metric.
+        metrics: Vec<Metric>,
+        /// Series.
+        series: Vec<SweepSeries>,
+    },
+    /// Energy per task (y) against processed % (x), one curve per player over w1.
+    Tradeoff {
+        /// x of each point is w1 (w2 = 1 − w1).
+        series: Vec<SweepSeries>,
+    },
+    /// Fig. 9: start positions and trajectories of one test episode.
+    Trajectories {
+        /// The trace evaluation.
+        eval: String,
+    },
+    /// Fig. 10: coverage heat map of the same episode.
+    Coverage {
+        /// The trace evaluation.
+        eval: String,
+    },
+}
+
+/// One figure: its points and its drawing.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Figure {
+    /// `--fig` id (`7`, `robust-ground`, …).
+    pub id: String,
+    /// Title (the paper's caption, shortened).
+    pub title: String,
+    /// What the paper claims (for the table and docs).
+    pub claim: String,
+    /// Training points.
+    pub trains: Vec<TrainSpec>,
+    /// Evaluation points.
+    pub evals: Vec<EvalSpec>,
+    /// Drawing.
+    pub draw: Draw,
+}
+
+/// Spacing of the training seeds: seed index i trains with `train.seed = i · SEED_STRIDE`.
+/// Training episode k plays env seed `train.seed + k` and test episode k plays
+/// `train.seed + 1,000,000 + k`, so with this stride no two seeds share an
+/// episode (up to 10,000 training episodes).
+pub const SEED_STRIDE: u64 = 10_000;
+
+/// The training (and heuristic test) seed of seed index `i`.
+pub fn seed_of(i: u64) -> u64 {
+    i * SEED_STRIDE
+}
+
+/// Builder: collects points without duplicates.
+#[derive(Default)]
+struct Points {
+    trains: BTreeMap<String, TrainSpec>,
+    evals: BTreeMap<String, EvalSpec>,
+}
+
+impl Points {
+    /// Training point of seed index `seed` (train seed [`seed_of`]`(seed)`; the
+    /// EPS family also gets `eps.init_seed` = that seed, so seeds differ in
+    /// their initial weights, not only in their episodes).
+    fn train(&mut self, algo: AlgoName, tag: &str, overlay: Value, seed: u64, s: &Scale) -> String {
+        let seed = seed_of(seed);
+        let overlay = if algo.is_eps_family() {
+            merge_json(&overlay, &json!({"algo": {"eps": {"init_seed": seed}}}))
+        } else {
+            overlay
+        };
+        let t = TrainSpec::new(algo, tag, overlay, seed, s.episodes);
+        let k = t.key.clone();
+        if let Some(old) = self.trains.get(&k) {
+            assert_eq!(old, &t, "two training points share the key {k}");
+        }
+        self.trains.insert(k.clone(), t);
+        k
+    }
+
+    fn eval(&mut self, e: EvalSpec) -> String {
+        let k = e.key.clone();
+        if let Some(old) = self.evals.get(&k) {
+            assert_eq!(old, &e, "two evaluation points share the key {k}");
+        }
+        self.evals.insert(k.clone(), e);
+        k
+    }
+
+    /// Evaluation of trained `run` with `overlay`.
+    fn eval_trained(&mut self, run: &str, tag: &str, overlay: Value, s: &Scale) -> String {
+        let e = EvalSpec::new(
+            PlayerSpec::Trained(run.to_string()),
+            tag,
+            overlay,
+            0,
+            s.eval_episodes,
+            EvalKind::Metrics,
+        );
+        self.eval(e)
+    }
+
+    /// Evaluations of heuristic `h` with `overlay` over `seeds` test-seed sets.
+    fn eval_heuristic(
+        &mut self,
+        h: &str,
+        tag: &str,
+        overlay: Value,
+        seeds: usize,
+        s: &Scale,
+    ) -> Vec<String> {
+        (0..seeds as u64)
+            .map(|seed| {
+                self.eval(EvalSpec::new(
+                    PlayerSpec::Heuristic(h.to_string()),
+                    tag,
+                    overlay.clone(),
+                    seed_of(seed),
+                    s.eval_episodes,
+                    EvalKind::Metrics,
+                ))
+            })
+            .collect()
+    }
+
+    fn figure(self, id: &str, title: &str, claim: &str, draw: Draw) -> Figure {
+        Figure {
+            id: id.to_string(),
+            title: title.to_string(),
+            claim: claim.to_string(),
+            trains: self.trains.into_values().collect(),
+            evals: self.evals.into_values().collect(),
+            draw,
+        }
+    }
+}
+
+/// The paper's literal reward/observation choices (SPEC §1–2): team credit,
+/// w1 = w2 = 0.5, absolute map (normalized scale kept).
+pub fn literal_overlay() -> Value {
+    json!({"env": {"reward": {"credit": "team", "w1": 0.5, "w2": 0.5},
+                   "obs": {"map_frame": "absolute"}}})
+}
+
+fn headline_runs(p: &mut Points, algos: &[AlgoName], seeds: usize, s: &Scale) -> Vec<CurveSeries> {
+    algos
+        .iter()
+        .map(|&a| CurveSeries {
+            label: label(a).to_string(),
+            runs: (0..seeds as u64)
+                .map(|seed| p.train(a, "default", json!({}), seed, s))
+                .collect(),
+        })
+        .collect()
+}
+
+fn heuristic_refs(
+    p: &mut Points,
+    overlay: Value,
+    seeds: usize,
+    s: &Scale,
+) -> Vec<(String, Vec<String>)> {
+    REFERENCES
+        .iter()
+        .map(|h| {
+            (
+                h.to_string(),
+                p.eval_heuristic(h, "default", overlay.clone(), seeds, s),
+            )
+        })
+        .collect()
+}
+
+/// A sweep over `xs` of the headline models of `algos` (or, with
+/// `s.sweep_train`, of models trained at each x), plus the heuristics.
+fn sweep(
+    p: &mut Points,
+    algos: &[AlgoName],
+    xs: &[f64],
+    tag: &dyn Fn(f64) -> String,
+    overlay: &dyn Fn(f64) -> Value,
+    retrain: bool,
+    s: &Scale,
+) -> Vec<SweepSeries> {
+    let mut out = Vec::new();
+    for &a in algos {
+        let mut pts = Vec::new();
+        for &x in xs {
+            let keys = (0..s.seeds as u64)
+                .map(|seed| {
+                    let run = if retrain {
+                        p.train(a, &tag(x), overlay(x), seed, s)
+                    } else {
+                        p.train(a, "default", json!({}), seed, s)
+                    };
+                    p.eval_trained(&run, &tag(x), overlay(x), s)
+                })
+                .collect();
+            pts.push((x, keys));
+        }
+        out.push(SweepSeries {
+            label: label(a).to_string(),
+            points: pts,
+        });
+    }
+    for h in REFERENCES {
+        let pts = xs
+            .iter()
+            .map(|&x| (x, p.eval_heuristic(h, &tag(x), overlay(x), s.seeds, s)))
+            .collect();
+        out.push(SweepSeries {
+            label: h.to_string(),
+            points: pts,
+        });
+    }
+    out
+}
+
+fn fmt_x(x: f64) -> String {
+    let s = format!("{x}");
+    s.replace('.', "p")
+}
+
+/// The plan of figure `id`, or `None` for an unknown id.
+pub fn figure(id: &str, s: &Scale) -> Option<Figure> {
+    let mut p = Points::default();
+    let gat = [AlgoName::GatEpsPpo];
+    let robust = [AlgoName::GatEpsPpo, AlgoName::Maddpg, AlgoName::Ippo];
+    let fig = match id {
+        "6" | "7" | "8" => {
+            let (m, title, claim) = match id {
+                "6" => (DISCOUNTED, "Fig. 6: sum discounted reward during training",
+                        "GAT-EPS-PPO converges faster than MADDPG and to a higher sum discounted reward"),
+                "7" => (PROCESSED, "Fig. 7: processed tasks during training",
+                        "GAT-EPS-PPO ≈99 % within 100 episodes; MADDPG ≈92–93 %, slower, larger fluctuations"),
+                _ => (COLLISIONS, "Fig. 8: collisions during training",
+                      "collision rate drops to ≈0 after ≈200 episodes"),
+            };
+            let series = headline_runs(&mut p, &HEADLINE, s.headline_seeds, s);
+            let refs = heuristic_refs(&mut p, json!({}), s.seeds, s);
+            p.figure(
+                id,
+                title,
+                claim,
+                Draw::Curves {
+                    metrics: vec![m],
+                    series,
+                    refs,
+                },
+            )
+        }
+        "9" | "10" => {
+            let run = p.train(AlgoName::GatEpsPpo, "default", json!({}), 0, s);
+            let e = p.eval(EvalSpec::new(
+                PlayerSpec::Trained(run),
+                "default",
+                json!({}),
+                0,
+                1,
+                EvalKind::Trace,
+            ));
+            if id == "9" {
+                p.figure(id, "Fig. 9: start positions and trajectories (GAT-EPS-PPO, seed 0, test episode 0)",
+                         "UAVs spread out and adjust trajectories to minimise overlap",
+                         Draw::Trajectories { eval: e })
+            } else {
+                p.figure(
+                    id,
+                    "Fig. 10: coverage heat map (same episode)",
+                    "the swarm covers the area comprehensively",
+                    Draw::Coverage { eval: e },
+                )
+            }
+        }
+        "11" => {
+            let xs: Vec<f64> = (1..=10).map(|i| 5.0 * i as f64).collect();
+            let series = sweep(
+                &mut p,
+                &gat,
+                &xs,
+                &|x| format!("rcov{}", fmt_x(x)),
+                &|x| json!({"env": {"r_cov_m": x}}),
+                s.sweep_train,
+                s,
+            );
+            p.figure(
+                id,
+                "Fig. 11: processed tasks vs coverage radius",
+                "gains from 5 to 25 m, saturating near 100 % beyond ≈25 m",
+                Draw::Sweep {
+                    x_label: "coverage radius R_cov (m)",
+                    metrics: vec![PROCESSED],
+                    series,
+                },
+            )
+        }
+        "12" => {
+            let xs: Vec<f64> = (0..=10).map(|i| 10.0 * i as f64).collect();
+            let series = sweep(
+                &mut p,
+                &gat,
+                &xs,
+                &|x| format!("rcom{}", fmt_x(x)),
+                &|x| json!({"env": {"r_com_m": x}}),
+                s.sweep_train,
+                s,
+            );
+            p.figure(id, "Fig. 12: processed tasks and collisions vs communication radius",
+                     "collisions drop sharply 0→20 m; processed peaks just over 99 % at ≈60 m, slightly lower beyond",
+                     Draw::Sweep { x_label: "communication radius R_com (m)", metrics: vec![PROCESSED, COLLISIONS], series })
+        }
+        "13" | "14" | "15" => {
+            let xs: Vec<f64> = (1..=10).map(|m| m as f64).collect();
+            let ov = |x: f64| json!({"env": {"num_uavs": x as usize}});
+            let tag = |x: f64| format!("M{}", x as usize);
+            let mut series = Vec::new();
+            let spec: Vec<(f64, Vec<String>)> = xs
+                .iter()
+                .map(|&x| {
+                    let keys = (0..s.seeds as u64)
+                        .map(|seed| {
+                            let run = p.train(AlgoName::GatEpsPpo, &tag(x), ov(x), seed, s);
+                            p.eval_trained(&run, &tag(x), ov(x), s)
+                        })
+                        .collect();
+                    (x, keys)
+                })
+                .collect();
+            series.push(SweepSeries {
+                label: "GAT-EPS-PPO specialised (trained at M)".into(),
+                points: spec,
+            });
+            if id == "13" {
+                let gen: Vec<(f64, Vec<String>)> = xs
+                    .iter()
+                    .map(|&x| {
+                        let keys = (0..s.seeds as u64)
+                            .map(|seed| {
+                                let run = p.train(AlgoName::GatEpsPpo, "M7", ov(7.0), seed, s);
+                                p.eval_trained(&run, &tag(x), ov(x), s)
+                            })
+                            .collect();
+                        (x, keys)
+                    })
+                    .collect();
+                series.push(SweepSeries {
+                    label: "GAT-EPS-PPO general (trained at M=7)".into(),
+                    points: gen,
+                });
+            }
+            for h in REFERENCES {
+                let pts = xs
+                    .iter()
+                    .map(|&x| (x, p.eval_heuristic(h, &tag(x), ov(x), s.seeds, s)))
+                    .collect();
+                series.push(SweepSeries {
+                    label: h.to_string(),
+                    points: pts,
+                });
+            }
+            let (title, claim, m) = match id {
+                "13" => (
+                    "Fig. 13: general (trained at M=7) vs specialised models",
+                    "specialised beats general for small fleets; the gap vanishes for large fleets",
+                    PROCESSED,
+                ),
+                "14" => (
+                    "Fig. 14: energy per processed task vs number of UAVs",
+                    "decreases with M, sharpest drop 1→3 UAVs, variance narrows",
+                    ENERGY_PER_TASK,
+                ),
+                _ => (
+                    "Fig. 15: total energy vs number of UAVs",
+                    "rises to a peak near M=6, then declines; variance narrows",
+                    ENERGY,
+                ),
+            };
+            p.figure(
+                id,
+                title,
+                claim,
+                Draw::Sweep {
+                    x_label: "number of UAVs M",
+                    metrics: vec![m],
+                    series,
+                },
+            )
+        }
+        "robust-ground" => {
+            let xs: Vec<f64> = (0..=5).map(|k| k as f64).collect();
+            let half = 40; // T/2 at Table II's T = 80
+            let series = sweep(
+                &mut p,
+                &robust,
+                &xs,
+                &|x| format!("ground{}", x as usize),
+                &|x| {
+                    let g: Vec<Value> = (0..x as usize)
+                        .map(|u| json!({"uav": u, "slot": half}))
+                        .collect();
+                    json!({"env": {"faults": {"grounded": g}}})
+                },
+                false,
+                s,
+            );
+            p.figure(
+                id,
+                "Robustness: k of 10 UAVs grounded at slot 40",
+                "(paper, unmeasured) robust to UAVs being grounded",
+                Draw::Sweep {
+                    x_label: "UAVs grounded mid-episode k",
+                    metrics: vec![PROCESSED, COLLISIONS],
+                    series,
+                },
+            )
+        }
+        "robust-links" => {
+            let xs: Vec<f64> = (0..=5).map(|i| 0.1 * i as f64).collect();
+            let series = sweep(
+                &mut p,
+                &robust,
+                &xs,
+                &|x| format!("drop{}", fmt_x((x * 10.0).round() / 10.0)),
+                &|x| json!({"env": {"faults": {"link_drop_prob": (x * 10.0).round() / 10.0}}}),
+                false,
+                s,
+            );
+            p.figure(
+                id,
+                "Robustness: each link dropped with probability p per slot",
+                "(paper, unmeasured) robust to failures",
+                Draw::Sweep {
+                    x_label: "link drop probability p",
+                    metrics: vec![PROCESSED, COLLISIONS],
+                    series,
+                },
+            )
+        }
+        "reward-scale" => {
+            let mut series = headline_runs(&mut p, &HEADLINE, s.seeds, s);
+            for c in &mut series {
+                c.label.push_str(" (normalized)");
+            }
+            for a in HEADLINE {
+                series.push(CurveSeries {
+                    label: format!("{} (paper scale)", label(a)),
+                    runs: (0..s.seeds as u64)
+                        .map(|seed| {
+                            p.train(
+                                a,
+                                "paper-scale",
+                                json!({"env": {"reward": {"scale": "paper"}}}),
+                                seed,
+                                s,
+                            )
+                        })
+                        .collect(),
+                });
+            }
+            let refs = heuristic_refs(&mut p, json!({}), s.seeds, s);
+            p.figure(
+                id,
+                "Reward scale: normalized (default) vs the paper's units",
+                "(SPEC §1) in paper units one metre of flight outweighs ten tasks",
+                Draw::Curves {
+                    metrics: vec![PROCESSED, COLLISIONS],
+                    series,
+                    refs,
+                },
+            )
+        }
+        "literal" => {
+            let variants: [(&str, &str, Value); 5] = [
+                (
+                    "defaults (own credit, w 0.2/0.8, ego map)",
+                    "default",
+                    json!({}),
+                ),
+                (
+                    "team credit",
+                    "team",
+                    json!({"env": {"reward": {"credit": "team"}}}),
+                ),
+                (
+                    "w1 = w2 = 0.5",
+                    "w05",
+                    json!({"env": {"reward": {"w1": 0.5, "w2": 0.5}}}),
+                ),
+                (
+                    "absolute map",
+                    "absmap",
+                    json!({"env": {"obs": {"map_frame": "absolute"}}}),
+                ),
+                ("paper literal (all three)", "literal", literal_overlay()),
+            ];
+            let series = variants
+                .into_iter()
+                .map(|(l, tag, ov)| CurveSeries {
+                    label: l.to_string(),
+                    runs: (0..s.seeds as u64)
+                        .map(|seed| {
+                            p.train(
+                                AlgoName::GatEpsPpo,
+                                tag,
+                                merge_json(&json!({}), &ov),
+                                seed,
+                                s,
+                            )
+                        })
+                        .collect(),
+                })
+                .collect();
+            let refs = heuristic_refs(&mut p, json!({}), s.seeds, s);
+            p.figure(
+                id,
+                "GAT-EPS-PPO: the paper's literal setting vs our defaults, one change at a time",
+                "the paper's setting (team credit, w1=w2=0.5, absolute map) reaches ≈99 %",
+                Draw::Curves {
+                    metrics: vec![PROCESSED, COLLISIONS],
+                    series,
+                    refs,
+                },
+            )
+        }
+        "tradeoff" => {
+            let w1s = [0.1, 0.2, 0.35, 0.5, 0.65, 0.8];
+            let ov = |w: f64| json!({"env": {"reward": {"w1": w, "w2": ((1.0 - w) * 100.0f64).round() / 100.0}}});
+            let tag = |w: f64| format!("w1-{}", fmt_x(w));
+            let mut series = Vec::new();
+            for a in [AlgoName::GatEpsPpo, AlgoName::Ippo] {
+                let pts = w1s
+                    .iter()
+                    .map(|&w| {
+                        let keys = (0..s.seeds as u64)
+                            .map(|seed| {
+                                let run = p.train(a, &tag(w), ov(w), seed, s);
+                                p.eval_trained(&run, "default", json!({}), s)
+                            })
+                            .collect();
+                        (w, keys)
+                    })
+                    .collect();
+                series.push(SweepSeries {
+                    label: label(a).to_string(),
+                    points: pts,
+                });
+            }
+            for h in REFERENCES {
+                // Heuristics ignore the reward: one point each (w1 = NaN marks "any").
+                let keys = p.eval_heuristic(h, "default", json!({}), s.seeds, s);
+                series.push(SweepSeries {
+                    label: h.to_string(),
+                    points: vec![(f64::NAN, keys)],
+                });
+            }
+            p.figure(
+                id,
+                "Energy per task vs processed tasks over w1 (w2 = 1 − w1)",
+                "(SPEC §1) the weights decide whether hovering or serving is optimal",
+                Draw::Tradeoff { series },
+            )
+        }
+        _ => return None,
+    };
+    Some(fig)
+}
+
+/// Unique training and evaluation points of several figures, sorted by key
+/// (the deterministic order `--shard` splits).
+pub fn points_of(figs: &[Figure]) -> (Vec<TrainSpec>, Vec<EvalSpec>) {
+    let mut t = BTreeMap::new();
+    let mut e = BTreeMap::new();
+    for f in figs {
+        for x in &f.trains {
+            t.insert(x.key.clone(), x.clone());
+        }
+        for x in &f.evals {
+            e.insert(x.key.clone(), x.clone());
+        }
+    }
+    (t.into_values().collect(), e.into_values().collect())
+}
+
+/// Seconds per training episode on one core at M = 10 (measured, docs/REPRODUCTION.md).
+pub fn train_episode_s(a: AlgoName) -> f64 {
+    match a {
+        AlgoName::GatEpsPpo => 0.6,
+        AlgoName::EpsPpo | AlgoName::PsPpo => 0.4,
+        AlgoName::Ippo => 0.14,
+        AlgoName::Mappo => 0.16,
+        AlgoName::Maddpg => 0.6,
+    }
+}
+
+/// Seconds per test episode on one core at M = 10 for a learner (measured).
+pub const EVAL_EPISODE_S: f64 = 0.12;
+/// Seconds per test episode of a heuristic (measured: ≈1 ms).
+pub const HEURISTIC_EPISODE_S: f64 = 0.002;
+
+fn fleet(overlay: &Value) -> f64 {
+    overlay
+        .pointer("/env/num_uavs")
+        .and_then(Value::as_f64)
+        .unwrap_or(10.0)
+}
+
+/// Estimated one-core seconds of a training point (cost ∝ M · episodes).
+pub fn estimate_train_s(t: &TrainSpec) -> f64 {
+    train_episode_s(t.algo) * fleet(&t.overlay) / 10.0 * t.episodes as f64
+}
+
+/// Estimated one-core seconds of an evaluation point.
+pub fn estimate_eval_s(e: &EvalSpec) -> f64 {
+    let per = match e.player {
+        PlayerSpec::Trained(_) => EVAL_EPISODE_S,
+        PlayerSpec::Heuristic(_) => HEURISTIC_EPISODE_S,
+    };
+    per * fleet(&e.overlay) / 10.0 * e.episodes as f64
+}

@@ -1,0 +1,266 @@
+//! `uavmec reproduce` (run a figure's points, then merge) and `uavmec merge`
+//! (aggregate point files into figures). docs/REPRODUCTION.md.
+
+use super::CliError;
+use std::path::{Path, PathBuf};
+use uavmec::algo::reproduce::exec::{run_points, ExecOptions, Stage};
+use uavmec::algo::reproduce::merge::merge_figure;
+use uavmec::algo::reproduce::plan::{self, estimate_eval_s, estimate_train_s, Figure, FIGURES};
+use uavmec::algo::reproduce::Scale;
+
+/// Which figures and at which sizes (shared by `reproduce` and `merge`; a
+/// merge must be given the same sizes as the run).
+#[derive(clap::Args, Clone)]
+pub struct FigArgs {
+    /// Figure ids, comma-separated or repeated: 6..15, robust-ground, robust-links,
+    /// reward-scale, literal, tradeoff.
+    #[arg(long, value_delimiter = ',')]
+    pub fig: Vec<String>,
+    /// Every figure.
+    #[arg(long)]
+    pub all: bool,
+    /// Smoke-test sizes (6 episodes, 2 seeds, 8 test episodes, window 3); default --out results/quick.
+    #[arg(long)]
+    pub quick: bool,
+    /// Seeds of every figure but the headline curves (default 3; quick 2).
+    #[arg(long)]
+    pub seeds: Option<usize>,
+    /// Seeds of the headline curves, Fig. 6–8 (default 5; quick 2).
+    #[arg(long)]
+    pub headline_seeds: Option<usize>,
+    /// Training episodes (default 900; quick 6).
+    #[arg(long)]
+    pub episodes: Option<usize>,
+    /// Test episodes per evaluation point and seed (default 400; quick 8).
+    #[arg(long)]
+    pub eval_episodes: Option<usize>,
+    /// Trailing window of curves and final scores (default 20; quick 3).
+    #[arg(long)]
+    pub window: Option<usize>,
+    /// Train a model at every R_cov / R_com of Fig. 11–12 instead of evaluating the headline models there.
+    #[arg(long)]
+    pub sweep_train: bool,
+    /// Output directory (default results/, quick: results/quick).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// Arguments of `uavmec reproduce`.
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    pub figs: FigArgs,
+    /// Points run at once.
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+    /// Update threads per training point (`train.threads`).
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+    /// Run only points i, i+n, i+2n, … of the sorted point list ("i/n", 0-based).
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// train | eval | all (default): which points to run.
+    #[arg(long, default_value = "all")]
+    pub stage: String,
+    /// Do not merge after running.
+    #[arg(long)]
+    pub no_merge: bool,
+    /// Print the plan (points and estimated wall time) and exit.
+    #[arg(long)]
+    pub dry_run: bool,
+}
+
+impl FigArgs {
+    /// The scale after flags.
+    pub fn scale(&self) -> Result<Scale, CliError> {
+        let mut s = if self.quick {
+            Scale::quick()
+        } else {
+            Scale::full()
+        };
+        if let Some(v) = self.seeds {
+            s.seeds = v;
+        }
+        if let Some(v) = self.headline_seeds {
+            s.headline_seeds = v;
+        }
+        if let Some(v) = self.episodes {
+            s.episodes = v;
+        }
+        if let Some(v) = self.eval_episodes {
+            s.eval_episodes = v;
+        }
+        if let Some(v) = self.window {
+            s.window = v;
+        }
+        s.sweep_train = self.sweep_train;
+        if s.seeds == 0 || s.headline_seeds == 0 || s.episodes == 0 || s.eval_episodes == 0 {
+            return Err(CliError::usage(
+                "--seeds, --headline-seeds, --episodes and --eval-episodes must be ≥ 1",
+            ));
+        }
+        s.window = s.window.max(1);
+        Ok(s)
+    }
+
+    /// The output directory.
+    pub fn out_dir(&self) -> PathBuf {
+        self.out.clone().unwrap_or_else(|| {
+            PathBuf::from(if self.quick {
+                "results/quick"
+            } else {
+                "results"
+            })
+        })
+    }
+
+    /// The figures' plans.
+    pub fn figures(&self, s: &Scale) -> Result<Vec<Figure>, CliError> {
+        let ids: Vec<String> = if self.all {
+            FIGURES.iter().map(|s| s.to_string()).collect()
+        } else {
+            self.fig.clone()
+        };
+        if ids.is_empty() {
+            return Err(CliError::usage(format!(
+                "give --fig ID or --all; ids: {}",
+                FIGURES.join(", ")
+            )));
+        }
+        ids.iter()
+            .map(|id| {
+                plan::figure(id, s).ok_or_else(|| {
+                    CliError::usage(format!(
+                        "unknown figure `{id}`; ids: {}",
+                        FIGURES.join(", ")
+                    ))
+                })
+            })
+            .collect()
+    }
+}
+
+fn parse_shard(s: &str) -> Result<(usize, usize), CliError> {
+    let bad = || CliError::usage(format!("--shard must be i/n with 0 <= i < n, got `{s}`"));
+    let (a, b) = s.split_once('/').ok_or_else(bad)?;
+    let (i, n): (usize, usize) = (a.parse().map_err(|_| bad())?, b.parse().map_err(|_| bad())?);
+    if n == 0 || i >= n {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+fn print_plan(figs: &[Figure], jobs: usize) {
+    println!("| figure | train points | eval points | est. one-core s (own points) |");
+    println!("|---|---|---|---|");
+    for f in figs {
+        let t: f64 = f.trains.iter().map(estimate_train_s).sum();
+        let e: f64 = f.evals.iter().map(estimate_eval_s).sum();
+        println!(
+            "| {} | {} | {} | {:.0} |",
+            f.id,
+            f.trains.len(),
+            f.evals.len(),
+            t + e
+        );
+    }
+    let (ts, es) = plan::points_of(figs);
+    let t: f64 = ts.iter().map(estimate_train_s).sum();
+    let e: f64 = es.iter().map(estimate_eval_s).sum();
+    println!(
+        "unique: {} train points ({:.0} s), {} eval points ({:.0} s); at --jobs {jobs}: ≈{:.1} h wall",
+        ts.len(),
+        t,
+        es.len(),
+        e,
+        (t + e) / jobs.max(1) as f64 / 3600.0
+    );
+}
+
+fn merge_all(out: &Path, figs: &[Figure], s: &Scale) -> Result<(), CliError> {
+    for f in figs {
+        let sum = merge_figure(out, f, s).map_err(CliError::failure)?;
+        println!(
+            "fig {}: {} of {} points, {} files in {} (Σ point wall {:.1} s)",
+            f.id,
+            sum.points - sum.missing,
+            sum.points,
+            sum.files.len(),
+            uavmec::algo::reproduce::merge::figure_dir(out, &f.id).display(),
+            sum.point_wall_s
+        );
+    }
+    Ok(())
+}
+
+/// Runs `uavmec reproduce`.
+pub fn run(args: Args) -> Result<(), CliError> {
+    let s = args.figs.scale()?;
+    let figs = args.figs.figures(&s)?;
+    if args.dry_run {
+        print_plan(&figs, args.jobs);
+        return Ok(());
+    }
+    let stage = match args.stage.as_str() {
+        "train" => Stage::Train,
+        "eval" => Stage::Eval,
+        "all" => Stage::All,
+        o => {
+            return Err(CliError::usage(format!(
+                "--stage must be train, eval or all, got `{o}`"
+            )))
+        }
+    };
+    let shard = match &args.shard {
+        Some(x) => parse_shard(x)?,
+        None => (0, 1),
+    };
+    let out = args.figs.out_dir();
+    std::fs::create_dir_all(&out)
+        .map_err(|e| CliError::failure(format!("{}: {e}", out.display())))?;
+    let (ts, es) = plan::points_of(&figs);
+    let opts = ExecOptions {
+        jobs: args.jobs.max(1),
+        threads: args.threads,
+        shard,
+        stage,
+    };
+    let rep = run_points(&out, &ts, &es, &opts, &|l| eprintln!("{l}"));
+    println!(
+        "ran {} points in {:.1} s ({} already done, {} waiting for their model, {} failed)",
+        rep.done.len(),
+        rep.wall_s,
+        rep.skipped,
+        rep.waiting.len(),
+        rep.failed.len()
+    );
+    if !args.no_merge && shard.1 == 1 {
+        merge_all(&out, &figs, &s)?;
+    }
+    if !rep.failed.is_empty() {
+        let list: Vec<String> = rep
+            .failed
+            .iter()
+            .map(|(k, e)| format!("{k}: {e}"))
+            .collect();
+        return Err(CliError::failure(format!(
+            "failed points:\n  {}",
+            list.join("\n  ")
+        )));
+    }
+    Ok(())
+}
+
+/// Arguments of `uavmec merge`.
+#[derive(clap::Args)]
+pub struct MergeArgs {
+    #[command(flatten)]
+    pub figs: FigArgs,
+}
+
+/// Runs `uavmec merge`.
+pub fn run_merge(args: MergeArgs) -> Result<(), CliError> {
+    let s = args.figs.scale()?;
+    let figs = args.figs.figures(&s)?;
+    merge_all(&args.figs.out_dir(), &figs, &s)
+}

@@ -1,0 +1,243 @@
+//! `uavmec reproduce` / `uavmec merge` at tiny sizes: files written, columns as
+//! documented (docs/REPRODUCTION.md), numbers finite, re-runs skip done points,
+//! and `--shard` + `merge` gives byte-identical tables to one unsharded run.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use uavmec::algo::reproduce::merge::{CURVE_COLUMNS, TABLE_COLUMNS};
+use uavmec::algo::reproduce::plan::{self, FIGURES};
+use uavmec::algo::reproduce::{exec, Scale};
+use uavmec::report::csv::CsvTable;
+
+fn uavmec(args: &[&str]) -> (i32, String, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_uavmec"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// Tiny sizes: 2 training episodes, 2 seeds, 2 test episodes.
+const TINY: [&str; 9] = [
+    "--quick",
+    "--episodes",
+    "2",
+    "--seeds",
+    "2",
+    "--headline-seeds",
+    "2",
+    "--eval-episodes",
+    "2",
+];
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("uavmec-repro-{name}-{}", std::process::id()));
+    let _ = fs::remove_dir_all(&d);
+    d
+}
+
+fn run(args: &[&str]) -> String {
+    let (c, out, err) = uavmec(args);
+    assert_eq!(c, 0, "uavmec {args:?} failed:\n{out}\n{err}");
+    out
+}
+
+fn header(t: &CsvTable) -> Vec<&str> {
+    t.header.iter().map(String::as_str).collect()
+}
+
+fn check_table(dir: &Path) -> CsvTable {
+    let t = CsvTable::read(&dir.join("table.csv")).unwrap();
+    assert_eq!(header(&t), TABLE_COLUMNS);
+    assert!(!t.rows.is_empty());
+    for col in [
+        "mean",
+        "iqm",
+        "mean_ci_lo",
+        "mean_ci_hi",
+        "iqm_ci_lo",
+        "iqm_ci_hi",
+    ] {
+        for v in t.column_f64(col).unwrap() {
+            assert!(v.is_finite(), "{}: {col} = {v}", dir.display());
+        }
+    }
+    let (lo, hi, m) = (
+        t.column_f64("mean_ci_lo").unwrap(),
+        t.column_f64("mean_ci_hi").unwrap(),
+        t.column_f64("mean").unwrap(),
+    );
+    for i in 0..m.len() {
+        assert!(
+            lo[i] <= m[i] + 1e-9 && m[i] <= hi[i] + 1e-9,
+            "CI does not hold the mean"
+        );
+    }
+    assert!(fs::read_to_string(dir.join("table.md"))
+        .unwrap()
+        .contains("QUICK"));
+    t
+}
+
+fn svg(path: &Path) {
+    let s = fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(
+        s.contains("<svg") && s.trim_end().ends_with("</svg>"),
+        "{}",
+        path.display()
+    );
+    assert!(
+        !s.contains("NaN") && !s.contains("inf"),
+        "{}",
+        path.display()
+    );
+}
+
+fn mean_of(t: &CsvTable, series: &str, metric: &str) -> Vec<f64> {
+    let (s, m) = (
+        t.column_index("series").unwrap(),
+        t.column_index("metric").unwrap(),
+    );
+    let c = t.column_index("mean").unwrap();
+    t.rows
+        .iter()
+        .filter(|r| r[s] == series && r[m] == metric)
+        .map(|r| r[c].parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn quick_figures_write_documented_files_and_shards_merge_to_the_same_table() {
+    let out = tmp("all");
+    let o = out.to_str().unwrap();
+    let mut args = vec!["reproduce", "--fig", "7,9,10,11", "--out", o, "--jobs", "2"];
+    args.extend(TINY);
+    let first = run(&args);
+    assert!(first.contains("0 failed"), "{first}");
+
+    // Fig. 7: learning curves of the four learners + heuristic references.
+    let d7 = out.join("fig7");
+    let t7 = check_table(&d7);
+    for s in [
+        "GAT-EPS-PPO",
+        "MADDPG",
+        "IPPO",
+        "MAPPO",
+        "hover",
+        "greedy",
+        "oracle",
+    ] {
+        let v = mean_of(&t7, s, "processed_pct");
+        assert_eq!(v.len(), 1, "{s}");
+        assert!((0.0..=100.0).contains(&v[0]), "{s}: {}", v[0]);
+    }
+    // The references are what SPEC §4 says about this world (hover ≪ greedy < oracle).
+    let (h, g, or) = (
+        mean_of(&t7, "hover", "processed_pct")[0],
+        mean_of(&t7, "greedy", "processed_pct")[0],
+        mean_of(&t7, "oracle", "processed_pct")[0],
+    );
+    assert!(
+        h < 60.0 && g > 75.0 && or > g,
+        "hover {h}, greedy {g}, oracle {or}"
+    );
+    let c7 = CsvTable::read(&d7.join("curves.csv")).unwrap();
+    assert_eq!(header(&c7), CURVE_COLUMNS);
+    assert_eq!(c7.rows.len(), 4 * 2, "4 learners × 2 episodes");
+    for v in c7.column_f64("mean").unwrap() {
+        assert!(v.is_finite());
+    }
+    svg(&d7.join("processed_pct.svg"));
+
+    // Fig. 9–10: one traced test episode.
+    let d9 = out.join("fig9");
+    let tr = CsvTable::read(&d9.join("trajectories.csv")).unwrap();
+    assert_eq!(header(&tr), ["kind", "id", "slot", "x_m", "y_m"]);
+    assert_eq!(tr.rows.len(), (10 + 50) * 81, "(M + N) × (T + 1) positions");
+    for c in ["x_m", "y_m"] {
+        assert!(tr
+            .column_f64(c)
+            .unwrap()
+            .iter()
+            .all(|v| (0.0..=250.0).contains(v)));
+    }
+    svg(&d9.join("start.svg"));
+    svg(&d9.join("trajectories.svg"));
+    let d10 = out.join("fig10");
+    let cov = CsvTable::read(&d10.join("coverage.csv")).unwrap();
+    assert_eq!(header(&cov), ["ix", "iy", "x_m", "y_m", "covered_frac"]);
+    assert_eq!(cov.rows.len(), 50 * 50);
+    let f = cov.column_f64("covered_frac").unwrap();
+    assert!(f.iter().all(|v| (0.0..=1.0).contains(v)) && f.iter().any(|&v| v > 0.0));
+    svg(&d10.join("coverage.svg"));
+
+    // Fig. 11: 10 radii for GAT-EPS-PPO and the three heuristics.
+    let d11 = out.join("fig11");
+    let t11 = check_table(&d11);
+    assert_eq!(t11.rows.len(), 4 * 10);
+    let greedy = mean_of(&t11, "greedy", "processed_pct");
+    assert!(
+        greedy[9] > greedy[0],
+        "a 50 m radius serves more than 5 m: {greedy:?}"
+    );
+    svg(&d11.join("processed_pct.svg"));
+
+    // A re-run finds every point done.
+    let again = run(&args);
+    assert!(again.starts_with("ran 0 points"), "{again}");
+
+    // Two shards per stage, then merge: the same bytes as the unsharded run.
+    let sh = tmp("shard");
+    let s = sh.to_str().unwrap();
+    for stage in ["train", "eval"] {
+        for k in ["0/2", "1/2"] {
+            let mut a = vec!["reproduce", "--fig", "11", "--out", s, "--jobs", "1"];
+            a.extend(["--stage", stage, "--shard", k]);
+            a.extend(TINY);
+            run(&a);
+        }
+    }
+    let mut m = vec!["merge", "--fig", "11", "--out", s];
+    m.extend(TINY);
+    run(&m);
+    assert_eq!(
+        fs::read(sh.join("fig11/table.csv")).unwrap(),
+        fs::read(d11.join("table.csv")).unwrap()
+    );
+    let _ = fs::remove_dir_all(&out);
+    let _ = fs::remove_dir_all(&sh);
+}
+
+#[test]
+fn plans_are_consistent_at_full_size() {
+    let s = Scale::full();
+    let figs: Vec<_> = FIGURES
+        .iter()
+        .map(|id| plan::figure(id, &s).unwrap())
+        .collect();
+    assert_eq!(figs[1].trains.len(), 4 * 5, "Fig. 7: 4 learners × 5 seeds");
+    assert_eq!(figs[7].trains.len(), 10 * 3, "Fig. 13: M = 1..10 × 3 seeds");
+    let (ts, es) = plan::points_of(&figs);
+    let keys: std::collections::BTreeSet<&str> = ts.iter().map(|t| t.key.as_str()).collect();
+    for e in &es {
+        if let Some(k) = e.needs() {
+            assert!(keys.contains(k), "{} needs the unplanned {k}", e.key);
+        }
+        assert!(e.episodes == 400 || e.episodes == 1);
+    }
+    // Seeds of one series never share a training or test episode.
+    let seeds: std::collections::BTreeSet<u64> = ts.iter().map(|t| t.seed).collect();
+    let v: Vec<u64> = seeds.into_iter().collect();
+    assert!(v.windows(2).all(|w| w[1] - w[0] >= 900 + 400));
+    // Shards partition the points.
+    let a = exec::shard(&es, 0, 3);
+    let b = exec::shard(&es, 1, 3);
+    let c = exec::shard(&es, 2, 3);
+    assert_eq!(a.len() + b.len() + c.len(), es.len());
+    assert!(plan::figure("nope", &s).is_none());
+}
