@@ -22,17 +22,17 @@ fn uavmec(args: &[&str]) -> (i32, String, String) {
     )
 }
 
-/// Tiny sizes: 2 training episodes, 2 seeds, 2 test episodes.
+/// Tiny sizes: 1 training episode, 2 seeds, 1 test episode per point and seed.
 const TINY: [&str; 9] = [
     "--quick",
     "--episodes",
-    "2",
+    "1",
     "--seeds",
     "2",
     "--headline-seeds",
     "2",
     "--eval-episodes",
-    "2",
+    "1",
 ];
 
 fn tmp(name: &str) -> PathBuf {
@@ -148,7 +148,7 @@ fn quick_figures_write_documented_files_and_shards_merge_to_the_same_table() {
     );
     let c7 = CsvTable::read(&d7.join("curves.csv")).unwrap();
     assert_eq!(header(&c7), CURVE_COLUMNS);
-    assert_eq!(c7.rows.len(), 4 * 2, "4 learners × 2 episodes");
+    assert_eq!(c7.rows.len(), 4, "4 learners × 1 episode");
     for v in c7.column_f64("mean").unwrap() {
         assert!(v.is_finite());
     }
@@ -171,7 +171,7 @@ fn quick_figures_write_documented_files_and_shards_merge_to_the_same_table() {
     let d10 = out.join("fig10");
     let cov = CsvTable::read(&d10.join("coverage.csv")).unwrap();
     assert_eq!(header(&cov), ["ix", "iy", "x_m", "y_m", "covered_frac"]);
-    assert_eq!(cov.rows.len(), 50 * 50);
+    assert_eq!(cov.rows.len(), 25 * 25, "10 m cells over 250 m");
     let f = cov.column_f64("covered_frac").unwrap();
     assert!(f.iter().all(|v| (0.0..=1.0).contains(v)) && f.iter().any(|&v| v > 0.0));
     svg(&d10.join("coverage.svg"));

@@ -296,7 +296,7 @@ fn summarise(ms: &[EpisodeMetrics]) -> Summary {
 }
 
 /// Coverage cell side of the Fig. 10 heat map, m.
-pub const COVERAGE_CELL_M: f64 = 5.0;
+pub const COVERAGE_CELL_M: f64 = 10.0;
 
 /// Plays one episode recording positions and coverage.
 fn trace_episode(

@@ -485,7 +485,7 @@ fn trajectories(cx: &mut Ctx<'_>, dir: &Path, fig: &Figure, key: &str) -> Result
             .filter_map(|p| p.first().copied())
             .collect::<Vec<_>>()
     };
-    let mut a = ScatterChart::new(format!("{} (a) start", fig.title), "x (m)", "y (m)");
+    let mut a = ScatterChart::new(format!("{}: (a) start", fig.title), "x (m)", "y (m)");
     a.x_range = range;
     a.y_range = range;
     a.points.push(PointSet {
@@ -502,7 +502,7 @@ fn trajectories(cx: &mut Ctx<'_>, dir: &Path, fig: &Figure, key: &str) -> Result
     });
     let pa = dir.join("start.svg");
     scatter_chart(&pa, &a).map_err(|e| format!("{}: {e}", pa.display()))?;
-    let mut b = ScatterChart::new(format!("{} (b) trajectories", fig.title), "x (m)", "y (m)");
+    let mut b = ScatterChart::new(format!("{}: (b) trajectories", fig.title), "x (m)", "y (m)");
     b.x_range = range;
     b.y_range = range;
     for (m, path) in tr.uavs.iter().enumerate() {

@@ -368,13 +368,16 @@ pub fn figure(id: &str, s: &Scale) -> Option<Figure> {
                 EvalKind::Trace,
             ));
             if id == "9" {
-                p.figure(id, "Fig. 9: start positions and trajectories (GAT-EPS-PPO, seed 0, test episode 0)",
-                         "UAVs spread out and adjust trajectories to minimise overlap",
-                         Draw::Trajectories { eval: e })
+                p.figure(
+                    id,
+                    "Fig. 9 (GAT-EPS-PPO, seed 0, test ep. 0)",
+                    "UAVs spread out and adjust trajectories to minimise overlap",
+                    Draw::Trajectories { eval: e },
+                )
             } else {
                 p.figure(
                     id,
-                    "Fig. 10: coverage heat map (same episode)",
+                    "Fig. 10: coverage (GAT-EPS-PPO, seed 0, test ep. 0)",
                     "the swarm covers the area comprehensively",
                     Draw::Coverage { eval: e },
                 )
@@ -523,7 +526,7 @@ pub fn figure(id: &str, s: &Scale) -> Option<Figure> {
             )
         }
         "robust-links" => {
-            let xs: Vec<f64> = (0..=5).map(|i| 0.1 * i as f64).collect();
+            let xs: Vec<f64> = (0..=5).map(|i| i as f64 / 10.0).collect();
             let series = sweep(
                 &mut p,
                 &robust,
