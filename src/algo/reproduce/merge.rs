@@ -588,3 +588,33 @@ fn coverage(cx: &mut Ctx<'_>, dir: &Path, fig: &Figure, key: &str) -> Result<(),
     cx.sum.files.push(psvg);
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn table_row_statistics() {
+        let r = TableRow::of(
+            "processed_pct",
+            "x",
+            1.0,
+            &[1.0, 2.0, 3.0, 4.0, 100.0, f64::NAN],
+        );
+        assert_eq!(r.n, 5, "NaN dropped");
+        assert!((r.mean - 22.0).abs() < 1e-12);
+        // IQM of 5 drops one from each end: mean(2, 3, 4).
+        assert!((r.iqm - 3.0).abs() < 1e-12);
+        assert!(r.mean_ci.0 <= r.mean && r.mean <= r.mean_ci.1);
+        assert!(r.iqm_ci.0 <= r.iqm && r.iqm <= r.iqm_ci.1);
+        // The bootstrap is deterministic (seed 0).
+        assert_eq!(
+            r,
+            TableRow::of("processed_pct", "x", 1.0, &[1.0, 2.0, 3.0, 4.0, 100.0])
+        );
+        let e = TableRow::of("m", "s", 0.0, &[]);
+        assert_eq!(e.n, 0);
+        assert!(e.mean.is_nan());
+        assert_eq!(e.fields().len(), TABLE_COLUMNS.len());
+    }
+}

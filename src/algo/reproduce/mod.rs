@@ -197,3 +197,48 @@ pub fn merge_json(a: &Value, b: &Value) -> Value {
         (_, b) => b.clone(),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    #[test]
+    fn merge_json_lays_leaves_over() {
+        let a =
+            json!({"env": {"r_cov_m": 25, "reward": {"w1": 0.2, "w2": 0.8}}, "train": {"seed": 1}});
+        let b = json!({"env": {"reward": {"w1": 0.5}}, "algo": {"name": "ippo"}});
+        let m = merge_json(&a, &b);
+        assert_eq!(
+            m,
+            json!({"env": {"r_cov_m": 25, "reward": {"w1": 0.5, "w2": 0.8}},
+                   "train": {"seed": 1}, "algo": {"name": "ippo"}})
+        );
+    }
+
+    #[test]
+    fn keys_name_algo_tag_seed_and_size() {
+        let t = TrainSpec::new(AlgoName::Maddpg, "M7", json!({}), 20000, 900);
+        assert_eq!(t.key, "maddpg__M7__s20000__e900");
+        let e = EvalSpec::new(
+            PlayerSpec::Heuristic("greedy".into()),
+            "rcov5",
+            json!({}),
+            10000,
+            400,
+            EvalKind::Metrics,
+        );
+        assert_eq!(e.key, "greedy__s10000__rcov5__k400");
+        assert_eq!(e.needs(), None);
+        let e = EvalSpec::new(
+            PlayerSpec::Trained(t.key.clone()),
+            "default",
+            json!({}),
+            0,
+            1,
+            EvalKind::Trace,
+        );
+        assert_eq!(e.key, "maddpg__M7__s20000__e900__default__k1__trace");
+        assert_eq!(e.needs(), Some("maddpg__M7__s20000__e900"));
+    }
+}

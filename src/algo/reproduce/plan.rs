@@ -703,8 +703,19 @@ pub fn train_episode_s(a: AlgoName) -> f64 {
     }
 }
 
-/// Seconds per test episode on one core at M = 10 for a learner (measured).
-pub const EVAL_EPISODE_S: f64 = 0.12;
+/// Seconds per test episode on one core at M = 10 (deterministic policy; measured with
+/// `uavmec eval --checkpoint` at 1 and 21 episodes on a loaded machine).
+pub fn eval_episode_s(a: AlgoName) -> f64 {
+    match a {
+        AlgoName::GatEpsPpo => 0.09,
+        AlgoName::EpsPpo | AlgoName::PsPpo | AlgoName::Ippo => 0.045,
+        AlgoName::Mappo => 0.03,
+        AlgoName::Maddpg => 0.015,
+    }
+}
+
+/// Seconds to load a checkpoint before an evaluation (measured: 0.15–0.6 s).
+pub const EVAL_LOAD_S: f64 = 0.5;
 /// Seconds per test episode of a heuristic (measured: ≈1 ms).
 pub const HEURISTIC_EPISODE_S: f64 = 0.002;
 
@@ -722,9 +733,16 @@ pub fn estimate_train_s(t: &TrainSpec) -> f64 {
 
 /// Estimated one-core seconds of an evaluation point.
 pub fn estimate_eval_s(e: &EvalSpec) -> f64 {
-    let per = match e.player {
-        PlayerSpec::Trained(_) => EVAL_EPISODE_S,
-        PlayerSpec::Heuristic(_) => HEURISTIC_EPISODE_S,
-    };
-    per * fleet(&e.overlay) / 10.0 * e.episodes as f64
+    let m = fleet(&e.overlay) / 10.0;
+    match &e.player {
+        PlayerSpec::Trained(k) => {
+            let algo = k
+                .split("__")
+                .next()
+                .and_then(|a| AlgoName::parse(a).ok())
+                .unwrap_or(AlgoName::GatEpsPpo);
+            EVAL_LOAD_S + eval_episode_s(algo) * m * e.episodes as f64
+        }
+        PlayerSpec::Heuristic(_) => HEURISTIC_EPISODE_S * m * e.episodes as f64,
+    }
 }
