@@ -21,6 +21,7 @@ use crate::report::svg::{
     heat_map, line_chart, scatter_chart, Chart, HeatMap, PointSet, Polyline, ScatterChart, Series,
 };
 use ndarray::Array2;
+use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
 /// Columns of every figure's `table.csv`.
@@ -144,20 +145,25 @@ pub fn figure_dir(out: &Path, id: &str) -> PathBuf {
 struct Ctx<'a> {
     out: &'a Path,
     sum: MergeSummary,
+    /// Keys looked up so far (a point used by several series or metrics counts once).
+    seen: BTreeSet<String>,
 }
 
 impl Ctx<'_> {
-    fn eval(&mut self, key: &str) -> Option<EvalPoint> {
-        match read_json::<EvalPoint>(&eval_point_path(self.out, key)) {
-            Ok(p) => {
-                self.sum.point_wall_s += p.wall_s;
-                Some(p)
-            }
-            Err(_) => {
-                self.sum.missing += 1;
-                None
+    /// Counts `key` once: its wall time if found, else one missing point.
+    fn count(&mut self, key: &str, wall_s: Option<f64>) {
+        if self.seen.insert(key.to_string()) {
+            match wall_s {
+                Some(w) => self.sum.point_wall_s += w,
+                None => self.sum.missing += 1,
             }
         }
+    }
+
+    fn eval(&mut self, key: &str) -> Option<EvalPoint> {
+        let p = read_json::<EvalPoint>(&eval_point_path(self.out, key)).ok();
+        self.count(key, p.as_ref().map(|p| p.wall_s));
+        p
     }
 
     fn eval_score(&mut self, key: &str, column: &str) -> Option<f64> {
@@ -166,16 +172,12 @@ impl Ctx<'_> {
     }
 
     fn curve(&mut self, key: &str, column: &str) -> Option<Vec<f64>> {
-        match read_json::<TrainPoint>(&train_point_path(self.out, key)) {
-            Ok(p) => {
-                self.sum.point_wall_s += p.wall_s;
-                train_curve(self.out, key, column).ok()
-            }
-            Err(_) => {
-                self.sum.missing += 1;
-                None
-            }
-        }
+        let p = read_json::<TrainPoint>(&train_point_path(self.out, key)).ok();
+        let c = p
+            .as_ref()
+            .and_then(|_| train_curve(self.out, key, column).ok());
+        self.count(key, c.as_ref().and(p.map(|p| p.wall_s)));
+        c
     }
 }
 
@@ -249,6 +251,7 @@ pub fn merge_figure(out: &Path, fig: &Figure, scale: &Scale) -> Result<MergeSumm
             points: fig.trains.len() + fig.evals.len(),
             ..MergeSummary::default()
         },
+        seen: BTreeSet::new(),
     };
     match &fig.draw {
         Draw::Curves {
@@ -265,8 +268,6 @@ pub fn merge_figure(out: &Path, fig: &Figure, scale: &Scale) -> Result<MergeSumm
         Draw::Trajectories { eval } => trajectories(&mut cx, &dir, fig, eval)?,
         Draw::Coverage { eval } => coverage(&mut cx, &dir, fig, eval)?,
     }
-    // Points counted per lookup: a shared point missing twice counts twice; cap.
-    cx.sum.missing = cx.sum.missing.min(cx.sum.points);
     let rows: Vec<Vec<String>> = cx.sum.rows.iter().map(TableRow::fields).collect();
     let p = dir.join("table.csv");
     write_table(&p, &TABLE_COLUMNS, rows)?;
