@@ -38,7 +38,7 @@ pub struct Scale {
     /// Train a model at every sweep value of Fig. 11/12 (true) or evaluate the
     /// headline models with the changed radius (false, default: ×10 cheaper).
     pub sweep_train: bool,
-    /// True for `--quick` (recorded in the point files and the tables).
+    /// True for `--quick` (the tables say QUICK; the point keys differ by size anyway).
     pub quick: bool,
 }
 
