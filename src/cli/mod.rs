@@ -4,6 +4,7 @@ pub mod bench;
 pub mod cartpole;
 pub mod config;
 pub mod eval;
+pub mod reproduce;
 pub mod simulate;
 pub mod train;
 
