@@ -222,7 +222,8 @@ pub struct EpsConfig {
     pub store: StoreMode,
     /// Update every n slots (bootstrapping the cut); `null` = at episode end (default).
     pub update_every_slots: Option<usize>,
-    /// Seed of the one initialisation every UAV starts from.
+    /// Seed of the one initialisation every UAV starts from (mixed with `train.seed`,
+    /// so runs with different seeds start from different weights).
     pub init_seed: u64,
     /// Network widths.
     pub net: NetConfig,

@@ -11,12 +11,13 @@
 //! same `metrics.csv` bytes except the `wall_s` column, whatever the thread
 //! count; a resumed run ⇒ the same file as an uninterrupted one.
 
-use super::config::{diff, AlgoName, RunConfig};
+use super::config::{diff, AlgoName, EpsConfig, RunConfig};
 use super::eps_ppo::EpsPpo;
 use super::evaluate::{play_episode, EpisodeTimes, Player};
 use super::learner::{Learner, TrainError, UpdateStats};
 use super::maddpg::Maddpg;
 use super::mappo::Mappo;
+use crate::env::physics::derive_seed;
 use crate::env::runner::episode_seed;
 use crate::env::{Env, EpisodeMetrics};
 use crate::report::csv::{CsvRecord, CsvTable, CsvWriter};
@@ -132,9 +133,16 @@ fn io(what: impl fmt::Display, e: impl fmt::Display) -> RunError {
 pub fn build_learner(cfg: &RunConfig, threads: usize) -> Result<Box<dyn Learner>, RunError> {
     let a = &cfg.algo;
     match a.name {
-        AlgoName::GatEpsPpo | AlgoName::EpsPpo | AlgoName::PsPpo | AlgoName::Ippo => Ok(Box::new(
-            EpsPpo::new(a.name, &cfg.env, &a.eps, &a.ppo, threads)?,
-        )),
+        AlgoName::GatEpsPpo | AlgoName::EpsPpo | AlgoName::PsPpo | AlgoName::Ippo => {
+            // One init for all UAVs (SPEC §4), different for every run seed.
+            let eps = EpsConfig {
+                init_seed: derive_seed(cfg.train.seed, a.eps.init_seed),
+                ..a.eps.clone()
+            };
+            Ok(Box::new(EpsPpo::new(
+                a.name, &cfg.env, &eps, &a.ppo, threads,
+            )?))
+        }
         AlgoName::Mappo => Ok(Box::new(Mappo::new(&cfg.env, &a.mappo, cfg.train.seed)?)),
         AlgoName::Maddpg => {
             let mut m = Maddpg::new(&cfg.env, &a.maddpg, cfg.train.seed)?;

@@ -27,7 +27,7 @@ pub struct Args {
     #[arg(long)]
     pub episodes: Option<usize>,
     /// Training seed the test seeds derive from (`train.seed`; test episode k plays
-    /// seed + eval.seed_offset + k).
+    /// episode_seed(seed + eval.seed_offset, k)).
     #[arg(long)]
     pub seed: Option<u64>,
     /// Sample actions instead of the deterministic mean / argmax.

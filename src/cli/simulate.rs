@@ -17,7 +17,7 @@ pub struct Args {
     /// Config file (JSON, `{"env": {...}}`).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Base seed; episode k uses seed + k.
+    /// Base seed; episode k uses `episode_seed(seed, k)`, a hash of (seed, k).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Number of episodes.

@@ -7,9 +7,11 @@ use super::types::{Action, EnergySplit, EpisodeMetrics};
 use serde::Serialize;
 use std::io::{self, Write};
 
-/// Seed of episode `k` of a run with base seed `seed` (episode k of seed s = episode 0 of seed s+k).
+/// Seed of episode `k` of a run with base seed `seed`: a hash of (seed, k), so
+/// runs with different seeds play independent episode streams (with `seed + k`,
+/// seeds 0 and 1 would share all but one of their episodes).
 pub fn episode_seed(seed: u64, k: u64) -> u64 {
-    seed.wrapping_add(k)
+    derive_seed(derive_seed(seed, 0x6570_6973_6F64), k)
 }
 
 /// Seed of the policy's own RNG for an episode seed.

@@ -149,9 +149,9 @@ pub struct Figure {
 }
 
 /// Spacing of the training seeds: seed index i trains with `train.seed = i · SEED_STRIDE`.
-/// Training episode k plays env seed `train.seed + k` and test episode k plays
-/// `train.seed + 1,000,000 + k`, so with this stride no two seeds share an
-/// episode (up to 10,000 training episodes).
+/// Episode seeds are hashes of (`train.seed`, k) (`env::runner::episode_seed`) and
+/// tests use base `train.seed + 1,000,000`, so no two seeds share an episode; the
+/// stride keeps every base seed (training and test) distinct.
 pub const SEED_STRIDE: u64 = 10_000;
 
 /// The training (and heuristic test) seed of seed index `i`.
