@@ -226,6 +226,13 @@ pub struct EpsConfig {
     pub init_seed: u64,
     /// Network widths.
     pub net: NetConfig,
+    /// Initial value of the move distribution's state-independent log-std (SPEC: 0).
+    pub init_log_std: f64,
+    /// Imitation warm start (docs/TUNING.md, reported apart from pure RL): the first
+    /// this-many training episodes are flown by the local greedy heuristic (each UAV
+    /// from its own observation) and the update is behaviour cloning of its actions
+    /// ([`super::ppo::bc_loss_with`]) plus the value loss; PPO afterwards. 0 = pure RL.
+    pub warm_start_episodes: usize,
 }
 
 impl Default for EpsConfig {
@@ -238,6 +245,8 @@ impl Default for EpsConfig {
             update_every_slots: None,
             init_seed: 0,
             net: NetConfig::default(),
+            init_log_std: 0.0,
+            warm_start_episodes: 0,
         }
     }
 }

@@ -34,7 +34,8 @@ use super::config::{AlgoName, EpsConfig, StoreMode};
 use super::gae::gae;
 use super::gossip::{Gossip, GossipWeights, NeighbourLists};
 use super::learner::{Learner, TrainError, UpdateStats};
-use super::ppo::{ppo_update_with, PpoBuffer, PpoConfig, PpoStats, SampleRef};
+use super::ppo::{update_with_loss, LossKind, PpoBuffer, PpoConfig, PpoStats, SampleRef};
+use crate::env::heuristics::{GreedyPolicy, Policy};
 use crate::env::physics::derive_seed;
 use crate::env::{Action, Env, EnvConfig, StepOutcome};
 use crate::nn::{
@@ -175,6 +176,12 @@ pub struct EpsPpo {
     acc_n: usize,
     acc_update_s: f64,
     profile: Profile,
+    /// Training episodes finished (for the warm start).
+    episodes_done: usize,
+    /// The greedy teacher's actions of the slot (warm start).
+    teacher: Vec<Action>,
+    /// A training (exploring) slot was played since the last `end_episode`.
+    explored: bool,
 }
 
 /// `learner.json` of a checkpoint.
@@ -184,6 +191,9 @@ struct LearnerFile {
     num_agents: usize,
     adam_steps: Vec<u64>,
     network: ActorCriticConfig,
+    /// Training episodes finished (warm-start bookkeeping; 0 in older checkpoints).
+    #[serde(default)]
+    episodes_done: usize,
 }
 
 impl EpsPpo {
@@ -203,7 +213,8 @@ impl EpsPpo {
             )));
         }
         let ac = cfg.net.actor_critic(env);
-        let (net, init) = ActorCritic::new::<f32>(ac.clone(), cfg.init_seed);
+        let (net, mut init) = ActorCritic::new::<f32>(ac.clone(), cfg.init_seed);
+        init.get_mut(net.log_std).fill(cfg.init_log_std as f32);
         let m = env.num_uavs;
         let d = Dims {
             map_len: ac.map_len(),
@@ -255,6 +266,9 @@ impl EpsPpo {
             acc_n: 0,
             acc_update_s: 0.0,
             profile: Profile::default(),
+            episodes_done: 0,
+            teacher: vec![Action::default(); m],
+            explored: false,
             trajs: (0..m).map(|_| Trajectory::new(&ac)).collect(),
             agents,
             net,
@@ -285,6 +299,11 @@ impl EpsPpo {
     /// Seconds per phase so far.
     pub fn phase_profile(&self) -> Profile {
         self.profile
+    }
+
+    /// True while the imitation warm start runs (`eps.warm_start_episodes`).
+    pub fn warming(&self) -> bool {
+        self.episodes_done < self.cfg.warm_start_episodes
     }
 
     /// Slices of UAV m's observation row.
@@ -448,10 +467,16 @@ impl EpsPpo {
         let seed_base = derive_seed(self.episode_seed, STREAM_UPDATE ^ self.update_index);
         {
             let (trajs, net, ppo, cfg) = (&self.trajs, &self.net, &self.ppo, &self.cfg);
+            let kind = if self.warming() {
+                LossKind::Bc
+            } else {
+                LossKind::Ppo
+            };
             let work = |first: usize, agents: &mut [Agent], res: &mut [PpoStats]| {
                 for (k, (a, r)) in agents.iter_mut().zip(res.iter_mut()).enumerate() {
                     let m = first + k;
-                    *r = update_agent(a, m, trajs, net, ppo, cfg, derive_seed(seed_base, m as u64));
+                    let seed = derive_seed(seed_base, m as u64);
+                    *r = update_agent(a, m, trajs, net, ppo, cfg, seed, kind);
                 }
             };
             let threads = self.threads.clamp(1, m_all.max(1));
@@ -537,6 +562,7 @@ fn update_agent(
     ppo: &PpoConfig,
     cfg: &EpsConfig,
     seed: u64,
+    kind: LossKind,
 ) -> PpoStats {
     let store_z = cfg.store == StoreMode::Z;
     let d_z = net.cfg.d_z();
@@ -574,13 +600,14 @@ fn update_agent(
     }
     let mut rng = SmallRng::seed_from_u64(seed);
     let zbuf = &*zbuf;
-    ppo_update_with(
+    update_with_loss(
         store,
         adam,
         buf,
         ppo,
         &mut rng,
         tape,
+        kind,
         |tape, vars, idx, inputs| forward_variant(net, cfg, ppo, tape, vars, idx, inputs, zbuf),
     )
 }
@@ -690,6 +717,11 @@ impl Learner for EpsPpo {
         self.message_passing(env);
         let t0 = Instant::now();
         let active = env.active();
+        self.explored |= explore;
+        let warm = explore && self.warming();
+        if warm {
+            GreedyPolicy.act(env, &mut self.teacher);
+        }
         for m in 0..m_all {
             self.stored[m] = false;
             if !active[m] {
@@ -705,7 +737,24 @@ impl Learner for EpsPpo {
             };
             let store = &self.agents[m].store;
             let mv = &mut self.mv[m * d.n_move..(m + 1) * d.n_move];
-            let (choice, logp, value) = if explore {
+            let (choice, logp, value) = if warm {
+                // The teacher acts; the sample keeps its action and our log-prob of it.
+                let v = self.net.heads_infer(
+                    store,
+                    &mut self.ws,
+                    g,
+                    h2,
+                    &mut self.mu,
+                    &mut self.logits,
+                );
+                let a = self.teacher[m];
+                mv.copy_from_slice(&a.mv);
+                let mut lp = vec![0.0f32; d.n_cat];
+                crate::nn::dist::masked_log_softmax(&self.logits, cat_mask, &mut lp);
+                let log_std = store.slice(self.net.log_std);
+                let logp = crate::nn::dist::gaussian_log_prob(mv, &self.mu, log_std) + lp[a.serve];
+                (a.serve, logp, v)
+            } else if explore {
                 let o =
                     self.net
                         .act_infer(store, &mut self.ws, g, h2, cat_mask, &mut self.rngs[m], mv);
@@ -806,6 +855,10 @@ impl Learner for EpsPpo {
         if self.trajs.iter().any(|t| !t.is_empty()) {
             self.update()?;
         }
+        if self.explored {
+            self.episodes_done += 1;
+            self.explored = false;
+        }
         let n = self.acc_n.max(1) as f64;
         let nan_if_none = |x: f64| if self.acc_n == 0 { f64::NAN } else { x / n };
         let st = UpdateStats {
@@ -843,6 +896,7 @@ impl Learner for EpsPpo {
             num_agents: self.agents.len(),
             adam_steps: self.agents.iter().map(|a| a.adam.state().2).collect(),
             network: self.net.cfg.clone(),
+            episodes_done: self.episodes_done,
         };
         let text = serde_json::to_string_pretty(&file).expect("plain data");
         crate::report::files::atomic_write(&dir.join("learner.json"), text.as_bytes())
@@ -872,6 +926,7 @@ impl Learner for EpsPpo {
                 file.adam_steps.len()
             )));
         }
+        self.episodes_done = file.episodes_done;
         let mut loaded = Vec::with_capacity(self.agents.len());
         for m in 0..self.agents.len() {
             let src = m % file.num_agents;

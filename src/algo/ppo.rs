@@ -398,6 +398,68 @@ pub fn ppo_loss_with<F: Scalar>(
     (loss, parts)
 }
 
+/// Which loss an update minimises.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LossKind {
+    /// The clipped PPO loss ([`ppo_loss_with`]).
+    Ppo,
+    /// Behaviour cloning of the stored actions ([`bc_loss_with`]; warm start).
+    Bc,
+}
+
+/// Behaviour-cloning loss of minibatch `mb` (the warm start of docs/TUNING.md):
+/// `L = ½·mean Σ_d (a_d − μ_d)² − mean log π_cat(a_cat) + c_v·½·mean((V − R)²)`.
+/// The move term is the Gaussian log-likelihood at unit std, so `log_std` gets no
+/// gradient (a clone would otherwise shrink the exploration noise). `policy_loss`
+/// reports the two imitation terms, `entropy` the policy's entropy.
+pub fn bc_loss_with<F: Scalar>(
+    tape: &mut Tape<F>,
+    vars: &[Var],
+    mb: Minibatch<F>,
+    cfg: &PpoConfig,
+    forward: impl FnOnce(&mut Tape<F>, &[Var], PolicyInputs<F>) -> PolicyOutputs,
+) -> (Var, PpoLossParts) {
+    let Minibatch {
+        inputs,
+        cat_mask,
+        a_move,
+        a_cat,
+        ret,
+        ..
+    } = mb;
+    let out = forward(tape, vars, inputs);
+    let a_move = tape.constant(a_move);
+    let ret = tape.constant(ret);
+    let d = tape.sub(a_move, out.mu);
+    let d2 = tape.square(d);
+    let d2 = tape.sum_axis(d2, 1, false);
+    let mv = tape.mean_all(d2);
+    let mv = tape.mul_scalar(mv, F::from_f64(0.5));
+    let cat = dist::MaskedCategoricalTape::new(tape, out.logits, &cat_mask);
+    let lp_cat = cat.log_prob(tape, &a_cat);
+    let ce = tape.mean_all(lp_cat);
+    let ce = tape.neg(ce);
+    let ent_g = dist::gaussian_entropy_tape(tape, out.log_std);
+    let ent_c = cat.entropy(tape);
+    let ent_c = tape.mean_all(ent_c);
+    let dv = tape.sub(out.value, ret);
+    let dv2 = tape.square(dv);
+    let vl = tape.mean_all(dv2);
+    let vl = tape.mul_scalar(vl, F::from_f64(0.5));
+    let pl = tape.add(mv, ce);
+    let v_term = tape.mul_scalar(vl, F::from_f64(cfg.vf_coef));
+    let loss = tape.add(pl, v_term);
+    let parts = PpoLossParts {
+        loss: tape.scalar(loss).to_f64(),
+        policy_loss: tape.scalar(pl).to_f64(),
+        value_loss: tape.scalar(vl).to_f64(),
+        entropy: tape.scalar(ent_g).to_f64() + tape.scalar(ent_c).to_f64(),
+        approx_kl: 0.0,
+        clip_frac: 0.0,
+    };
+    (loss, parts)
+}
+
 /// Averages over all minibatches of one update.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct PpoStats {
@@ -457,6 +519,22 @@ pub fn ppo_update_with<F: Scalar>(
     cfg: &PpoConfig,
     rng: &mut SmallRng,
     tape: &mut Tape<F>,
+    forward: impl FnMut(&mut Tape<F>, &[Var], &[usize], PolicyInputs<F>) -> PolicyOutputs,
+) -> PpoStats {
+    update_with_loss(store, adam, buf, cfg, rng, tape, LossKind::Ppo, forward)
+}
+
+/// [`ppo_update_with`] minimising the loss `kind` (same epochs, minibatches,
+/// grad-norm clip and Adam step).
+#[allow(clippy::too_many_arguments)]
+pub fn update_with_loss<F: Scalar>(
+    store: &mut ParamStore<F>,
+    adam: &mut Adam<F>,
+    buf: &PpoBuffer<F>,
+    cfg: &PpoConfig,
+    rng: &mut SmallRng,
+    tape: &mut Tape<F>,
+    kind: LossKind,
     mut forward: impl FnMut(&mut Tape<F>, &[Var], &[usize], PolicyInputs<F>) -> PolicyOutputs,
 ) -> PpoStats {
     let n = buf.len();
@@ -473,9 +551,11 @@ pub fn ppo_update_with<F: Scalar>(
             let mb = buf.minibatch(idx, cfg.norm_adv);
             tape.clear();
             let vars = store.to_tape(tape);
-            let (loss, parts) = ppo_loss_with(tape, &vars, mb, cfg, |t, v, inputs| {
-                forward(t, v, idx, inputs)
-            });
+            let fwd = |t: &mut Tape<F>, v: &[Var], inputs| forward(t, v, idx, inputs);
+            let (loss, parts) = match kind {
+                LossKind::Ppo => ppo_loss_with(tape, &vars, mb, cfg, fwd),
+                LossKind::Bc => bc_loss_with(tape, &vars, mb, cfg, fwd),
+            };
             let mut grads = tape.backward(loss);
             let mut g = collect_grads(&mut grads, &vars, store);
             st.grad_norm += clip_grad_norm(&mut g, cfg.max_grad_norm);

@@ -134,6 +134,10 @@ pub struct RewardConfig {
     pub w2: f64,
     /// Penalty λ for a border or distance violation (paper units; normalized divides by E_ref).
     pub lambda: f64,
+    /// Exploration shaping beyond eq. 19 (docs/TUNING.md): UAV m gets this much
+    /// (reward units) per map cell its own coverage marks that its map did not
+    /// show visited yet. 0 = the paper's reward.
+    pub new_cell_bonus: f64,
 }
 
 impl Default for RewardConfig {
@@ -144,6 +148,7 @@ impl Default for RewardConfig {
             w1: 0.2,
             w2: 0.8,
             lambda: 500.0,
+            new_cell_bonus: 0.0,
         }
     }
 }
@@ -172,6 +177,10 @@ pub struct ObsConfig {
     pub map_frame: MapFrame,
     /// G: the map is G×G cells of size L/G (even).
     pub grid_size: usize,
+    /// Append 4 navigation features (docs/TUNING.md): unit offset (dx/d, dy/d) to the
+    /// centre of the nearest cell that UAV's own (shared) map shows unvisited, d/L,
+    /// present-bit (0 once every cell is visited). Decentralised: from its own map only.
+    pub unvisited_direction: bool,
 }
 
 impl Default for ObsConfig {
@@ -182,6 +191,7 @@ impl Default for ObsConfig {
             neighbour_offset: true,
             map_frame: MapFrame::Ego,
             grid_size: 16,
+            unvisited_direction: false,
         }
     }
 }
@@ -379,6 +389,7 @@ impl EnvConfig {
         check_range("reward.w1", r.w1, 0.0, big, false)?;
         check_range("reward.w2", r.w2, 0.0, big, false)?;
         check_range("reward.lambda", r.lambda, 0.0, big, false)?;
+        check_range("reward.new_cell_bonus", r.new_cell_bonus, 0.0, big, false)?;
         if r.scale == RewardScale::Normalized && self.e_ref_j() <= 0.0 {
             return Err(err(
                 "reward.scale",
@@ -433,10 +444,12 @@ impl EnvConfig {
         self.num_uavs as f64 * (self.p_hover_w + self.p_fly_w * self.v_max_mps) * self.dt_s
     }
 
-    /// F, the length of one UAV's feature vector: 5 + (5 or 3)·K + 4·U_max (SPEC §2).
+    /// F, the length of one UAV's feature vector: 5 + (5 or 3)·K + 4·U_max (SPEC §2),
+    /// plus 4 with `obs.unvisited_direction`.
     pub fn feature_dim(&self) -> usize {
         let per_nb = if self.obs.neighbour_offset { 5 } else { 3 };
-        5 + per_nb * self.obs.num_neighbours + 4 * self.obs.max_users
+        let nav = if self.obs.unvisited_direction { 4 } else { 0 };
+        5 + per_nb * self.obs.num_neighbours + 4 * self.obs.max_users + nav
     }
 
     /// Length of the global state: 4M + 3N (SPEC §2).

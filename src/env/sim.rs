@@ -62,6 +62,8 @@ pub struct Env {
     tasks_left: usize,
     visited: Vec<u64>,
     visited_prev: Vec<u64>,
+    /// `[M]` cells each UAV's own coverage newly marked at the last map update.
+    new_cells: Vec<u32>,
     mobility_rng: SmallRng,
     fault_rng: SmallRng,
     link_seed: u64,
@@ -135,6 +137,7 @@ impl Env {
             tasks_left: 0,
             visited: vec![0; m * words],
             visited_prev: vec![0; m * words],
+            new_cells: vec![0; m],
             mobility_rng: SmallRng::seed_from_u64(0),
             fault_rng: SmallRng::seed_from_u64(0),
             link_seed: 0,
@@ -452,7 +455,20 @@ impl Env {
         if self.t < self.cfg.num_slots {
             self.apply_faults();
         }
+        let r_before = self.rewards.iter().sum::<f64>();
         self.refresh_view();
+        let bonus = self.cfg.reward.new_cell_bonus;
+        if bonus > 0.0 {
+            // Exploration shaping (docs/TUNING.md): cells marked at q(t+1) by own coverage.
+            for m in 0..self.m {
+                let b = bonus * self.new_cells[m] as f64;
+                self.rewards[m] += b;
+                self.infos[m].reward += b;
+            }
+            let extra = self.rewards.iter().sum::<f64>() - r_before;
+            self.acc_return += extra;
+            self.acc_disc += self.cfg.gamma.powi(self.t as i32 - 1) * extra;
+        }
         StepOutcome {
             terminated,
             truncated,
@@ -536,6 +552,7 @@ impl Env {
     fn update_maps(&mut self) {
         let (g, w, rw, c) = (self.g, self.words, self.row_words, self.cell_m);
         let r = self.cfg.r_cov_m;
+        self.new_cells.fill(0);
         for m in 0..self.m {
             if !self.active[m] {
                 continue;
@@ -548,15 +565,19 @@ impl Env {
                 continue;
             }
             let bits = &mut self.visited[m * w..(m + 1) * w];
+            let mut fresh = 0;
             for iy in y0..=y1 as usize {
                 let cy = (iy as f64 + 0.5) * c;
                 for ix in x0..=x1 as usize {
                     let cx = (ix as f64 + 0.5) * c;
                     if ph::covered(cx - x, cy - y, r) {
-                        bits[iy * rw + ix / 64] |= 1u64 << (ix % 64);
+                        let (word, bit) = (&mut bits[iy * rw + ix / 64], 1u64 << (ix % 64));
+                        fresh += u32::from(*word & bit == 0);
+                        *word |= bit;
                     }
                 }
             }
+            self.new_cells[m] = fresh;
         }
         self.visited_prev.copy_from_slice(&self.visited);
         for i in 0..self.m {
@@ -640,6 +661,33 @@ impl Env {
                 } else {
                     self.slot_users[[m, s]] = NO_USER;
                     self.obs.action_mask[[m, s + 1]] = false;
+                }
+            }
+            if cfg.obs.unvisited_direction {
+                // Nearest unvisited cell centre of m's own map (docs/TUNING.md).
+                let (g, rw, c) = (self.g, self.row_words, self.cell_m);
+                let bits = &self.visited[m * self.words..(m + 1) * self.words];
+                let mut best = (f64::INFINITY, 0.0, 0.0);
+                for iy in 0..g {
+                    let cy = (iy as f64 + 0.5) * c - y;
+                    let row = &bits[iy * rw..(iy + 1) * rw];
+                    for ix in 0..g {
+                        if (row[ix / 64] >> (ix % 64)) & 1 == 0 {
+                            let cx = (ix as f64 + 0.5) * c - x;
+                            let d2 = cx * cx + cy * cy;
+                            if d2 < best.0 {
+                                best = (d2, cx, cy);
+                            }
+                        }
+                    }
+                }
+                let o = user_base + 4 * self.umax;
+                if best.0.is_finite() {
+                    let d = best.0.sqrt().max(1e-9);
+                    row[o] = (best.1 / d) as f32;
+                    row[o + 1] = (best.2 / d) as f32;
+                    row[o + 2] = (d / l) as f32;
+                    row[o + 3] = 1.0;
                 }
             }
         }
