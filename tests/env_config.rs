@@ -21,7 +21,8 @@ fn defaults_roundtrip_and_ship_in_the_repo() {
         shipped.trim(),
         "configs/default.json holds every field"
     );
-    assert_eq!(EnvConfig::default().feature_dim(), 57);
+    // 57 (SPEC §2) + 4 navigation features (`obs.unvisited_direction`, default since docs/TUNING.md).
+    assert_eq!(EnvConfig::default().feature_dim(), 61);
     assert!((EnvConfig::default().e_ref_j() - 210.0).abs() < 1e-12);
 }
 

@@ -186,7 +186,8 @@ fn ego_map_marks_outside_cells() {
 fn observation_layout_at_defaults() {
     let env = Env::new(EnvConfig::default()).unwrap();
     let o = env.observations();
-    assert_eq!(o.feats.dim(), (10, 57));
+    // 57 (SPEC §2) + 4 navigation features (`obs.unvisited_direction`, default since docs/TUNING.md).
+    assert_eq!(o.feats.dim(), (10, 61));
     assert_eq!(o.maps.dim(), (10, 2, 16, 16));
     assert_eq!(o.action_mask.dim(), (10, 9));
     assert_eq!(o.global_state.len(), 190);
@@ -214,5 +215,7 @@ fn observation_layout_at_defaults() {
     }
     let mut c = EnvConfig::default();
     c.obs.neighbour_offset = false;
+    assert_eq!(Env::new(c.clone()).unwrap().feature_dim(), 5 + 12 + 32 + 4);
+    c.obs.unvisited_direction = false;
     assert_eq!(Env::new(c).unwrap().feature_dim(), 5 + 12 + 32);
 }

@@ -148,7 +148,7 @@ impl Default for RewardConfig {
             w1: 0.2,
             w2: 0.8,
             lambda: 500.0,
-            new_cell_bonus: 0.0,
+            new_cell_bonus: 0.5,
         }
     }
 }
@@ -191,7 +191,7 @@ impl Default for ObsConfig {
             neighbour_offset: true,
             map_frame: MapFrame::Ego,
             grid_size: 16,
-            unvisited_direction: false,
+            unvisited_direction: true,
         }
     }
 }

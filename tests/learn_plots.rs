@@ -1,0 +1,52 @@
+//! Not a check: draws the tuning curves of docs/TUNING.md with `report::svg`.
+//! `cargo test --release --test learn_plots -- --ignored` reads
+//! `results/tuning/plots.json` — `[{"name", "title", "series": [{"label", "runs": [dir, …]}]}]`
+//! — and writes `results/tuning/<name>.svg`: per series the mean over its runs of the
+//! 20-episode trailing mean of `processed_pct` (band: ± one std across runs).
+
+use std::path::Path;
+use uavmec::report::csv::CsvTable;
+use uavmec::report::stats::{mean_std_across, moving_average};
+use uavmec::report::svg::{line_chart, Chart, Series};
+
+#[test]
+#[ignore = "tool: draws results/tuning/*.svg from the tuning runs"]
+fn draw_tuning_curves() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/tuning");
+    let spec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("plots.json")).unwrap()).unwrap();
+    for fig in spec.as_array().unwrap() {
+        let mut chart = Chart::new(
+            fig["title"].as_str().unwrap(),
+            "episode",
+            "processed tasks, % (20-episode mean)",
+        );
+        for s in fig["series"].as_array().unwrap() {
+            let mut curves = Vec::new();
+            for r in s["runs"].as_array().unwrap() {
+                let p = root
+                    .join("runs")
+                    .join(r.as_str().unwrap())
+                    .join("metrics.csv");
+                let Ok(t) = CsvTable::read(&p) else {
+                    eprintln!("skip {}", p.display());
+                    continue;
+                };
+                curves.push(moving_average(&t.column_f64("processed_pct").unwrap(), 20));
+            }
+            if curves.is_empty() {
+                continue;
+            }
+            let (mean, std) = mean_std_across(&curves);
+            let x = (0..mean.len()).map(|i| i as f64).collect();
+            let label = format!("{} (n={})", s["label"].as_str().unwrap(), curves.len());
+            let mut series = Series::new(label, x, mean);
+            if curves.len() > 1 {
+                series = series.with_spread(&std);
+            }
+            chart = chart.with_series(series);
+        }
+        let out = root.join(format!("{}.svg", fig["name"].as_str().unwrap()));
+        line_chart(&out, &chart).unwrap();
+    }
+}
