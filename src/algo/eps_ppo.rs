@@ -182,6 +182,8 @@ pub struct EpsPpo {
     teacher: Vec<Action>,
     /// A training (exploring) slot was played since the last `end_episode`.
     explored: bool,
+    /// `[n_cat]` scratch: masked log-probs of the teacher's choice.
+    teacher_lp: Vec<f32>,
 }
 
 /// `learner.json` of a checkpoint.
@@ -269,6 +271,7 @@ impl EpsPpo {
             episodes_done: 0,
             teacher: vec![Action::default(); m],
             explored: false,
+            teacher_lp: vec![0.0; d.n_cat],
             trajs: (0..m).map(|_| Trajectory::new(&ac)).collect(),
             agents,
             net,
@@ -553,7 +556,9 @@ impl EpsPpo {
 }
 
 /// Builds D_m (own samples, then — with sharing — every neighbour's samples of the
-/// slots where it was in N_m, sampler by sampler) and runs PPO on it.
+/// slots where it was in N_m, sampler by sampler) and runs PPO (or, in the warm
+/// start, behaviour cloning) on it.
+#[allow(clippy::too_many_arguments)]
 fn update_agent(
     a: &mut Agent,
     m: usize,
@@ -749,8 +754,8 @@ impl Learner for EpsPpo {
                 );
                 let a = self.teacher[m];
                 mv.copy_from_slice(&a.mv);
-                let mut lp = vec![0.0f32; d.n_cat];
-                crate::nn::dist::masked_log_softmax(&self.logits, cat_mask, &mut lp);
+                let lp = &mut self.teacher_lp;
+                crate::nn::dist::masked_log_softmax(&self.logits, cat_mask, lp);
                 let log_std = store.slice(self.net.log_std);
                 let logp = crate::nn::dist::gaussian_log_prob(mv, &self.mu, log_std) + lp[a.serve];
                 (a.serve, logp, v)

@@ -1069,4 +1069,66 @@ mod tests {
         }
         assert_eq!(b, vec![(0.5, 4), (1.0, 1), (1.0, 3)]);
     }
+
+    /// The 4 navigation features point at the nearest cell the UAV's map shows unvisited.
+    #[test]
+    fn unvisited_direction_points_at_the_nearest_unvisited_cell() {
+        let cfg = EnvConfig::default();
+        assert!(cfg.obs.unvisited_direction);
+        let mut env = Env::new(cfg.clone()).unwrap();
+        env.reset(5);
+        let (g, c) = (cfg.obs.grid_size, cfg.area_m / cfg.obs.grid_size as f64);
+        let o = env.feature_dim() - 4;
+        for m in 0..env.num_uavs() {
+            let f = env.observations().feats.row(m).to_vec();
+            let (x, y) = (env.uav_x()[m], env.uav_y()[m]);
+            let mut best = f64::INFINITY;
+            for iy in 0..g {
+                for ix in 0..g {
+                    if !env.visited(m, ix, iy) {
+                        let (dx, dy) = ((ix as f64 + 0.5) * c - x, (iy as f64 + 0.5) * c - y);
+                        best = best.min((dx * dx + dy * dy).sqrt());
+                    }
+                }
+            }
+            assert_eq!(f[o + 3], 1.0);
+            assert!((f[o] as f64).hypot(f[o + 1] as f64) - 1.0 < 1e-5);
+            assert!((f[o + 2] as f64 * cfg.area_m - best).abs() < 1e-3);
+            // The cell at that offset is unvisited.
+            let d = f[o + 2] as f64 * cfg.area_m;
+            let (tx, ty) = (x + f[o] as f64 * d, y + f[o + 1] as f64 * d);
+            assert!(!env.visited(m, env.cell_of(tx), env.cell_of(ty)));
+        }
+    }
+
+    /// `reward.new_cell_bonus` adds exactly bonus × (cells newly marked by own coverage).
+    #[test]
+    fn new_cell_bonus_pays_per_newly_marked_cell() {
+        let mut cfg = EnvConfig {
+            num_uavs: 1,
+            ..EnvConfig::default()
+        };
+        let mut a = Env::new(cfg.clone()).unwrap();
+        cfg.reward.new_cell_bonus = 0.0;
+        let mut b = Env::new(cfg).unwrap();
+        a.reset(3);
+        b.reset(3);
+        let g = a.config().obs.grid_size;
+        let count = |e: &Env| (0..g * g).filter(|&i| e.visited(0, i % g, i / g)).count();
+        let mut paid = 0;
+        for t in 0..20 {
+            let before = count(&a);
+            let act = [Action {
+                mv: [if t % 10 < 5 { 1.0 } else { -1.0 }, 1.0],
+                serve: 0,
+            }];
+            a.step(&act);
+            b.step(&act);
+            let fresh = count(&a) - before;
+            paid += fresh;
+            let want = b.rewards()[0] + 0.5 * fresh as f64;
+            assert!((a.rewards()[0] - want).abs() < 1e-12, "slot {t}");
+        }
+        assert!(paid > 0, "the flight marked no new cell");
+    }
 }
