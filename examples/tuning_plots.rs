@@ -1,5 +1,5 @@
-//! Not a check: draws the tuning curves of docs/TUNING.md with `report::svg`.
-//! `cargo test --release --test learn_plots -- --ignored` reads
+//! Draws the tuning curves of docs/TUNING.md with `report::svg`.
+//! `cargo run --release --example tuning_plots` reads
 //! `results/tuning/plots.json` — `[{"name", "title", "series": [{"label", "runs": [dir, …]}]}]`
 //! — and writes `results/tuning/<name>.svg`: per series the mean over its runs of the
 //! 20-episode trailing mean of `processed_pct` (band: ± one std across runs).
@@ -9,9 +9,7 @@ use uavmec::report::csv::CsvTable;
 use uavmec::report::stats::{mean_std_across, moving_average};
 use uavmec::report::svg::{line_chart, Chart, Series};
 
-#[test]
-#[ignore = "tool: draws results/tuning/*.svg from the tuning runs"]
-fn draw_tuning_curves() {
+fn main() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/tuning");
     let spec: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(root.join("plots.json")).unwrap()).unwrap();
