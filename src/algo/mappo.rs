@@ -15,7 +15,7 @@
 use super::ctde::{self, range_f, range_u, stream};
 use super::gae::gae;
 use super::learner::{Learner, TrainError, UpdateStats};
-use super::ppo::{permutation, PpoLossParts};
+use super::ppo::{clipped_ppo_objective, permutation, PpoCoefs, PpoLossParts};
 use crate::env::{Action, Env, EnvConfig, StepOutcome};
 use crate::nn::actor_critic::{GAIN_HIDDEN, GAIN_POLICY, GAIN_VALUE};
 use crate::nn::kernels::{self, ConvGeom};
@@ -392,50 +392,15 @@ pub fn mappo_loss_tape<F: Scalar>(
     let logp_old = tape.constant(logp_old);
     let adv = tape.constant(adv);
     let ret = tape.constant(ret);
-    let lp_move = dist::gaussian_log_prob_tape(tape, mu, log_std, a_move);
-    let cat = dist::MaskedCategoricalTape::new(tape, logits, &cat_mask);
-    let lp_cat = cat.log_prob(tape, &a_cat);
-    let logp = tape.add(lp_move, lp_cat);
-    let ent_g = dist::gaussian_entropy_tape(tape, log_std);
-    let ent_c = cat.entropy(tape);
-    let ent_c = tape.mean_all(ent_c);
-    let ent = tape.add(ent_g, ent_c);
-    let log_ratio = tape.sub(logp, logp_old);
-    let ratio = tape.exp(log_ratio);
-    let surr1 = tape.mul(ratio, adv);
-    let eps = cfg.clip;
-    let clipped = tape.clamp(ratio, F::from_f64(1.0 - eps), F::from_f64(1.0 + eps));
-    let surr2 = tape.mul(clipped, adv);
-    let surr = tape.minimum(surr1, surr2);
-    let pg = tape.mean_all(surr);
-    let pg = tape.neg(pg);
-    let dv = tape.sub(value, ret);
-    let dv2 = tape.square(dv);
-    let vl = tape.mean_all(dv2);
-    let vl = tape.mul_scalar(vl, F::from_f64(0.5));
-    let ent_term = tape.mul_scalar(ent, F::from_f64(-cfg.ent_coef));
-    let v_term = tape.mul_scalar(vl, F::from_f64(cfg.vf_coef));
-    let l = tape.add(pg, ent_term);
-    let loss = tape.add(l, v_term);
-    let (mut kl, mut cf) = (0.0, 0.0);
-    let lr_vals = tape.value(log_ratio);
-    for &x in lr_vals.iter() {
-        let x = x.to_f64();
-        kl += x.exp() - 1.0 - x;
-        if (x.exp() - 1.0).abs() > eps {
-            cf += 1.0;
-        }
-    }
-    let n = lr_vals.len().max(1) as f64;
-    let parts = PpoLossParts {
-        loss: tape.scalar(loss).to_f64(),
-        policy_loss: tape.scalar(pg).to_f64(),
-        value_loss: tape.scalar(vl).to_f64(),
-        entropy: tape.scalar(ent).to_f64(),
-        approx_kl: kl / n,
-        clip_frac: cf / n,
+    let coefs = PpoCoefs {
+        clip: cfg.clip,
+        ent_coef: cfg.ent_coef,
+        vf_coef: cfg.vf_coef,
     };
-    (loss, parts)
+    let policy = (mu, log_std, logits, value);
+    clipped_ppo_objective(
+        tape, policy, &cat_mask, a_move, &a_cat, logp_old, adv, ret, coefs,
+    )
 }
 
 // ------------------------------------------------------------------ buffer

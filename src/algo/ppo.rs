@@ -346,13 +346,54 @@ pub fn ppo_loss_with<F: Scalar>(
     let logp_old = tape.constant(logp_old);
     let adv = tape.constant(adv);
     let ret = tape.constant(ret);
+    let coefs = PpoCoefs {
+        clip: cfg.clip,
+        ent_coef: cfg.ent_coef,
+        vf_coef: cfg.vf_coef,
+    };
+    let policy = (out.mu, out.log_std, out.logits, out.value);
+    clipped_ppo_objective(
+        tape, policy, &cat_mask, a_move, &a_cat, logp_old, adv, ret, coefs,
+    )
+}
+
+/// PPO's coefficients: clip ε, entropy c_e, value c_v.
+#[derive(Clone, Copy, Debug)]
+pub struct PpoCoefs {
+    /// Ratio clip ε.
+    pub clip: f64,
+    /// Entropy bonus c_e.
+    pub ent_coef: f64,
+    /// Value-loss weight c_v.
+    pub vf_coef: f64,
+}
+
+/// The clipped PPO objective (Schulman et al. 2017, eq. 7 + 9; SPEC §4) from a
+/// policy's outputs `(mu [B,2], log_std [2], logits [B,U+1], value [B])` and the
+/// stored joint action (`a_move [B,2]`, `a_cat [B]`, `logp_old [B]`), with the
+/// advantages `adv [B]` and returns `ret [B]` already on the tape:
+/// L = −mean(min(r·Â, clip(r, 1−ε, 1+ε)·Â)) − c_e·H + c_v·½·mean((V − R)²),
+/// r = exp(log π(a) − log π_old(a)) (the ratio is used twice).
+#[allow(clippy::too_many_arguments)]
+pub fn clipped_ppo_objective<F: Scalar>(
+    tape: &mut Tape<F>,
+    policy: (Var, Var, Var, Var),
+    cat_mask: &ArrayD<bool>,
+    a_move: Var,
+    a_cat: &[usize],
+    logp_old: Var,
+    adv: Var,
+    ret: Var,
+    coefs: PpoCoefs,
+) -> (Var, PpoLossParts) {
+    let (mu, log_std, logits, value) = policy;
     // new log-probability of the stored joint action
-    let lp_move = dist::gaussian_log_prob_tape(tape, out.mu, out.log_std, a_move);
-    let cat = dist::MaskedCategoricalTape::new(tape, out.logits, &cat_mask);
-    let lp_cat = cat.log_prob(tape, &a_cat);
+    let lp_move = dist::gaussian_log_prob_tape(tape, mu, log_std, a_move);
+    let cat = dist::MaskedCategoricalTape::new(tape, logits, cat_mask);
+    let lp_cat = cat.log_prob(tape, a_cat);
     let logp = tape.add(lp_move, lp_cat);
     // entropy (Gaussian part is state-independent: a scalar)
-    let ent_g = dist::gaussian_entropy_tape(tape, out.log_std);
+    let ent_g = dist::gaussian_entropy_tape(tape, log_std);
     let ent_c = cat.entropy(tape);
     let ent_c = tape.mean_all(ent_c);
     let ent = tape.add(ent_g, ent_c);
@@ -360,20 +401,20 @@ pub fn ppo_loss_with<F: Scalar>(
     let log_ratio = tape.sub(logp, logp_old);
     let ratio = tape.exp(log_ratio);
     let surr1 = tape.mul(ratio, adv);
-    let eps = cfg.clip;
+    let eps = coefs.clip;
     let clipped = tape.clamp(ratio, F::from_f64(1.0 - eps), F::from_f64(1.0 + eps));
     let surr2 = tape.mul(clipped, adv);
     let surr = tape.minimum(surr1, surr2);
     let pg = tape.mean_all(surr);
     let pg = tape.neg(pg);
     // value loss ½ (V − R)²
-    let dv = tape.sub(out.value, ret);
+    let dv = tape.sub(value, ret);
     let dv2 = tape.square(dv);
     let vl = tape.mean_all(dv2);
     let vl = tape.mul_scalar(vl, F::from_f64(0.5));
     // total
-    let ent_term = tape.mul_scalar(ent, F::from_f64(-cfg.ent_coef));
-    let v_term = tape.mul_scalar(vl, F::from_f64(cfg.vf_coef));
+    let ent_term = tape.mul_scalar(ent, F::from_f64(-coefs.ent_coef));
+    let v_term = tape.mul_scalar(vl, F::from_f64(coefs.vf_coef));
     let l = tape.add(pg, ent_term);
     let loss = tape.add(l, v_term);
     // diagnostics from values
