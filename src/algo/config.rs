@@ -234,6 +234,13 @@ pub struct EpsConfig {
     /// from its own observation) and the update is behaviour cloning of its actions
     /// ([`super::ppo::bc_loss_with`]) plus the value loss; PPO afterwards. 0 = pure RL.
     pub warm_start_episodes: usize,
+    /// Weight β of the imitation anchor (docs/TUNING.md): after the warm start,
+    /// the PPO loss gets `+ β · bc` against the local greedy heuristic's action on
+    /// each sample's observation ([`super::ppo::anchored_ppo_loss_with`]). 0 = off.
+    pub anchor_coef: f64,
+    /// The anchor's β falls linearly to 0 over this many episodes after the warm
+    /// start; 0 = constant β.
+    pub anchor_decay_episodes: usize,
 }
 
 impl Default for EpsConfig {
@@ -248,6 +255,8 @@ impl Default for EpsConfig {
             net: NetConfig::default(),
             init_log_std: 0.0,
             warm_start_episodes: 0,
+            anchor_coef: 0.0,
+            anchor_decay_episodes: 0,
         }
     }
 }
@@ -472,6 +481,13 @@ impl RunConfig {
         if let Some(n) = e.update_every_slots {
             check_count("algo.eps.update_every_slots", n, 1, 1_000_000)?;
         }
+        check_range("algo.eps.anchor_coef", e.anchor_coef, 0.0, 1e6, false)?;
+        check_count(
+            "algo.eps.anchor_decay_episodes",
+            e.anchor_decay_episodes,
+            0,
+            100_000_000,
+        )?;
         let n = &e.net;
         for (f, v) in [
             ("conv1", n.conv1),

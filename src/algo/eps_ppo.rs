@@ -34,7 +34,9 @@ use super::config::{AlgoName, EpsConfig, StoreMode};
 use super::gae::gae;
 use super::gossip::{Gossip, GossipWeights, NeighbourLists};
 use super::learner::{Learner, TrainError, UpdateStats};
-use super::ppo::{update_with_loss, LossKind, PpoBuffer, PpoConfig, PpoStats, SampleRef};
+use super::ppo::{
+    update_with_loss, LossKind, PpoBuffer, PpoConfig, PpoStats, SampleRef, TeacherActions,
+};
 use crate::env::heuristics::{GreedyPolicy, Policy};
 use crate::env::physics::derive_seed;
 use crate::env::{Action, Env, EnvConfig, StepOutcome};
@@ -71,6 +73,8 @@ pub struct Trajectory {
     pub receivers: Vec<(usize, usize)>,
     /// V(s_{t+1}) after the last sample when the segment is cut mid-episode.
     pub last_value: f32,
+    /// The greedy teacher's action per sample (only with `eps.anchor_coef > 0`).
+    pub teacher: TeacherActions<f32>,
 }
 
 impl Trajectory {
@@ -83,6 +87,7 @@ impl Trajectory {
             z: Vec::new(),
             receivers: Vec::new(),
             last_value: 0.0,
+            teacher: TeacherActions::default(),
         }
     }
     fn clear(&mut self) {
@@ -92,6 +97,7 @@ impl Trajectory {
         self.dones.clear();
         self.z.clear();
         self.receivers.clear();
+        self.teacher.clear();
         self.last_value = 0.0;
     }
     /// Number of samples.
@@ -111,6 +117,8 @@ struct Agent {
     pre: InferPre<f32>,
     buf: PpoBuffer<f32>,
     zbuf: Vec<f32>,
+    /// Teacher actions of `buf`'s samples (anchor only).
+    tbuf: TeacherActions<f32>,
     tape: Tape<f32>,
 }
 
@@ -235,6 +243,7 @@ impl EpsPpo {
                 pre: pre.clone(),
                 buf: PpoBuffer::new(&ac),
                 zbuf: Vec::new(),
+                tbuf: TeacherActions::default(),
                 tape: Tape::new(),
             })
             .collect();
@@ -307,6 +316,21 @@ impl EpsPpo {
     /// True while the imitation warm start runs (`eps.warm_start_episodes`).
     pub fn warming(&self) -> bool {
         self.episodes_done < self.cfg.warm_start_episodes
+    }
+
+    /// The anchor's weight β for the current episode (`eps.anchor_coef`, falling
+    /// linearly to 0 over `eps.anchor_decay_episodes` after the warm start); 0 while
+    /// warming or when the anchor is off.
+    pub fn anchor_beta(&self) -> f64 {
+        let c = &self.cfg;
+        if c.anchor_coef <= 0.0 || self.warming() {
+            return 0.0;
+        }
+        if c.anchor_decay_episodes == 0 {
+            return c.anchor_coef;
+        }
+        let k = (self.episodes_done - c.warm_start_episodes) as f64;
+        c.anchor_coef * (1.0 - k / c.anchor_decay_episodes as f64).max(0.0)
     }
 
     /// Slices of UAV m's observation row.
@@ -470,8 +494,11 @@ impl EpsPpo {
         let seed_base = derive_seed(self.episode_seed, STREAM_UPDATE ^ self.update_index);
         {
             let (trajs, net, ppo, cfg) = (&self.trajs, &self.net, &self.ppo, &self.cfg);
+            let beta = self.anchor_beta();
             let kind = if self.warming() {
                 LossKind::Bc
+            } else if beta > 0.0 {
+                LossKind::PpoAnchored { beta }
             } else {
                 LossKind::Ppo
             };
@@ -571,20 +598,27 @@ fn update_agent(
 ) -> PpoStats {
     let store_z = cfg.store == StoreMode::Z;
     let d_z = net.cfg.d_z();
+    let anchored = matches!(kind, LossKind::PpoAnchored { .. });
     let Agent {
         store,
         adam,
         buf,
         zbuf,
+        tbuf,
         tape,
         ..
     } = a;
     buf.clear();
     zbuf.clear();
+    tbuf.clear();
     let mut push = |t: &Trajectory, i: usize| {
         buf.push(&t.samples.get(i));
         if store_z {
             zbuf.extend_from_slice(&t.z[i * d_z..(i + 1) * d_z]);
+        }
+        if anchored {
+            let (mv, c) = t.teacher.get(i);
+            tbuf.push(mv, c);
         }
     };
     let own = &trajs[m];
@@ -613,6 +647,7 @@ fn update_agent(
         &mut rng,
         tape,
         kind,
+        anchored.then_some(&*tbuf),
         |tape, vars, idx, inputs| forward_variant(net, cfg, ppo, tape, vars, idx, inputs, zbuf),
     )
 }
@@ -724,7 +759,8 @@ impl Learner for EpsPpo {
         let active = env.active();
         self.explored |= explore;
         let warm = explore && self.warming();
-        if warm {
+        let anchor = explore && !warm && self.cfg.anchor_coef > 0.0;
+        if warm || anchor {
             GreedyPolicy.act(env, &mut self.teacher);
         }
         for m in 0..m_all {
@@ -802,6 +838,10 @@ impl Learner for EpsPpo {
                     ret: 0.0,
                 });
                 t.values.push(value);
+                if anchor {
+                    let a = self.teacher[m];
+                    t.teacher.push(&a.mv, a.serve);
+                }
                 if self.cfg.store == StoreMode::Z {
                     t.z.extend_from_slice(g);
                     t.z.extend_from_slice(h2);

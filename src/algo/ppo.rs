@@ -440,12 +440,133 @@ pub fn clipped_ppo_objective<F: Scalar>(
 }
 
 /// Which loss an update minimises.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum LossKind {
     /// The clipped PPO loss ([`ppo_loss_with`]).
     Ppo,
     /// Behaviour cloning of the stored actions ([`bc_loss_with`]; warm start).
     Bc,
+    /// PPO plus `beta` × behaviour cloning of a teacher's actions
+    /// ([`anchored_ppo_loss_with`]; the anchor after the warm start).
+    PpoAnchored {
+        /// Weight β of the imitation term.
+        beta: f64,
+    },
+}
+
+/// A teacher's action for every sample of a buffer (the anchor's targets),
+/// `a_move [n, n_move]`, `a_cat [n]`.
+#[derive(Clone, Debug, Default)]
+pub struct TeacherActions<F> {
+    /// `[n * n_move]`.
+    pub a_move: Vec<F>,
+    /// `[n]`.
+    pub a_cat: Vec<usize>,
+}
+
+impl<F: Scalar> TeacherActions<F> {
+    /// Drops all actions, keeps capacity.
+    pub fn clear(&mut self) {
+        self.a_move.clear();
+        self.a_cat.clear();
+    }
+    /// Appends one teacher action.
+    pub fn push(&mut self, a_move: &[F], a_cat: usize) {
+        self.a_move.extend_from_slice(a_move);
+        self.a_cat.push(a_cat);
+    }
+    /// Number of actions.
+    pub fn len(&self) -> usize {
+        self.a_cat.len()
+    }
+    /// True when empty.
+    pub fn is_empty(&self) -> bool {
+        self.a_cat.is_empty()
+    }
+    /// Teacher action `i` as (`[n_move]`, choice).
+    pub fn get(&self, i: usize) -> (&[F], usize) {
+        let w = self.a_move.len() / self.a_cat.len().max(1);
+        (&self.a_move[i * w..(i + 1) * w], self.a_cat[i])
+    }
+    /// The actions of samples `idx`: (`[B, n_move]`, `[B]`).
+    pub fn gather(&self, idx: &[usize]) -> (Array<F>, Vec<usize>) {
+        let w = self.a_move.len() / self.a_cat.len().max(1);
+        let mut mv = Vec::with_capacity(w * idx.len());
+        let mut cat = Vec::with_capacity(idx.len());
+        for &i in idx {
+            mv.extend_from_slice(&self.a_move[i * w..(i + 1) * w]);
+            cat.push(self.a_cat[i]);
+        }
+        let mv = Array::from_shape_vec(IxDyn(&[idx.len(), w]), mv).expect("gathered shape");
+        (mv, cat)
+    }
+}
+
+/// The imitation term of the anchor: `½·mean Σ_d (a_d − μ_d)² − mean log π_cat(a_cat)`
+/// (Gaussian log-likelihood at unit std, so `log_std` gets no gradient).
+fn imitation_term<F: Scalar>(
+    tape: &mut Tape<F>,
+    mu: Var,
+    logits: Var,
+    cat_mask: &ArrayD<bool>,
+    a_move: Var,
+    a_cat: &[usize],
+) -> Var {
+    let d = tape.sub(a_move, mu);
+    let d2 = tape.square(d);
+    let d2 = tape.sum_axis(d2, 1, false);
+    let mv = tape.mean_all(d2);
+    let mv = tape.mul_scalar(mv, F::from_f64(0.5));
+    let cat = dist::MaskedCategoricalTape::new(tape, logits, cat_mask);
+    let lp_cat = cat.log_prob(tape, a_cat);
+    let ce = tape.mean_all(lp_cat);
+    let ce = tape.neg(ce);
+    tape.add(mv, ce)
+}
+
+/// The anchored loss: the clipped PPO loss of [`ppo_loss_with`] on the sampled
+/// actions plus `beta` × the imitation term on the teacher's actions
+/// (`t_move [B, n_move]`, `t_cat [B]`), one forward for both. `policy_loss`
+/// reports the PPO surrogate only.
+#[allow(clippy::too_many_arguments)]
+pub fn anchored_ppo_loss_with<F: Scalar>(
+    tape: &mut Tape<F>,
+    vars: &[Var],
+    mb: Minibatch<F>,
+    teacher: (Array<F>, Vec<usize>),
+    beta: f64,
+    cfg: &PpoConfig,
+    forward: impl FnOnce(&mut Tape<F>, &[Var], PolicyInputs<F>) -> PolicyOutputs,
+) -> (Var, PpoLossParts) {
+    let Minibatch {
+        inputs,
+        cat_mask,
+        a_move,
+        a_cat,
+        logp_old,
+        adv,
+        ret,
+    } = mb;
+    let out = forward(tape, vars, inputs);
+    let a_move = tape.constant(a_move);
+    let logp_old = tape.constant(logp_old);
+    let adv = tape.constant(adv);
+    let ret = tape.constant(ret);
+    let coefs = PpoCoefs {
+        clip: cfg.clip,
+        ent_coef: cfg.ent_coef,
+        vf_coef: cfg.vf_coef,
+    };
+    let policy = (out.mu, out.log_std, out.logits, out.value);
+    let (ppo, mut parts) = clipped_ppo_objective(
+        tape, policy, &cat_mask, a_move, &a_cat, logp_old, adv, ret, coefs,
+    );
+    let t_move = tape.constant(teacher.0);
+    let im = imitation_term(tape, out.mu, out.logits, &cat_mask, t_move, &teacher.1);
+    let im = tape.mul_scalar(im, F::from_f64(beta));
+    let loss = tape.add(ppo, im);
+    parts.loss = tape.scalar(loss).to_f64();
+    (loss, parts)
 }
 
 /// Behaviour-cloning loss of minibatch `mb` (the warm start of docs/TUNING.md):
@@ -471,15 +592,8 @@ pub fn bc_loss_with<F: Scalar>(
     let out = forward(tape, vars, inputs);
     let a_move = tape.constant(a_move);
     let ret = tape.constant(ret);
-    let d = tape.sub(a_move, out.mu);
-    let d2 = tape.square(d);
-    let d2 = tape.sum_axis(d2, 1, false);
-    let mv = tape.mean_all(d2);
-    let mv = tape.mul_scalar(mv, F::from_f64(0.5));
+    let pl = imitation_term(tape, out.mu, out.logits, &cat_mask, a_move, &a_cat);
     let cat = dist::MaskedCategoricalTape::new(tape, out.logits, &cat_mask);
-    let lp_cat = cat.log_prob(tape, &a_cat);
-    let ce = tape.mean_all(lp_cat);
-    let ce = tape.neg(ce);
     let ent_g = dist::gaussian_entropy_tape(tape, out.log_std);
     let ent_c = cat.entropy(tape);
     let ent_c = tape.mean_all(ent_c);
@@ -487,7 +601,6 @@ pub fn bc_loss_with<F: Scalar>(
     let dv2 = tape.square(dv);
     let vl = tape.mean_all(dv2);
     let vl = tape.mul_scalar(vl, F::from_f64(0.5));
-    let pl = tape.add(mv, ce);
     let v_term = tape.mul_scalar(vl, F::from_f64(cfg.vf_coef));
     let loss = tape.add(pl, v_term);
     let parts = PpoLossParts {
@@ -562,7 +675,17 @@ pub fn ppo_update_with<F: Scalar>(
     tape: &mut Tape<F>,
     forward: impl FnMut(&mut Tape<F>, &[Var], &[usize], PolicyInputs<F>) -> PolicyOutputs,
 ) -> PpoStats {
-    update_with_loss(store, adam, buf, cfg, rng, tape, LossKind::Ppo, forward)
+    update_with_loss(
+        store,
+        adam,
+        buf,
+        cfg,
+        rng,
+        tape,
+        LossKind::Ppo,
+        None,
+        forward,
+    )
 }
 
 /// [`ppo_update_with`] minimising the loss `kind` (same epochs, minibatches,
@@ -576,6 +699,7 @@ pub fn update_with_loss<F: Scalar>(
     rng: &mut SmallRng,
     tape: &mut Tape<F>,
     kind: LossKind,
+    teacher: Option<&TeacherActions<F>>,
     mut forward: impl FnMut(&mut Tape<F>, &[Var], &[usize], PolicyInputs<F>) -> PolicyOutputs,
 ) -> PpoStats {
     let n = buf.len();
@@ -596,6 +720,11 @@ pub fn update_with_loss<F: Scalar>(
             let (loss, parts) = match kind {
                 LossKind::Ppo => ppo_loss_with(tape, &vars, mb, cfg, fwd),
                 LossKind::Bc => bc_loss_with(tape, &vars, mb, cfg, fwd),
+                LossKind::PpoAnchored { beta } => {
+                    let t = teacher.expect("the anchored loss needs the teacher's actions");
+                    assert_eq!(t.len(), n, "one teacher action per sample");
+                    anchored_ppo_loss_with(tape, &vars, mb, t.gather(idx), beta, cfg, fwd)
+                }
             };
             let mut grads = tape.backward(loss);
             let mut g = collect_grads(&mut grads, &vars, store);

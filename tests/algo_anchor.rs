@@ -1,0 +1,207 @@
+//! The imitation anchor (`algo.eps.anchor_coef`, docs/TUNING.md): the anchored loss
+//! is the PPO loss plus β × the behaviour-cloning term on the teacher's actions,
+//! its gradient passes an f64 finite-difference check, β follows its schedule, and
+//! anchored training stores one teacher action per sample.
+
+use rand::rngs::SmallRng;
+use rand::{Rng, SeedableRng};
+use uavmec::algo::config::{EpsConfig, RunConfig};
+use uavmec::algo::eps_ppo::forward_variant;
+use uavmec::algo::ppo::{
+    anchored_ppo_loss_with, bc_loss_with, ppo_loss_with, PpoBuffer, PpoConfig, SampleRef,
+    TeacherActions,
+};
+use uavmec::algo::train::build_learner;
+use uavmec::nn::{ActorCritic, ActorCriticConfig};
+use uavmec::tensor::gradcheck::check_gradients;
+use uavmec::tensor::Tape;
+
+fn tiny_ac() -> ActorCriticConfig {
+    ActorCriticConfig {
+        grid: 6,
+        conv1: 2,
+        conv2: 2,
+        cnn_out: 3,
+        n_feat: 4,
+        mlp: 3,
+        gat_heads: 2,
+        gat_width: 3,
+        k_nb: 2,
+        hidden: 4,
+        n_cat: 3,
+        ..ActorCriticConfig::default()
+    }
+}
+
+/// Two buffers with the same observations: `sampled` holds the behaviour actions,
+/// `taught` the teacher's (for `bc_loss_with`); `teacher` the same teacher actions.
+fn buffers(
+    cfg: &ActorCriticConfig,
+    n: usize,
+) -> (PpoBuffer<f64>, PpoBuffer<f64>, TeacherActions<f64>) {
+    let mut r = SmallRng::seed_from_u64(11);
+    let (mut sampled, mut taught) = (PpoBuffer::new(cfg), PpoBuffer::new(cfg));
+    let mut teacher = TeacherActions::default();
+    for i in 0..n {
+        let v = |r: &mut SmallRng, k: usize| {
+            (0..k).map(|_| r.random::<f64>() - 0.3).collect::<Vec<_>>()
+        };
+        let (map, feats) = (v(&mut r, cfg.map_len()), v(&mut r, cfg.n_feat));
+        let (msg1, msg2) = (
+            v(&mut r, cfg.k_nb * cfg.d_g()),
+            v(&mut r, cfg.k_nb * cfg.gat_width),
+        );
+        let (mv, tmv) = (v(&mut r, 2), v(&mut r, 2));
+        let (a_cat, t_cat) = (1, i % 2);
+        let (logp_old, adv, ret) = (
+            -3.0 + r.random::<f64>(),
+            r.random::<f64>() - 0.5,
+            r.random::<f64>(),
+        );
+        let mut s = SampleRef {
+            map: &map,
+            feats: &feats,
+            cat_mask: &[true, true, false],
+            msg1: &msg1,
+            msg2: &msg2,
+            nb_mask: &[true, false],
+            a_move: &mv,
+            a_cat,
+            logp_old,
+            adv,
+            ret,
+        };
+        sampled.push(&s);
+        s.a_move = &tmv;
+        s.a_cat = t_cat;
+        taught.push(&s);
+        teacher.push(&tmv, t_cat);
+    }
+    (sampled, taught, teacher)
+}
+
+#[test]
+fn anchored_loss_is_ppo_plus_beta_times_cloning_and_its_gradient_checks() {
+    let cfg = tiny_ac();
+    let (net, mut store) = ActorCritic::new::<f64>(cfg.clone(), 5);
+    let mut r = SmallRng::seed_from_u64(6);
+    for a in store.arrays_mut() {
+        a.mapv_inplace(|x| x + 0.2 * (r.random::<f64>() - 0.5));
+    }
+    let n = 6;
+    let (sampled, taught, teacher) = buffers(&cfg, n);
+    let idx: Vec<usize> = (0..n).collect();
+    let ppo = PpoConfig::default();
+    let eps = EpsConfig::default();
+    let fwd =
+        |t: &mut Tape<f64>, v: &[_], inp| forward_variant(&net, &eps, &ppo, t, v, &idx, inp, &[]);
+    let beta = 0.7;
+    let value = |kind: u8| {
+        let mut tape = Tape::new();
+        let vars = store.to_tape(&mut tape);
+        let (l, parts) = match kind {
+            0 => ppo_loss_with(&mut tape, &vars, sampled.minibatch(&idx, true), &ppo, fwd),
+            1 => bc_loss_with(&mut tape, &vars, taught.minibatch(&idx, true), &ppo, fwd),
+            _ => anchored_ppo_loss_with(
+                &mut tape,
+                &vars,
+                sampled.minibatch(&idx, true),
+                teacher.gather(&idx),
+                beta,
+                &ppo,
+                fwd,
+            ),
+        };
+        assert_eq!(tape.scalar(l), parts.loss);
+        parts
+    };
+    let (p, b, a) = (value(0), value(1), value(2));
+    // bc's policy_loss is its imitation term alone (the value term is reported apart).
+    let want = p.loss + beta * b.policy_loss;
+    assert!(
+        (a.loss - want).abs() < 1e-12,
+        "anchored {} vs ppo + β·bc {want}",
+        a.loss
+    );
+    assert_eq!(a.policy_loss, p.policy_loss);
+    assert!(b.policy_loss > 0.0);
+    check_gradients(
+        |t, vars| {
+            anchored_ppo_loss_with(
+                t,
+                vars,
+                sampled.minibatch(&idx, true),
+                teacher.gather(&idx),
+                beta,
+                &ppo,
+                fwd,
+            )
+            .0
+        },
+        store.arrays(),
+    )
+    .unwrap();
+}
+
+fn small(warm: usize, coef: f64, decay: usize) -> RunConfig {
+    let mut cfg = RunConfig::default();
+    cfg.env.num_uavs = 3;
+    cfg.env.num_users = 12;
+    cfg.env.num_slots = 12;
+    cfg.env.area_m = 120.0;
+    cfg.algo.eps.warm_start_episodes = warm;
+    cfg.algo.eps.anchor_coef = coef;
+    cfg.algo.eps.anchor_decay_episodes = decay;
+    cfg.validate().unwrap();
+    cfg
+}
+
+#[test]
+fn anchor_beta_is_zero_while_warming_then_decays_linearly() {
+    use uavmec::algo::eps_ppo::EpsPpo;
+    let cfg = small(2, 0.5, 4);
+    let mut l = EpsPpo::new(cfg.algo.name, &cfg.env, &cfg.algo.eps, &cfg.algo.ppo, 1).unwrap();
+    let mut env = uavmec::env::Env::new(cfg.env.clone()).unwrap();
+    let mut betas = Vec::new();
+    for k in 0..8u64 {
+        betas.push(l.anchor_beta());
+        let mut p = uavmec::algo::evaluate::Player::Learner {
+            learner: &mut l,
+            explore: true,
+            record: true,
+        };
+        uavmec::algo::evaluate::play_episode(&mut env, &mut p, k);
+        uavmec::algo::learner::Learner::end_episode(&mut l).unwrap();
+    }
+    assert_eq!(betas, vec![0.0, 0.0, 0.5, 0.375, 0.25, 0.125, 0.0, 0.0]);
+    let off = small(0, 0.0, 0);
+    let l = EpsPpo::new(off.algo.name, &off.env, &off.algo.eps, &off.algo.ppo, 1).unwrap();
+    assert_eq!(l.anchor_beta(), 0.0);
+}
+
+#[test]
+fn anchored_training_is_finite_and_deterministic() {
+    let cfg = small(1, 1.0, 0);
+    let run = || {
+        let mut learner = build_learner(&cfg, 1).unwrap();
+        let mut env = uavmec::env::Env::new(cfg.env.clone()).unwrap();
+        let mut out = Vec::new();
+        for k in 0..3u64 {
+            let mut p = uavmec::algo::evaluate::Player::Learner {
+                learner: learner.as_mut(),
+                explore: true,
+                record: true,
+            };
+            let (m, _) = uavmec::algo::evaluate::play_episode(&mut env, &mut p, k);
+            let st = learner.end_episode().unwrap();
+            assert!(st.policy_loss.is_finite() && st.value_loss.is_finite());
+            out.push((
+                m.processed,
+                st.policy_loss.to_bits(),
+                st.value_loss.to_bits(),
+            ));
+        }
+        out
+    };
+    assert_eq!(run(), run());
+}
