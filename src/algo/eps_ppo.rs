@@ -490,6 +490,10 @@ impl EpsPpo {
             t.samples.ret_mut().copy_from_slice(&ret);
         }
         let m_all = self.agents.len();
+        let lr = self.ppo.lr_at(self.episodes_done);
+        for a in &mut self.agents {
+            a.adam.cfg.lr = lr;
+        }
         let mut results = vec![PpoStats::default(); m_all];
         let seed_base = derive_seed(self.episode_seed, STREAM_UPDATE ^ self.update_index);
         {

@@ -1,7 +1,9 @@
-//! The imitation anchor (`algo.eps.anchor_coef`, docs/TUNING.md): the anchored loss
-//! is the PPO loss plus β × the behaviour-cloning term on the teacher's actions,
-//! its gradient passes an f64 finite-difference check, β follows its schedule, and
-//! anchored training stores one teacher action per sample.
+//! Schedules of the EPS-PPO family (docs/TUNING.md). The imitation anchor
+//! (`algo.eps.anchor_coef`): the anchored loss is the PPO loss plus β × the
+//! behaviour-cloning term on the teacher's actions, its gradient passes an f64
+//! finite-difference check, β follows its schedule, anchored training is
+//! deterministic. Learning-rate annealing (`algo.ppo.lr_decay_episodes`): the step
+//! size falls linearly, and at 0 the update leaves the parameters unchanged.
 
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
@@ -204,4 +206,40 @@ fn anchored_training_is_finite_and_deterministic() {
         out
     };
     assert_eq!(run(), run());
+}
+
+#[test]
+fn lr_falls_linearly_and_a_zero_step_leaves_the_parameters() {
+    let mut cfg = small(0, 0.0, 0);
+    cfg.algo.ppo.lr_decay_episodes = 4;
+    let p = &cfg.algo.ppo;
+    let lrs: Vec<f64> = (0..6).map(|e| p.lr_at(e)).collect();
+    assert_eq!(lrs, vec![3e-4, 2.25e-4, 1.5e-4, 0.75e-4, 0.0, 0.0]);
+    assert_eq!(PpoConfig::default().lr_at(1000), 3e-4);
+    // IPPO (no gossip): after 1 of 1 decay episodes the step size is 0.
+    cfg.algo = uavmec::algo::config::AlgoConfig::preset(uavmec::algo::config::AlgoName::Ippo);
+    cfg.algo.ppo.lr_decay_episodes = 1;
+    use uavmec::algo::eps_ppo::EpsPpo;
+    let mut l = EpsPpo::new(cfg.algo.name, &cfg.env, &cfg.algo.eps, &cfg.algo.ppo, 1).unwrap();
+    let mut env = uavmec::env::Env::new(cfg.env.clone()).unwrap();
+    let mut stores = vec![l.store(0).clone()];
+    for k in 0..2u64 {
+        let mut p = uavmec::algo::evaluate::Player::Learner {
+            learner: &mut l,
+            explore: true,
+            record: true,
+        };
+        uavmec::algo::evaluate::play_episode(&mut env, &mut p, k);
+        uavmec::algo::learner::Learner::end_episode(&mut l).unwrap();
+        stores.push(l.store(0).clone());
+    }
+    assert!(
+        stores[1].max_abs_diff(&stores[0]) > 0.0,
+        "the first update moves"
+    );
+    assert_eq!(
+        stores[2].max_abs_diff(&stores[1]),
+        0.0,
+        "lr 0 moves nothing"
+    );
 }
