@@ -3,7 +3,8 @@
 //! behaviour-cloning term on the teacher's actions, its gradient passes an f64
 //! finite-difference check, β follows its schedule, anchored training is
 //! deterministic. Learning-rate annealing (`algo.ppo.lr_decay_episodes`): the step
-//! size falls linearly, and at 0 the update leaves the parameters unchanged.
+//! size falls linearly, and at 0 the update leaves the parameters unchanged. Reward
+//! scaling (`algo.ppo.reward_scale`) scales what the learner stores, nothing else.
 
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
@@ -242,4 +243,34 @@ fn lr_falls_linearly_and_a_zero_step_leaves_the_parameters() {
         0.0,
         "lr 0 moves nothing"
     );
+}
+
+#[test]
+fn reward_scale_multiplies_the_stored_rewards_only() {
+    use uavmec::algo::eps_ppo::EpsPpo;
+    let play = |scale: f64| {
+        let mut cfg = small(0, 0.0, 0);
+        cfg.algo.ppo.reward_scale = scale;
+        cfg.validate().unwrap();
+        let mut l = EpsPpo::new(cfg.algo.name, &cfg.env, &cfg.algo.eps, &cfg.algo.ppo, 1).unwrap();
+        let mut env = uavmec::env::Env::new(cfg.env.clone()).unwrap();
+        let mut p = uavmec::algo::evaluate::Player::Learner {
+            learner: &mut l,
+            explore: true,
+            record: true,
+        };
+        let (metrics, _) = uavmec::algo::evaluate::play_episode(&mut env, &mut p, 3);
+        (l.trajectory(0).rewards.clone(), metrics.processed)
+    };
+    let (one, p1) = play(1.0);
+    let (quarter, p4) = play(0.25);
+    assert_eq!(p1, p4, "the scale changes no action before an update");
+    assert!(one.iter().any(|&r| r != 0.0));
+    for (a, b) in one.iter().zip(&quarter) {
+        assert_eq!(*b, (*a as f64 * 0.25) as f32);
+    }
+    let mut bad = small(0, 0.0, 0);
+    bad.algo.ppo.reward_scale = 0.0;
+    let e = bad.validate().unwrap_err();
+    assert_eq!(e.field, "algo.ppo.reward_scale");
 }

@@ -521,6 +521,7 @@ impl RunConfig {
             100_000_000,
         )?;
         check_range("algo.ppo.adam_eps", p.adam_eps, 0.0, 1.0, true)?;
+        check_range("algo.ppo.reward_scale", p.reward_scale, 0.0, 1e6, true)?;
         check_range("algo.ppo.gamma", p.gamma, 0.0, 1.0, false)?;
         check_range("algo.ppo.gae_lambda", p.gae_lambda, 0.0, 1.0, false)?;
         let t = &self.train;

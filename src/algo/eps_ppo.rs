@@ -878,7 +878,9 @@ impl Learner for EpsPpo {
         let r = env.rewards();
         for m in 0..self.agents.len() {
             if self.stored[m] {
-                self.trajs[m].rewards.push(r[m] as f32);
+                self.trajs[m]
+                    .rewards
+                    .push((r[m] * self.ppo.reward_scale) as f32);
                 self.trajs[m].dones.push(outcome.done() || !env.active()[m]);
                 self.stored[m] = false;
             }

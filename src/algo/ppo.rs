@@ -40,6 +40,11 @@ pub struct PpoConfig {
     pub adam_eps: f64,
     /// Normalise advantages per minibatch.
     pub norm_adv: bool,
+    /// Multiplier on the rewards the learner stores for GAE and the critic (returns
+    /// and values are learned in these units; the env's metrics are unaffected).
+    /// 1 = SPEC. Keeps the critic's loss, which shares the encoder, from swamping
+    /// the clipped global gradient norm.
+    pub reward_scale: f64,
     /// Discount γ and GAE λ (used by the learners' GAE, kept here with the rest).
     pub gamma: f64,
     pub gae_lambda: f64,
@@ -60,6 +65,7 @@ impl Default for PpoConfig {
             lr_decay_episodes: 0,
             adam_eps: 1e-5,
             norm_adv: true,
+            reward_scale: 1.0,
             gamma: 0.99,
             gae_lambda: 0.95,
             factored_gat: true,
