@@ -212,37 +212,38 @@ fn anchored_training_is_finite_and_deterministic() {
 #[test]
 fn lr_falls_linearly_and_a_zero_step_leaves_the_parameters() {
     let mut cfg = small(0, 0.0, 0);
-    cfg.algo.ppo.lr_decay_episodes = 4;
+    cfg.algo.ppo.anneal_lr = true;
     let p = &cfg.algo.ppo;
-    let lrs: Vec<f64> = (0..6).map(|e| p.lr_at(e)).collect();
+    let lrs: Vec<f64> = (0..6).map(|e| p.lr_at(e, 4)).collect();
     assert_eq!(lrs, vec![3e-4, 2.25e-4, 1.5e-4, 0.75e-4, 0.0, 0.0]);
-    assert_eq!(PpoConfig::default().lr_at(1000), 3e-4);
-    // IPPO (no gossip): after 1 of 1 decay episodes the step size is 0.
+    assert_eq!(p.lr_at(3, 0), 3e-4, "no horizon, no annealing");
+    assert_eq!(PpoConfig::default().lr_at(1000, 900), 3e-4);
+    // IPPO (no gossip) in a 1-episode run: after episode 1 the step size is 0.
     cfg.algo = uavmec::algo::config::AlgoConfig::preset(uavmec::algo::config::AlgoName::Ippo);
-    cfg.algo.ppo.lr_decay_episodes = 1;
-    use uavmec::algo::eps_ppo::EpsPpo;
-    let mut l = EpsPpo::new(cfg.algo.name, &cfg.env, &cfg.algo.eps, &cfg.algo.ppo, 1).unwrap();
+    cfg.algo.ppo.anneal_lr = true;
+    cfg.train.episodes = 1;
+    let mut l = build_learner(&cfg, 1).unwrap();
     let mut env = uavmec::env::Env::new(cfg.env.clone()).unwrap();
-    let mut stores = vec![l.store(0).clone()];
+    let params = |l: &dyn uavmec::algo::learner::Learner| {
+        let dir = std::env::temp_dir().join(format!("uavmec-lr-{}", std::process::id()));
+        l.save(&dir).unwrap();
+        let p = std::fs::read_to_string(dir.join("agent_0.params.json")).unwrap();
+        std::fs::remove_dir_all(&dir).ok();
+        p
+    };
+    let mut stores = vec![params(l.as_ref())];
     for k in 0..2u64 {
         let mut p = uavmec::algo::evaluate::Player::Learner {
-            learner: &mut l,
+            learner: l.as_mut(),
             explore: true,
             record: true,
         };
         uavmec::algo::evaluate::play_episode(&mut env, &mut p, k);
-        uavmec::algo::learner::Learner::end_episode(&mut l).unwrap();
-        stores.push(l.store(0).clone());
+        l.end_episode().unwrap();
+        stores.push(params(l.as_ref()));
     }
-    assert!(
-        stores[1].max_abs_diff(&stores[0]) > 0.0,
-        "the first update moves"
-    );
-    assert_eq!(
-        stores[2].max_abs_diff(&stores[1]),
-        0.0,
-        "lr 0 moves nothing"
-    );
+    assert_ne!(stores[1], stores[0], "the first update moves");
+    assert_eq!(stores[2], stores[1], "lr 0 moves nothing");
 }
 
 #[test]

@@ -514,12 +514,6 @@ impl RunConfig {
             true,
         )?;
         check_range("algo.ppo.lr", p.lr, 0.0, f64::MAX, true)?;
-        check_count(
-            "algo.ppo.lr_decay_episodes",
-            p.lr_decay_episodes,
-            0,
-            100_000_000,
-        )?;
         check_range("algo.ppo.adam_eps", p.adam_eps, 0.0, 1.0, true)?;
         check_range("algo.ppo.reward_scale", p.reward_scale, 0.0, 1e6, true)?;
         check_range("algo.ppo.gamma", p.gamma, 0.0, 1.0, false)?;

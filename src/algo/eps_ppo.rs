@@ -192,6 +192,8 @@ pub struct EpsPpo {
     explored: bool,
     /// `[n_cat]` scratch: masked log-probs of the teacher's choice.
     teacher_lp: Vec<f32>,
+    /// Episodes of the run, for `ppo.anneal_lr` (0 = no annealing).
+    lr_horizon: usize,
 }
 
 /// `learner.json` of a checkpoint.
@@ -281,6 +283,7 @@ impl EpsPpo {
             teacher: vec![Action::default(); m],
             explored: false,
             teacher_lp: vec![0.0; d.n_cat],
+            lr_horizon: 0,
             trajs: (0..m).map(|_| Trajectory::new(&ac)).collect(),
             agents,
             net,
@@ -311,6 +314,12 @@ impl EpsPpo {
     /// Seconds per phase so far.
     pub fn phase_profile(&self) -> Profile {
         self.profile
+    }
+
+    /// Sets the run length E that `ppo.anneal_lr` anneals over (`algo::train` passes
+    /// `train.episodes`).
+    pub fn set_lr_horizon(&mut self, episodes: usize) {
+        self.lr_horizon = episodes;
     }
 
     /// True while the imitation warm start runs (`eps.warm_start_episodes`).
@@ -490,7 +499,7 @@ impl EpsPpo {
             t.samples.ret_mut().copy_from_slice(&ret);
         }
         let m_all = self.agents.len();
-        let lr = self.ppo.lr_at(self.episodes_done);
+        let lr = self.ppo.lr_at(self.episodes_done, self.lr_horizon);
         for a in &mut self.agents {
             a.adam.cfg.lr = lr;
         }

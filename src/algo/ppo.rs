@@ -33,9 +33,10 @@ pub struct PpoConfig {
     pub max_grad_norm: f64,
     /// Adam step size.
     pub lr: f64,
-    /// Learning-rate annealing (CleanRL's `anneal_lr`): the step size of episode e is
-    /// `lr · max(0, 1 − e / lr_decay_episodes)`; 0 = constant `lr` (SPEC).
-    pub lr_decay_episodes: usize,
+    /// Learning-rate annealing (CleanRL's `anneal_lr`): the update after e finished
+    /// episodes of an E-episode run (`train.episodes`) steps with `lr · (1 − e / E)`;
+    /// false = constant `lr` (SPEC).
+    pub anneal_lr: bool,
     /// Adam epsilon.
     pub adam_eps: f64,
     /// Normalise advantages per minibatch.
@@ -62,7 +63,7 @@ impl Default for PpoConfig {
             vf_coef: 0.5,
             max_grad_norm: 0.5,
             lr: 3e-4,
-            lr_decay_episodes: 0,
+            anneal_lr: false,
             adam_eps: 1e-5,
             norm_adv: true,
             reward_scale: 1.0,
@@ -82,12 +83,13 @@ impl PpoConfig {
             ..AdamConfig::default()
         }
     }
-    /// The step size of the update after `episodes_done` episodes (`lr_decay_episodes`).
-    pub fn lr_at(&self, episodes_done: usize) -> f64 {
-        if self.lr_decay_episodes == 0 {
+    /// The step size of the update after `episodes_done` of `horizon` episodes
+    /// (`anneal_lr`; constant without it or with `horizon` = 0).
+    pub fn lr_at(&self, episodes_done: usize, horizon: usize) -> f64 {
+        if !self.anneal_lr || horizon == 0 {
             return self.lr;
         }
-        self.lr * (1.0 - episodes_done as f64 / self.lr_decay_episodes as f64).max(0.0)
+        self.lr * (1.0 - episodes_done as f64 / horizon as f64).max(0.0)
     }
     /// GAT form of the update.
     pub fn gat_form(&self) -> GatForm {

@@ -139,9 +139,9 @@ pub fn build_learner(cfg: &RunConfig, threads: usize) -> Result<Box<dyn Learner>
                 init_seed: derive_seed(cfg.train.seed, a.eps.init_seed),
                 ..a.eps.clone()
             };
-            Ok(Box::new(EpsPpo::new(
-                a.name, &cfg.env, &eps, &a.ppo, threads,
-            )?))
+            let mut l = EpsPpo::new(a.name, &cfg.env, &eps, &a.ppo, threads)?;
+            l.set_lr_horizon(cfg.train.episodes);
+            Ok(Box::new(l))
         }
         AlgoName::Mappo => Ok(Box::new(Mappo::new(&cfg.env, &a.mappo, cfg.train.seed)?)),
         AlgoName::Maddpg => {
