@@ -16,7 +16,7 @@ const EPISODES: usize = 150;
 /// Test episodes for learner and hover.
 const TEST_EPISODES: usize = 50;
 /// Required lead over hover, percentage points (see docs/TUNING.md for how it was chosen).
-const MARGIN_PCT: f64 = 8.0;
+const MARGIN_PCT: f64 = 15.0;
 
 fn small_world() -> RunConfig {
     let mut cfg = RunConfig::default();
@@ -25,6 +25,7 @@ fn small_world() -> RunConfig {
     cfg.env.num_slots = 40;
     cfg.env.area_m = 160.0;
     cfg.train.seed = 0;
+    cfg.train.episodes = EPISODES;
     cfg.train.threads = 1;
     cfg.validate().unwrap();
     cfg

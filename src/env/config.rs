@@ -148,7 +148,7 @@ impl Default for RewardConfig {
             w1: 0.2,
             w2: 0.8,
             lambda: 500.0,
-            new_cell_bonus: 0.5,
+            new_cell_bonus: 2.0,
         }
     }
 }

@@ -1108,6 +1108,8 @@ mod tests {
             num_uavs: 1,
             ..EnvConfig::default()
         };
+        let bonus = cfg.reward.new_cell_bonus;
+        assert!(bonus > 0.0, "the default pays a bonus");
         let mut a = Env::new(cfg.clone()).unwrap();
         cfg.reward.new_cell_bonus = 0.0;
         let mut b = Env::new(cfg).unwrap();
@@ -1126,7 +1128,7 @@ mod tests {
             b.step(&act);
             let fresh = count(&a) - before;
             paid += fresh;
-            let want = b.rewards()[0] + 0.5 * fresh as f64;
+            let want = b.rewards()[0] + bonus * fresh as f64;
             assert!((a.rewards()[0] - want).abs() < 1e-12, "slot {t}");
         }
         assert!(paid > 0, "the flight marked no new cell");
