@@ -217,7 +217,12 @@ fn lr_falls_linearly_and_a_zero_step_leaves_the_parameters() {
     let lrs: Vec<f64> = (0..6).map(|e| p.lr_at(e, 4)).collect();
     assert_eq!(lrs, vec![3e-4, 2.25e-4, 1.5e-4, 0.75e-4, 0.0, 0.0]);
     assert_eq!(p.lr_at(3, 0), 3e-4, "no horizon, no annealing");
-    assert_eq!(PpoConfig::default().lr_at(1000, 900), 3e-4);
+    let constant = PpoConfig {
+        anneal_lr: false,
+        ..PpoConfig::default()
+    };
+    assert_eq!(constant.lr_at(1000, 900), 3e-4);
+    assert!(PpoConfig::default().anneal_lr, "annealing is the default");
     // IPPO (no gossip) in a 1-episode run: after episode 1 the step size is 0.
     cfg.algo = uavmec::algo::config::AlgoConfig::preset(uavmec::algo::config::AlgoName::Ippo);
     cfg.algo.ppo.anneal_lr = true;

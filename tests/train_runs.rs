@@ -62,16 +62,25 @@ fn same_seed_same_metrics_whatever_the_threads_and_resume_equals_uninterrupted()
         .unwrap();
         assert_eq!(metrics(&a), metrics(&b), "{algo:?}: 1 vs 2 threads");
         assert_eq!(metrics(&a).lines().count(), 7);
-        // interrupted: 4 episodes checkpointed, then a 5th logged but not checkpointed
-        train(
-            &tiny(algo, 4, 1),
-            &c,
-            Start::Fresh { force: false },
-            &mut quiet(),
-        )
-        .unwrap();
+        // interrupted: the same 6-episode run (same lr schedule) crashes after its 5th
+        // episode was logged but not checkpointed (checkpoints after 2 and 4), and a
+        // 6th line was torn mid-write
+        let crashed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            train(
+                &tiny(algo, 6, 1),
+                &c,
+                Start::Fresh { force: false },
+                &mut |r: &uavmec::algo::train::EpisodeReport<'_>| {
+                    if r.episode == 4 {
+                        panic!("simulated crash after episode 4 was logged");
+                    }
+                },
+            )
+        }));
+        assert!(crashed.is_err(), "the simulated crash did not happen");
         let mut torn = fs::read_to_string(c.join("metrics.csv")).unwrap();
-        torn.push_str("4,1,2,3,4,5,6,7,8,9,10,11,12,13,14,15,16\n5,1,2");
+        assert_eq!(torn.lines().count(), 6, "header + episodes 0..=4 logged");
+        torn.push_str("5,1,2");
         fs::write(c.join("metrics.csv"), torn).unwrap();
         train(&tiny(algo, 6, 2), &c, Start::Resume, &mut quiet()).unwrap();
         assert_eq!(metrics(&a), metrics(&c), "{algo:?}: resumed run differs");
