@@ -351,6 +351,19 @@ pub fn ppo_loss_with<F: Scalar>(
     cfg: &PpoConfig,
     forward: impl FnOnce(&mut Tape<F>, &[Var], PolicyInputs<F>) -> PolicyOutputs,
 ) -> (Var, PpoLossParts) {
+    let (loss, parts, _, _) = ppo_loss_and_outputs(tape, vars, mb, cfg, forward);
+    (loss, parts)
+}
+
+/// [`ppo_loss_with`] that also hands back the network outputs and the mask, so a
+/// caller can add terms on the same forward ([`anchored_ppo_loss_with`]).
+fn ppo_loss_and_outputs<F: Scalar>(
+    tape: &mut Tape<F>,
+    vars: &[Var],
+    mb: Minibatch<F>,
+    cfg: &PpoConfig,
+    forward: impl FnOnce(&mut Tape<F>, &[Var], PolicyInputs<F>) -> PolicyOutputs,
+) -> (Var, PpoLossParts, PolicyOutputs, ArrayD<bool>) {
     let Minibatch {
         inputs,
         cat_mask,
@@ -371,9 +384,10 @@ pub fn ppo_loss_with<F: Scalar>(
         vf_coef: cfg.vf_coef,
     };
     let policy = (out.mu, out.log_std, out.logits, out.value);
-    clipped_ppo_objective(
+    let (loss, parts) = clipped_ppo_objective(
         tape, policy, &cat_mask, a_move, &a_cat, logp_old, adv, ret, coefs,
-    )
+    );
+    (loss, parts, out, cat_mask)
 }
 
 /// PPO's coefficients: clip ε, entropy c_e, value c_v.
@@ -547,7 +561,6 @@ fn imitation_term<F: Scalar>(
 /// actions plus `beta` × the imitation term on the teacher's actions
 /// (`t_move [B, n_move]`, `t_cat [B]`), one forward for both. `policy_loss`
 /// reports the PPO surrogate only.
-#[allow(clippy::too_many_arguments)]
 pub fn anchored_ppo_loss_with<F: Scalar>(
     tape: &mut Tape<F>,
     vars: &[Var],
@@ -557,29 +570,7 @@ pub fn anchored_ppo_loss_with<F: Scalar>(
     cfg: &PpoConfig,
     forward: impl FnOnce(&mut Tape<F>, &[Var], PolicyInputs<F>) -> PolicyOutputs,
 ) -> (Var, PpoLossParts) {
-    let Minibatch {
-        inputs,
-        cat_mask,
-        a_move,
-        a_cat,
-        logp_old,
-        adv,
-        ret,
-    } = mb;
-    let out = forward(tape, vars, inputs);
-    let a_move = tape.constant(a_move);
-    let logp_old = tape.constant(logp_old);
-    let adv = tape.constant(adv);
-    let ret = tape.constant(ret);
-    let coefs = PpoCoefs {
-        clip: cfg.clip,
-        ent_coef: cfg.ent_coef,
-        vf_coef: cfg.vf_coef,
-    };
-    let policy = (out.mu, out.log_std, out.logits, out.value);
-    let (ppo, mut parts) = clipped_ppo_objective(
-        tape, policy, &cat_mask, a_move, &a_cat, logp_old, adv, ret, coefs,
-    );
+    let (ppo, mut parts, out, cat_mask) = ppo_loss_and_outputs(tape, vars, mb, cfg, forward);
     let t_move = tape.constant(teacher.0);
     let im = imitation_term(tape, out.mu, out.logits, &cat_mask, t_move, &teacher.1);
     let im = tape.mul_scalar(im, F::from_f64(beta));
