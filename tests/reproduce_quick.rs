@@ -224,6 +224,14 @@ fn plans_are_consistent_at_full_size() {
     assert_eq!(figs[7].trains.len(), 10 * 3, "Fig. 13: M = 1..10 × 3 seeds");
     let (ts, es) = plan::points_of(&figs);
     let keys: std::collections::BTreeSet<&str> = ts.iter().map(|t| t.key.as_str()).collect();
+    // An overlay equal to the defaults is the shared `default` point: Fig. 13 at
+    // M = 10 and the trade-off at w1 = 0.2 reuse the headline runs.
+    let fig13: std::collections::BTreeSet<&str> =
+        figs[7].trains.iter().map(|t| t.key.as_str()).collect();
+    assert!(fig13.contains("gat-eps-ppo__default__s0__e900"));
+    assert!(fig13.contains("gat-eps-ppo__M9__s0__e900"));
+    assert!(!keys.iter().any(|k| k.contains("__M10__") || k.contains("__w1-0p2__")));
+    assert!(keys.contains("ippo__w1-0p35__s0__e900"));
     for e in &es {
         if let Some(k) = e.needs() {
             assert!(keys.contains(k), "{} needs the unplanned {k}", e.key);

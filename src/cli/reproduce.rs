@@ -3,7 +3,7 @@
 
 use super::CliError;
 use std::path::{Path, PathBuf};
-use uavmec::algo::reproduce::exec::{run_points, ExecOptions, Stage};
+use uavmec::algo::reproduce::exec::{self, run_points, ExecOptions, Stage};
 use uavmec::algo::reproduce::merge::merge_figure;
 use uavmec::algo::reproduce::plan::{self, estimate_eval_s, estimate_train_s, Figure, FIGURES};
 use uavmec::algo::reproduce::Scale;
@@ -150,7 +150,8 @@ fn parse_shard(s: &str) -> Result<(usize, usize), CliError> {
     Ok((i, n))
 }
 
-fn print_plan(figs: &[Figure], jobs: usize) {
+/// The plan with its cost model; points already finished in `out` are counted apart.
+fn print_plan(figs: &[Figure], jobs: usize, out: &Path) {
     println!("| figure | train points | eval points | est. one-core s (own points) |");
     println!("|---|---|---|---|");
     for f in figs {
@@ -169,6 +170,25 @@ fn print_plan(figs: &[Figure], jobs: usize) {
     let e: f64 = es.iter().map(estimate_eval_s).sum();
     println!(
         "unique: {} train points ({:.0} s), {} eval points ({:.0} s); at --jobs {jobs}: ≈{:.1} h wall",
+        ts.len(),
+        t,
+        es.len(),
+        e,
+        (t + e) / jobs.max(1) as f64 / 3600.0
+    );
+    let ts: Vec<_> = ts
+        .iter()
+        .filter(|p| !exec::train_point_path(out, &p.key).exists())
+        .collect();
+    let es: Vec<_> = es
+        .iter()
+        .filter(|p| !exec::eval_point_path(out, &p.key).exists())
+        .collect();
+    let t: f64 = ts.iter().map(|p| estimate_train_s(p)).sum();
+    let e: f64 = es.iter().map(|p| estimate_eval_s(p)).sum();
+    println!(
+        "not yet in {}: {} train points ({:.0} s), {} eval points ({:.0} s); at --jobs {jobs}: ≈{:.1} h wall",
+        out.display(),
         ts.len(),
         t,
         es.len(),
@@ -198,7 +218,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
     let s = args.figs.scale()?;
     let figs = args.figs.figures(&s)?;
     if args.dry_run {
-        print_plan(&figs, args.jobs);
+        print_plan(&figs, args.jobs, &args.figs.out_dir());
         return Ok(());
     }
     let stage = match args.stage.as_str() {

@@ -4,7 +4,7 @@
 //! all see the same points.
 
 use super::{merge_json, EvalKind, EvalSpec, PlayerSpec, Scale, TrainSpec};
-use crate::algo::config::AlgoName;
+use crate::algo::config::{AlgoName, RunConfig};
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 
@@ -170,7 +170,16 @@ impl Points {
     /// Training point of seed index `seed` (train seed [`seed_of`]`(seed)`; the
     /// EPS family also gets `eps.init_seed` = that seed, so seeds differ in
     /// their initial weights, not only in their episodes).
+    ///
+    /// An overlay that leaves `algo`'s defaults unchanged (Fig. 13 at M = 10,
+    /// the trade-off at the default w1) is the `default` point, so it is
+    /// trained once and shared with the headline figures.
     fn train(&mut self, algo: AlgoName, tag: &str, overlay: Value, seed: u64, s: &Scale) -> String {
+        let (tag, overlay) = if is_default_overlay(algo, &overlay) {
+            ("default", json!({}))
+        } else {
+            (tag, overlay)
+        };
         let seed = seed_of(seed);
         let overlay = if algo.is_eps_family() {
             merge_json(&overlay, &json!({"algo": {"eps": {"init_seed": seed}}}))
@@ -674,6 +683,17 @@ pub fn figure(id: &str, s: &Scale) -> Option<Figure> {
         _ => return None,
     };
     Some(fig)
+}
+
+/// Whether `overlay` resolves to exactly `algo`'s default config.
+fn is_default_overlay(algo: AlgoName, overlay: &Value) -> bool {
+    match (
+        RunConfig::resolve(Some(overlay), Some(algo)),
+        RunConfig::resolve(None, Some(algo)),
+    ) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
 }
 
 /// Unique training and evaluation points of several figures, sorted by key
