@@ -223,32 +223,49 @@ fn lr_falls_linearly_and_a_zero_step_leaves_the_parameters() {
     };
     assert_eq!(constant.lr_at(1000, 900), 3e-4);
     assert!(PpoConfig::default().anneal_lr, "annealing is the default");
-    // IPPO (no gossip) in a 1-episode run: after episode 1 the step size is 0.
-    cfg.algo = uavmec::algo::config::AlgoConfig::preset(uavmec::algo::config::AlgoName::Ippo);
-    cfg.algo.ppo.anneal_lr = true;
-    cfg.train.episodes = 1;
-    let mut l = build_learner(&cfg, 1).unwrap();
-    let mut env = uavmec::env::Env::new(cfg.env.clone()).unwrap();
-    let params = |l: &dyn uavmec::algo::learner::Learner| {
-        let dir = std::env::temp_dir().join(format!("uavmec-lr-{}", std::process::id()));
-        l.save(&dir).unwrap();
-        let p = std::fs::read_to_string(dir.join("agent_0.params.json")).unwrap();
-        std::fs::remove_dir_all(&dir).ok();
-        p
-    };
-    let mut stores = vec![params(l.as_ref())];
-    for k in 0..2u64 {
-        let mut p = uavmec::algo::evaluate::Player::Learner {
-            learner: l.as_mut(),
-            explore: true,
-            record: true,
+    // IPPO (no gossip) and MAPPO in 1-episode runs: after episode 1 the step size is 0.
+    use uavmec::algo::config::{AlgoConfig, AlgoName};
+    for (algo, file) in [
+        (AlgoName::Ippo, "agent_0.params.json"),
+        (AlgoName::Mappo, "mappo_params.json"),
+    ] {
+        cfg.algo = AlgoConfig::preset(algo);
+        cfg.algo.ppo.anneal_lr = true;
+        cfg.algo.mappo.anneal_lr = true;
+        cfg.train.episodes = 1;
+        let mut l = build_learner(&cfg, 1).unwrap();
+        let mut env = uavmec::env::Env::new(cfg.env.clone()).unwrap();
+        let params = |l: &dyn uavmec::algo::learner::Learner| {
+            let dir = std::env::temp_dir().join(format!("uavmec-lr-{}", std::process::id()));
+            l.save(&dir).unwrap();
+            let text = std::fs::read_to_string(dir.join(file)).unwrap();
+            std::fs::remove_dir_all(&dir).ok();
+            // The parameters only: Adam's moments move even at lr 0.
+            let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+            let params: Vec<serde_json::Value> = v["tensors"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter(|t| !t["name"].as_str().unwrap().contains("adam_"))
+                .cloned()
+                .collect();
+            assert!(!params.is_empty());
+            params
         };
-        uavmec::algo::evaluate::play_episode(&mut env, &mut p, k);
-        l.end_episode().unwrap();
-        stores.push(params(l.as_ref()));
+        let mut stores = vec![params(l.as_ref())];
+        for k in 0..2u64 {
+            let mut p = uavmec::algo::evaluate::Player::Learner {
+                learner: l.as_mut(),
+                explore: true,
+                record: true,
+            };
+            uavmec::algo::evaluate::play_episode(&mut env, &mut p, k);
+            l.end_episode().unwrap();
+            stores.push(params(l.as_ref()));
+        }
+        assert!(stores[1] != stores[0], "{algo:?}: the first update moves");
+        assert!(stores[2] == stores[1], "{algo:?}: lr 0 moves nothing");
     }
-    assert_ne!(stores[1], stores[0], "the first update moves");
-    assert_eq!(stores[2], stores[1], "lr 0 moves nothing");
 }
 
 #[test]
@@ -279,4 +296,33 @@ fn reward_scale_multiplies_the_stored_rewards_only() {
     bad.algo.ppo.reward_scale = 0.0;
     let e = bad.validate().unwrap_err();
     assert_eq!(e.field, "algo.ppo.reward_scale");
+}
+
+#[test]
+fn mappo_reward_scale_multiplies_the_stored_rewards_only() {
+    use uavmec::algo::config::{AlgoConfig, AlgoName};
+    use uavmec::algo::mappo::Mappo;
+    let play = |scale: f64| {
+        let mut cfg = small(0, 0.0, 0);
+        cfg.algo = AlgoConfig::preset(AlgoName::Mappo);
+        cfg.algo.mappo.reward_scale = scale;
+        cfg.validate().unwrap();
+        let mut l = Mappo::new(&cfg.env, &cfg.algo.mappo, 5).unwrap();
+        let mut env = uavmec::env::Env::new(cfg.env.clone()).unwrap();
+        let mut p = uavmec::algo::evaluate::Player::Learner {
+            learner: &mut l,
+            explore: true,
+            record: true,
+        };
+        let (metrics, _) = uavmec::algo::evaluate::play_episode(&mut env, &mut p, 3);
+        (l.stored_rewards().to_vec(), metrics.processed)
+    };
+    let (one, p1) = play(1.0);
+    let (quarter, p4) = play(0.25);
+    assert_eq!(p1, p4, "the scale changes no action before an update");
+    assert!(one.iter().any(|&r| r != 0.0));
+    assert_eq!(one.len(), quarter.len());
+    for (a, b) in one.iter().zip(&quarter) {
+        assert_eq!(*b, (*a as f64 * 0.25) as f32);
+    }
 }

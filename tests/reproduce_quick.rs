@@ -230,7 +230,9 @@ fn plans_are_consistent_at_full_size() {
         figs[7].trains.iter().map(|t| t.key.as_str()).collect();
     assert!(fig13.contains("gat-eps-ppo__default__s0__e900"));
     assert!(fig13.contains("gat-eps-ppo__M9__s0__e900"));
-    assert!(!keys.iter().any(|k| k.contains("__M10__") || k.contains("__w1-0p2__")));
+    assert!(!keys
+        .iter()
+        .any(|k| k.contains("__M10__") || k.contains("__w1-0p2__")));
     assert!(keys.contains("ippo__w1-0p35__s0__e900"));
     for e in &es {
         if let Some(k) = e.needs() {

@@ -15,7 +15,7 @@
 use super::ctde::{self, range_f, range_u, stream};
 use super::gae::gae;
 use super::learner::{Learner, TrainError, UpdateStats};
-use super::ppo::{clipped_ppo_objective, permutation, PpoCoefs, PpoLossParts};
+use super::ppo::{annealed_lr, clipped_ppo_objective, permutation, PpoCoefs, PpoLossParts};
 use crate::env::{Action, Env, EnvConfig, StepOutcome};
 use crate::nn::actor_critic::{GAIN_HIDDEN, GAIN_POLICY, GAIN_VALUE};
 use crate::nn::kernels::{self, ConvGeom};
@@ -46,6 +46,12 @@ pub struct MappoConfig {
     pub max_grad_norm: f64,
     /// Adam step size.
     pub lr: f64,
+    /// Linear learning-rate annealing over `train.episodes` (as `ppo.anneal_lr`);
+    /// false = constant `lr` (SPEC).
+    pub anneal_lr: bool,
+    /// Multiplier on the rewards stored for GAE and the critic (as
+    /// `ppo.reward_scale`); 1 = SPEC.
+    pub reward_scale: f64,
     /// Adam ε.
     pub adam_eps: f64,
     /// Normalise advantages per minibatch.
@@ -77,6 +83,8 @@ impl Default for MappoConfig {
             vf_coef: 0.5,
             max_grad_norm: 0.5,
             lr: 3e-4,
+            anneal_lr: false,
+            reward_scale: 1.0,
             adam_eps: 1e-5,
             norm_adv: true,
             gamma: 0.99,
@@ -102,6 +110,7 @@ impl MappoConfig {
         range_f("mappo.max_grad_norm", self.max_grad_norm, 0.0, 1e9, true)?;
         range_f("mappo.lr", self.lr, 0.0, 10.0, true)?;
         range_f("mappo.adam_eps", self.adam_eps, 0.0, 1.0, true)?;
+        range_f("mappo.reward_scale", self.reward_scale, 0.0, 1e6, true)?;
         range_f("mappo.gamma", self.gamma, 0.0, 1.0, false)?;
         range_f("mappo.gae_lambda", self.gae_lambda, 0.0, 1.0, false)?;
         range_u("mappo.hidden", self.hidden, 1, 4096)?;
@@ -478,6 +487,8 @@ pub struct Mappo {
     slot_samples: Vec<(usize, usize)>,
     explore_last: bool,
     updates: u64,
+    /// Run length E that `anneal_lr` anneals over (0 = constant lr).
+    lr_horizon: usize,
     tape: Tape<f32>,
     mu: Vec<f32>,
     logits: Vec<f32>,
@@ -517,6 +528,7 @@ impl Mappo {
             slot_samples: Vec::with_capacity(m),
             explore_last: false,
             updates: 0,
+            lr_horizon: 0,
             tape: Tape::new(),
             mu: vec![0.0; 2],
             logits: vec![0.0; dims.n_cat],
@@ -573,6 +585,17 @@ impl Mappo {
         }
     }
 
+    /// Sets the run length E that `mappo.anneal_lr` anneals over (`algo::train`
+    /// passes `train.episodes`).
+    pub fn set_lr_horizon(&mut self, episodes: usize) {
+        self.lr_horizon = episodes;
+    }
+
+    /// Rewards stored this episode (× `reward_scale`), one per sample in play order.
+    pub fn stored_rewards(&self) -> &[f32] {
+        &self.buf.reward
+    }
+
     /// GAE per UAV over this episode's samples (last sample of each UAV terminal).
     fn advantages(&mut self) {
         let n = self.buf.len();
@@ -614,6 +637,13 @@ impl Mappo {
             return Ok(st);
         }
         self.advantages();
+        // One update per episode, so `updates` = episodes done.
+        self.adam.cfg.lr = annealed_lr(
+            self.cfg.lr,
+            self.cfg.anneal_lr,
+            self.updates as usize,
+            self.lr_horizon,
+        );
         let mut perm = Vec::with_capacity(n);
         let mut acc = [0.0f64; 5];
         let mut steps = 0usize;
@@ -746,7 +776,7 @@ impl Learner for Mappo {
         }
         let rewards = env.rewards();
         for &(i, a) in &self.slot_samples {
-            self.buf.reward[i] = rewards[a] as f32;
+            self.buf.reward[i] = (rewards[a] * self.cfg.reward_scale) as f32;
         }
         self.slot_samples.clear();
     }

@@ -86,10 +86,7 @@ impl PpoConfig {
     /// The step size of the update after `episodes_done` of `horizon` episodes
     /// (`anneal_lr`; constant without it or with `horizon` = 0).
     pub fn lr_at(&self, episodes_done: usize, horizon: usize) -> f64 {
-        if !self.anneal_lr || horizon == 0 {
-            return self.lr;
-        }
-        self.lr * (1.0 - episodes_done as f64 / horizon as f64).max(0.0)
+        annealed_lr(self.lr, self.anneal_lr, episodes_done, horizon)
     }
     /// GAT form of the update.
     pub fn gat_form(&self) -> GatForm {
@@ -99,6 +96,16 @@ impl PpoConfig {
             GatForm::Direct
         }
     }
+}
+
+/// CleanRL's linear learning-rate annealing: `lr · (1 − e / E)` for the update after
+/// `episodes_done` = e of `horizon` = E episodes; `lr` itself when `anneal` is false
+/// or E = 0 (shared by the EPS family and MAPPO).
+pub fn annealed_lr(lr: f64, anneal: bool, episodes_done: usize, horizon: usize) -> f64 {
+    if !anneal || horizon == 0 {
+        return lr;
+    }
+    lr * (1.0 - episodes_done as f64 / horizon as f64).max(0.0)
 }
 
 /// One sample as slices (what a rollout hands to [`PpoBuffer::push`]).

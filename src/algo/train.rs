@@ -143,7 +143,11 @@ pub fn build_learner(cfg: &RunConfig, threads: usize) -> Result<Box<dyn Learner>
             l.set_lr_horizon(cfg.train.episodes);
             Ok(Box::new(l))
         }
-        AlgoName::Mappo => Ok(Box::new(Mappo::new(&cfg.env, &a.mappo, cfg.train.seed)?)),
+        AlgoName::Mappo => {
+            let mut l = Mappo::new(&cfg.env, &a.mappo, cfg.train.seed)?;
+            l.set_lr_horizon(cfg.train.episodes);
+            Ok(Box::new(l))
+        }
         AlgoName::Maddpg => {
             let mut m = Maddpg::new(&cfg.env, &a.maddpg, cfg.train.seed)?;
             m.set_threads(threads);
