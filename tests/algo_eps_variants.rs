@@ -5,6 +5,8 @@
 
 #![allow(clippy::needless_range_loop)] // index loops over UAV ids read best
 
+mod common;
+use common::tiny_ac;
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 use uavmec::algo::config::{AlgoConfig, AlgoName, EpsConfig, NetConfig, StoreMode};
@@ -13,7 +15,7 @@ use uavmec::algo::evaluate::{play_episode, Player};
 use uavmec::algo::learner::Learner;
 use uavmec::algo::ppo::{ppo_loss_with, PpoBuffer, PpoConfig, SampleRef};
 use uavmec::env::{Action, Env, EnvConfig, Grounding};
-use uavmec::nn::{ActorCritic, ActorCriticConfig, ParamStore};
+use uavmec::nn::{ActorCritic, ParamStore};
 use uavmec::tensor::gradcheck::check_gradients;
 
 fn env_cfg() -> EnvConfig {
@@ -184,23 +186,6 @@ fn update_every_n_slots_updates_inside_the_episode() {
         "segment of 3 slots was not consumed"
     );
     assert!(l.store(0).max_abs_diff(&init) > 0.0);
-}
-
-fn tiny_ac() -> ActorCriticConfig {
-    ActorCriticConfig {
-        grid: 6,
-        conv1: 2,
-        conv2: 2,
-        cnn_out: 3,
-        n_feat: 4,
-        mlp: 3,
-        gat_heads: 2,
-        gat_width: 3,
-        k_nb: 2,
-        hidden: 4,
-        n_cat: 3,
-        ..ActorCriticConfig::default()
-    }
 }
 
 #[test]

@@ -6,6 +6,8 @@
 //! size falls linearly, and at 0 the update leaves the parameters unchanged. Reward
 //! scaling (`algo.ppo.reward_scale`) scales what the learner stores, nothing else.
 
+mod common;
+use common::tiny_ac;
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 use uavmec::algo::config::{EpsConfig, RunConfig};
@@ -18,23 +20,6 @@ use uavmec::algo::train::build_learner;
 use uavmec::nn::{ActorCritic, ActorCriticConfig};
 use uavmec::tensor::gradcheck::check_gradients;
 use uavmec::tensor::Tape;
-
-fn tiny_ac() -> ActorCriticConfig {
-    ActorCriticConfig {
-        grid: 6,
-        conv1: 2,
-        conv2: 2,
-        cnn_out: 3,
-        n_feat: 4,
-        mlp: 3,
-        gat_heads: 2,
-        gat_width: 3,
-        k_nb: 2,
-        hidden: 4,
-        n_cat: 3,
-        ..ActorCriticConfig::default()
-    }
-}
 
 /// Two buffers with the same observations: `sampled` holds the behaviour actions,
 /// `taught` the teacher's (for `bc_loss_with`); `teacher` the same teacher actions.

@@ -1,4 +1,4 @@
-//! Shared helpers for the tensor tests.
+//! Shared helpers of the integration tests (tensor checks, tiny networks).
 #![allow(dead_code)]
 
 use ndarray::{ArrayD, IxDyn};
@@ -39,4 +39,23 @@ pub fn wsum(t: &mut Tape<f64>, y: Var) -> Var {
     let r = t.constant(weights(t.shape(y)));
     let p = t.mul(y, r);
     t.sum_all(p)
+}
+
+/// A tiny actor-critic (6×6 map, 2 GAT heads of width 3, 2 neighbours, 3 choices)
+/// for gradient checks and loss identities.
+pub fn tiny_ac() -> uavmec::nn::actor_critic::ActorCriticConfig {
+    uavmec::nn::actor_critic::ActorCriticConfig {
+        grid: 6,
+        conv1: 2,
+        conv2: 2,
+        cnn_out: 3,
+        n_feat: 4,
+        mlp: 3,
+        gat_heads: 2,
+        gat_width: 3,
+        k_nb: 2,
+        hidden: 4,
+        n_cat: 3,
+        ..Default::default()
+    }
 }
