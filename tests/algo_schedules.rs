@@ -311,3 +311,35 @@ fn mappo_reward_scale_multiplies_the_stored_rewards_only() {
         assert_eq!(*b, (*a as f64 * 0.25) as f32);
     }
 }
+
+#[test]
+fn maddpg_reward_scale_multiplies_the_replayed_rewards_only() {
+    use uavmec::algo::maddpg::{Maddpg, MaddpgConfig};
+    let play = |scale: f64| {
+        let cfg = small(0, 0.0, 0);
+        let mc = MaddpgConfig {
+            reward_scale: scale,
+            learning_starts: 1 << 20, // no update: the actions stay comparable
+            ..MaddpgConfig::default()
+        };
+        let mut l = Maddpg::new(&cfg.env, &mc, 5).unwrap();
+        let mut env = uavmec::env::Env::new(cfg.env.clone()).unwrap();
+        let mut p = uavmec::algo::evaluate::Player::Learner {
+            learner: &mut l,
+            explore: true,
+            record: true,
+        };
+        let (metrics, _) = uavmec::algo::evaluate::play_episode(&mut env, &mut p, 3);
+        let r = l.replay();
+        let rewards: Vec<f32> = (0..r.len()).flat_map(|i| r.rewards(i).to_vec()).collect();
+        (rewards, metrics.processed)
+    };
+    let (one, p1) = play(1.0);
+    let (quarter, p4) = play(0.25);
+    assert_eq!(p1, p4, "the scale changes no action");
+    assert!(one.iter().any(|&r| r != 0.0));
+    assert_eq!(one.len(), quarter.len());
+    for (a, b) in one.iter().zip(&quarter) {
+        assert_eq!(*b, (*a as f64 * 0.25) as f32);
+    }
+}

@@ -68,6 +68,9 @@ pub struct MaddpgConfig {
     pub move_noise_std: f64,
     /// Write the replay buffer into checkpoints (resumed run = uninterrupted run).
     pub checkpoint_replay: bool,
+    /// Multiplier on the rewards stored in the replay buffer (the critics learn Q
+    /// in these units; as `ppo.reward_scale`); 1 = SPEC.
+    pub reward_scale: f64,
 }
 
 impl Default for MaddpgConfig {
@@ -87,6 +90,7 @@ impl Default for MaddpgConfig {
             gumbel_temperature: 1.0,
             move_noise_std: 1.0,
             checkpoint_replay: true,
+            reward_scale: 1.0,
         }
     }
 }
@@ -96,6 +100,7 @@ impl MaddpgConfig {
     pub fn validate(&self) -> Result<(), String> {
         range_f("maddpg.lr", self.lr, 0.0, 10.0, true)?;
         range_f("maddpg.adam_eps", self.adam_eps, 0.0, 1.0, true)?;
+        range_f("maddpg.reward_scale", self.reward_scale, 0.0, 1e6, true)?;
         range_f("maddpg.gamma", self.gamma, 0.0, 1.0, false)?;
         range_u("maddpg.batch_size", self.batch_size, 1, 1 << 20)?;
         range_u("maddpg.num_units", self.num_units, 1, 4096)?;
@@ -962,7 +967,7 @@ impl Learner for Maddpg {
         }
         self.pending = false;
         for (d, &r) in self.p_rewards.iter_mut().zip(env.rewards()) {
-            *d = r as f32;
+            *d = (r * self.cfg.reward_scale) as f32;
         }
         self.replay.push(&SlotRef {
             state: &self.p_state,
