@@ -343,3 +343,44 @@ fn maddpg_reward_scale_multiplies_the_replayed_rewards_only() {
         assert_eq!(*b, (*a as f64 * 0.25) as f32);
     }
 }
+
+#[test]
+fn scheduled_log_std_falls_linearly_and_is_not_learned() {
+    use uavmec::algo::eps_ppo::EpsPpo;
+    use uavmec::algo::learner::Learner;
+    let mut cfg = small(0, 0.0, 0);
+    cfg.algo.eps.final_log_std = Some(-1.0);
+    cfg.validate().unwrap();
+    let mut l = EpsPpo::new(cfg.algo.name, &cfg.env, &cfg.algo.eps, &cfg.algo.ppo, 1).unwrap();
+    l.set_lr_horizon(4);
+    let mut env = uavmec::env::Env::new(cfg.env.clone()).unwrap();
+    let id = l.net().log_std;
+    let mut seen = Vec::new();
+    let mut weights = Vec::new();
+    for k in 0..3u64 {
+        let want = l.scheduled_log_std().unwrap();
+        let mut p = uavmec::algo::evaluate::Player::Learner {
+            learner: &mut l,
+            explore: true,
+            record: true,
+        };
+        uavmec::algo::evaluate::play_episode(&mut env, &mut p, k);
+        // The episode explored with the schedule's value, in every UAV.
+        for m in 0..l.num_agents() {
+            assert!(l.store(m).slice(id).iter().all(|&v| v == want as f32));
+        }
+        seen.push(want);
+        l.end_episode().unwrap();
+        // The update leaves the log-std where the schedule put it …
+        for m in 0..l.num_agents() {
+            assert!(l.store(m).slice(id).iter().all(|&v| v == want as f32));
+        }
+        // … and still trains the rest.
+        weights.push(l.store(0).slice(l.net().mu.w).to_vec());
+    }
+    assert_eq!(seen, vec![0.0, -0.25, -0.5]);
+    assert_ne!(weights[0], weights[1]);
+    let mut bad = small(0, 0.0, 0);
+    bad.algo.eps.final_log_std = Some(5.0);
+    assert_eq!(bad.validate().unwrap_err().field, "algo.eps.final_log_std");
+}

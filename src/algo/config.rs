@@ -229,6 +229,10 @@ pub struct EpsConfig {
     pub net: NetConfig,
     /// Initial value of the move distribution's state-independent log-std (SPEC: 0).
     pub init_log_std: f64,
+    /// Scheduled move log-std (docs/TUNING.md): `null` = learned (SPEC); a value v =
+    /// not learned, episode e of an E-episode run (`train.episodes`) explores with
+    /// log-std `init_log_std + (v − init_log_std) · min(1, e / E)`.
+    pub final_log_std: Option<f64>,
     /// Imitation warm start (docs/TUNING.md, reported apart from pure RL): the first
     /// this-many training episodes are flown by the local greedy heuristic (each UAV
     /// from its own observation) and the update is behaviour cloning of its actions
@@ -254,6 +258,7 @@ impl Default for EpsConfig {
             init_seed: 0,
             net: NetConfig::default(),
             init_log_std: 0.0,
+            final_log_std: None,
             warm_start_episodes: 0,
             anchor_coef: 0.0,
             anchor_decay_episodes: 0,
@@ -482,6 +487,9 @@ impl RunConfig {
             check_count("algo.eps.update_every_slots", n, 1, 1_000_000)?;
         }
         check_range("algo.eps.anchor_coef", e.anchor_coef, 0.0, 1e6, false)?;
+        if let Some(v) = e.final_log_std {
+            check_range("algo.eps.final_log_std", v, -10.0, 2.0, false)?;
+        }
         check_count(
             "algo.eps.anchor_decay_episodes",
             e.anchor_decay_episodes,

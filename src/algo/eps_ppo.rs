@@ -342,6 +342,19 @@ impl EpsPpo {
         c.anchor_coef * (1.0 - k / c.anchor_decay_episodes as f64).max(0.0)
     }
 
+    /// The move log-std episode `episodes_done` explores with under
+    /// `eps.final_log_std` (linear from `init_log_std` over the run); `None` =
+    /// learned, or no run length set (then the stored value stays, e.g. in `eval`).
+    pub fn scheduled_log_std(&self) -> Option<f64> {
+        let c = &self.cfg;
+        let v = c.final_log_std?;
+        if self.lr_horizon == 0 {
+            return None;
+        }
+        let frac = (self.episodes_done as f64 / self.lr_horizon as f64).min(1.0);
+        Some(c.init_log_std + (v - c.init_log_std) * frac)
+    }
+
     /// Slices of UAV m's observation row.
     fn obs_row<'a>(&self, env: &'a Env, m: usize) -> (&'a [f32], &'a [f32], &'a [bool]) {
         let o = env.observations();
@@ -680,8 +693,21 @@ pub fn forward_variant<F: Scalar>(
     zbuf: &[F],
 ) -> PolicyOutputs {
     let (b, d_z, gw) = (idx.len(), net.cfg.d_z(), net.cfg.gat_width);
+    // A scheduled log-std (`eps.final_log_std`) is a constant of the loss.
+    let log_std = |tape: &mut Tape<F>| {
+        if cfg.final_log_std.is_some() {
+            let v = tape.value(vars[net.log_std]).clone();
+            tape.constant(v)
+        } else {
+            vars[net.log_std]
+        }
+    };
     let (g, z) = match (cfg.store, cfg.gat) {
-        (StoreMode::Inputs, true) => return net.forward_tape(tape, vars, inputs, ppo.gat_form()),
+        (StoreMode::Inputs, true) => {
+            let mut out = net.forward_tape(tape, vars, inputs, ppo.gat_form());
+            out.log_std = log_std(tape);
+            return out;
+        }
         (StoreMode::Inputs, false) => {
             let maps = tape.constant(inputs.maps);
             let feats = tape.constant(inputs.feats);
@@ -703,7 +729,7 @@ pub fn forward_variant<F: Scalar>(
         mu,
         logits,
         value,
-        log_std: vars[net.log_std],
+        log_std: log_std(tape),
         g,
         z,
     }
@@ -749,6 +775,11 @@ impl Learner for EpsPpo {
 
     fn begin_episode(&mut self, seed: u64) {
         self.episode_seed = seed;
+        if let Some(v) = self.scheduled_log_std() {
+            for a in &mut self.agents {
+                a.store.get_mut(self.net.log_std).fill(v as f32);
+            }
+        }
         let base = derive_seed(seed, STREAM_ACT);
         for (m, r) in self.rngs.iter_mut().enumerate() {
             *r = SmallRng::seed_from_u64(derive_seed(base, m as u64));
