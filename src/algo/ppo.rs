@@ -547,8 +547,7 @@ impl<F: Scalar> TeacherActions<F> {
 fn imitation_term<F: Scalar>(
     tape: &mut Tape<F>,
     mu: Var,
-    logits: Var,
-    cat_mask: &ArrayD<bool>,
+    cat: &dist::MaskedCategoricalTape,
     a_move: Var,
     a_cat: &[usize],
 ) -> Var {
@@ -557,7 +556,6 @@ fn imitation_term<F: Scalar>(
     let d2 = tape.sum_axis(d2, 1, false);
     let mv = tape.mean_all(d2);
     let mv = tape.mul_scalar(mv, F::from_f64(0.5));
-    let cat = dist::MaskedCategoricalTape::new(tape, logits, cat_mask);
     let lp_cat = cat.log_prob(tape, a_cat);
     let ce = tape.mean_all(lp_cat);
     let ce = tape.neg(ce);
@@ -579,7 +577,8 @@ pub fn anchored_ppo_loss_with<F: Scalar>(
 ) -> (Var, PpoLossParts) {
     let (ppo, mut parts, out, cat_mask) = ppo_loss_and_outputs(tape, vars, mb, cfg, forward);
     let t_move = tape.constant(teacher.0);
-    let im = imitation_term(tape, out.mu, out.logits, &cat_mask, t_move, &teacher.1);
+    let cat = dist::MaskedCategoricalTape::new(tape, out.logits, &cat_mask);
+    let im = imitation_term(tape, out.mu, &cat, t_move, &teacher.1);
     let im = tape.mul_scalar(im, F::from_f64(beta));
     let loss = tape.add(ppo, im);
     parts.loss = tape.scalar(loss).to_f64();
@@ -609,8 +608,8 @@ pub fn bc_loss_with<F: Scalar>(
     let out = forward(tape, vars, inputs);
     let a_move = tape.constant(a_move);
     let ret = tape.constant(ret);
-    let pl = imitation_term(tape, out.mu, out.logits, &cat_mask, a_move, &a_cat);
     let cat = dist::MaskedCategoricalTape::new(tape, out.logits, &cat_mask);
+    let pl = imitation_term(tape, out.mu, &cat, a_move, &a_cat);
     let ent_g = dist::gaussian_entropy_tape(tape, out.log_std);
     let ent_c = cat.entropy(tape);
     let ent_c = tape.mean_all(ent_c);
