@@ -28,7 +28,8 @@ use rand::SeedableRng;
 use std::path::Path;
 use std::time::Instant;
 
-/// Every MAPPO hyper-parameter once (SPEC §3 widths, SPEC §4 PPO values).
+/// Every MAPPO hyper-parameter once (SPEC §3 widths, SPEC §4 PPO values, plus the
+/// reward scale and annealing the EPS family uses).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MappoConfig {
@@ -46,11 +47,11 @@ pub struct MappoConfig {
     pub max_grad_norm: f64,
     /// Adam step size.
     pub lr: f64,
-    /// Linear learning-rate annealing over `train.episodes` (as `ppo.anneal_lr`);
-    /// false = constant `lr` (SPEC).
+    /// Linear learning-rate annealing over `train.episodes` (as `ppo.anneal_lr`;
+    /// default true, docs/TUNING.md); false = constant `lr` (SPEC).
     pub anneal_lr: bool,
     /// Multiplier on the rewards stored for GAE and the critic (as
-    /// `ppo.reward_scale`); 1 = SPEC.
+    /// `ppo.reward_scale`; default 0.1, docs/TUNING.md); 1 = SPEC.
     pub reward_scale: f64,
     /// Adam ε.
     pub adam_eps: f64,
@@ -83,8 +84,8 @@ impl Default for MappoConfig {
             vf_coef: 0.5,
             max_grad_norm: 0.5,
             lr: 3e-4,
-            anneal_lr: false,
-            reward_scale: 1.0,
+            anneal_lr: true,
+            reward_scale: 0.1,
             adam_eps: 1e-5,
             norm_adv: true,
             gamma: 0.99,
