@@ -11,6 +11,8 @@
 //! 4 epochs × 4 minibatches over the pooled samples of all UAVs, Adam 3e-4 /
 //! 1e-5, entropy 0.01, value 0.5·½·MSE, grad clip 0.5, per-minibatch advantage
 //! normalisation) — the loss of `algo::ppo::ppo_loss_tape` on this network.
+//! Beyond SPEC, as for the EPS family (docs/TUNING.md): rewards are stored × 0.1
+//! (`reward_scale`) and the step size anneals linearly over the run (`anneal_lr`).
 
 use super::ctde::{self, range_f, range_u, stream};
 use super::gae::gae;
