@@ -253,6 +253,33 @@ fn lr_falls_linearly_and_a_zero_step_leaves_the_parameters() {
     }
 }
 
+/// Plays one exploring, recording episode (env seed 3) of `cfg.env`; returns the
+/// tasks processed.
+fn play_exploring(l: &mut dyn uavmec::algo::learner::Learner, cfg: &RunConfig) -> usize {
+    let mut env = uavmec::env::Env::new(cfg.env.clone()).unwrap();
+    let mut p = uavmec::algo::evaluate::Player::Learner {
+        learner: l,
+        explore: true,
+        record: true,
+    };
+    uavmec::algo::evaluate::play_episode(&mut env, &mut p, 3)
+        .0
+        .processed
+}
+
+/// `play(scale)` → (stored rewards, tasks processed): at scale 0.25 the actions are
+/// those of scale 1 and every stored reward is exactly a quarter.
+fn assert_quarter_scale_changes_only_the_rewards(play: impl Fn(f64) -> (Vec<f32>, usize)) {
+    let (one, p1) = play(1.0);
+    let (quarter, p4) = play(0.25);
+    assert_eq!(p1, p4, "the scale changes no action before an update");
+    assert!(one.iter().any(|&r| r != 0.0));
+    assert_eq!(one.len(), quarter.len());
+    for (a, b) in one.iter().zip(&quarter) {
+        assert_eq!(*b, (*a as f64 * 0.25) as f32);
+    }
+}
+
 #[test]
 fn reward_scale_multiplies_the_stored_rewards_only() {
     use uavmec::algo::eps_ppo::EpsPpo;
@@ -261,22 +288,10 @@ fn reward_scale_multiplies_the_stored_rewards_only() {
         cfg.algo.ppo.reward_scale = scale;
         cfg.validate().unwrap();
         let mut l = EpsPpo::new(cfg.algo.name, &cfg.env, &cfg.algo.eps, &cfg.algo.ppo, 1).unwrap();
-        let mut env = uavmec::env::Env::new(cfg.env.clone()).unwrap();
-        let mut p = uavmec::algo::evaluate::Player::Learner {
-            learner: &mut l,
-            explore: true,
-            record: true,
-        };
-        let (metrics, _) = uavmec::algo::evaluate::play_episode(&mut env, &mut p, 3);
-        (l.trajectory(0).rewards.clone(), metrics.processed)
+        let processed = play_exploring(&mut l, &cfg);
+        (l.trajectory(0).rewards.clone(), processed)
     };
-    let (one, p1) = play(1.0);
-    let (quarter, p4) = play(0.25);
-    assert_eq!(p1, p4, "the scale changes no action before an update");
-    assert!(one.iter().any(|&r| r != 0.0));
-    for (a, b) in one.iter().zip(&quarter) {
-        assert_eq!(*b, (*a as f64 * 0.25) as f32);
-    }
+    assert_quarter_scale_changes_only_the_rewards(play);
     let mut bad = small(0, 0.0, 0);
     bad.algo.ppo.reward_scale = 0.0;
     let e = bad.validate().unwrap_err();
@@ -293,23 +308,10 @@ fn mappo_reward_scale_multiplies_the_stored_rewards_only() {
         cfg.algo.mappo.reward_scale = scale;
         cfg.validate().unwrap();
         let mut l = Mappo::new(&cfg.env, &cfg.algo.mappo, 5).unwrap();
-        let mut env = uavmec::env::Env::new(cfg.env.clone()).unwrap();
-        let mut p = uavmec::algo::evaluate::Player::Learner {
-            learner: &mut l,
-            explore: true,
-            record: true,
-        };
-        let (metrics, _) = uavmec::algo::evaluate::play_episode(&mut env, &mut p, 3);
-        (l.stored_rewards().to_vec(), metrics.processed)
+        let processed = play_exploring(&mut l, &cfg);
+        (l.stored_rewards().to_vec(), processed)
     };
-    let (one, p1) = play(1.0);
-    let (quarter, p4) = play(0.25);
-    assert_eq!(p1, p4, "the scale changes no action before an update");
-    assert!(one.iter().any(|&r| r != 0.0));
-    assert_eq!(one.len(), quarter.len());
-    for (a, b) in one.iter().zip(&quarter) {
-        assert_eq!(*b, (*a as f64 * 0.25) as f32);
-    }
+    assert_quarter_scale_changes_only_the_rewards(play);
 }
 
 #[test]
@@ -323,25 +325,12 @@ fn maddpg_reward_scale_multiplies_the_replayed_rewards_only() {
             ..MaddpgConfig::default()
         };
         let mut l = Maddpg::new(&cfg.env, &mc, 5).unwrap();
-        let mut env = uavmec::env::Env::new(cfg.env.clone()).unwrap();
-        let mut p = uavmec::algo::evaluate::Player::Learner {
-            learner: &mut l,
-            explore: true,
-            record: true,
-        };
-        let (metrics, _) = uavmec::algo::evaluate::play_episode(&mut env, &mut p, 3);
+        let processed = play_exploring(&mut l, &cfg);
         let r = l.replay();
         let rewards: Vec<f32> = (0..r.len()).flat_map(|i| r.rewards(i).to_vec()).collect();
-        (rewards, metrics.processed)
+        (rewards, processed)
     };
-    let (one, p1) = play(1.0);
-    let (quarter, p4) = play(0.25);
-    assert_eq!(p1, p4, "the scale changes no action");
-    assert!(one.iter().any(|&r| r != 0.0));
-    assert_eq!(one.len(), quarter.len());
-    for (a, b) in one.iter().zip(&quarter) {
-        assert_eq!(*b, (*a as f64 * 0.25) as f32);
-    }
+    assert_quarter_scale_changes_only_the_rewards(play);
 }
 
 #[test]
