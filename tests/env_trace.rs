@@ -163,3 +163,63 @@ fn heuristics_rank_hover_below_greedy_below_oracle() {
     }
     assert!(pct[0] < pct[1] && pct[1] < pct[2], "{pct:?}");
 }
+
+/// Local greedy with nobody left to serve flies where the navigation features
+/// point: SPEC's greedy for the `nearest` target, `voronoi-greedy` for the
+/// `voronoi` one (its own walk over its map window agrees with the env's walk
+/// over the whole map; a Voronoi target outside the window is skipped).
+#[test]
+fn greedy_flies_where_the_navigation_features_point() {
+    use uavmec::env::{Action, UnvisitedTarget};
+    let cases = [
+        (UnvisitedTarget::Nearest, Heuristic::Greedy),
+        (UnvisitedTarget::Voronoi, Heuristic::VoronoiGreedy),
+    ];
+    for (target, heuristic) in cases {
+        let mut cfg = EnvConfig::default();
+        cfg.obs.unvisited_target = target;
+        let step = cfg.v_max_mps * cfg.dt_s;
+        let (g, cell) = (
+            cfg.obs.grid_size as i64,
+            cfg.area_m / cfg.obs.grid_size as f64,
+        );
+        let mut env = Env::new(cfg.clone()).unwrap();
+        let o = env.feature_dim() - 4;
+        let mut greedy = heuristic.build();
+        let mut actions = vec![Action::default(); env.num_uavs()];
+        let mut checked = 0;
+        for seed in 0..3 {
+            env.reset(seed);
+            greedy.reset(seed);
+            while !env.is_done() {
+                greedy.act(&env, &mut actions);
+                for (m, a) in actions.iter().enumerate() {
+                    let f = env.observations().feats.row(m);
+                    // Only UAVs with no covered user: then greedy navigates.
+                    if env.observations().action_mask[[m, 1]] || f[o + 3] == 0.0 {
+                        continue;
+                    }
+                    let d = f[o + 2] as f64 * cfg.area_m;
+                    let (x, y) = (env.uav_x()[m], env.uav_y()[m]);
+                    let (tx, ty) = (x + f[o] as f64 * d, y + f[o + 1] as f64 * d);
+                    let c = |v: f64| ((v / cell) as i64).clamp(0, g - 1);
+                    let inside = |t: f64, v: f64| (-g / 2..g / 2).contains(&(c(t) - c(v)));
+                    if !(inside(tx, x) && inside(ty, y)) {
+                        assert_eq!(target, UnvisitedTarget::Voronoi, "uav {m}");
+                        continue;
+                    }
+                    let s = (d / step).min(1.0);
+                    let want = [f[o] as f64 * s, f[o + 1] as f64 * s];
+                    let err = (a.mv[0] as f64 - want[0]).hypot(a.mv[1] as f64 - want[1]);
+                    assert!(err < 1e-3, "{target:?} uav {m}: {:?} vs {want:?}", a.mv);
+                    checked += 1;
+                }
+                env.step(&actions);
+            }
+        }
+        assert!(
+            checked > 100,
+            "{target:?}: only {checked} navigating UAV-slots"
+        );
+    }
+}

@@ -191,6 +191,36 @@ fn quick_figures_write_documented_files_and_shards_merge_to_the_same_table() {
     let again = run(&args);
     assert!(again.starts_with("ran 0 points"), "{again}");
 
+    // A point made with another config is stale and runs again, and so do the
+    // evaluations of a model trained again; so does a file with no config.
+    let model = "gat-eps-ppo__default__s0__e1";
+    let tp = out.join(format!("points/train/{model}.json"));
+    let mut p: serde_json::Value = serde_json::from_slice(&fs::read(&tp).unwrap()).unwrap();
+    p["config"]["env"]["num_slots"] = 79.into();
+    fs::write(&tp, p.to_string()).unwrap();
+    let ep = out.join("points/eval/greedy__s0__default__k1.json");
+    let mut e: serde_json::Value = serde_json::from_slice(&fs::read(&ep).unwrap()).unwrap();
+    e.as_object_mut().unwrap().remove("config");
+    fs::write(&ep, e.to_string()).unwrap();
+    let model_evals: Vec<PathBuf> = fs::read_dir(out.join("points/eval"))
+        .unwrap()
+        .map(|f| f.unwrap().path())
+        .filter(|f| f.to_str().unwrap().contains(&format!("{model}__")))
+        .collect();
+    assert!(!model_evals.is_empty());
+    let third = run(&args);
+    let want = 2 + model_evals.len();
+    assert!(
+        third.starts_with(&format!("ran {want} points"))
+            && third.contains(&format!("({want} of them stale")),
+        "{third}"
+    );
+    let p: serde_json::Value = serde_json::from_slice(&fs::read(&tp).unwrap()).unwrap();
+    assert_eq!(p["config"]["env"]["num_slots"], 80);
+    let e: serde_json::Value = serde_json::from_slice(&fs::read(&ep).unwrap()).unwrap();
+    assert!(e["config"].is_object());
+    assert!(run(&args).starts_with("ran 0 points"));
+
     // Two shards per stage, then merge: the same bytes as the unsharded run.
     let sh = tmp("shard");
     let s = sh.to_str().unwrap();

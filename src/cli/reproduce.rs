@@ -176,18 +176,32 @@ fn print_plan(figs: &[Figure], jobs: usize, out: &Path) {
         e,
         (t + e) / jobs.max(1) as f64 / 3600.0
     );
+    let models = exec::models_by_key(&ts);
+    let current = |s: exec::PointState| s == exec::PointState::Current;
+    let stale = |s: exec::PointState| s == exec::PointState::Stale;
+    let t_states: Vec<_> = ts.iter().map(|p| exec::train_state(out, p)).collect();
+    let e_states: Vec<_> = es
+        .iter()
+        .map(|p| exec::eval_state(out, p, exec::model_of(p, &models)))
+        .collect();
+    let n_stale = t_states.iter().filter(|&&s| stale(s)).count()
+        + e_states.iter().filter(|&&s| stale(s)).count();
     let ts: Vec<_> = ts
         .iter()
-        .filter(|p| !exec::train_point_path(out, &p.key).exists())
+        .zip(&t_states)
+        .filter(|(_, &s)| !current(s))
+        .map(|(p, _)| p)
         .collect();
     let es: Vec<_> = es
         .iter()
-        .filter(|p| !exec::eval_point_path(out, &p.key).exists())
+        .zip(&e_states)
+        .filter(|(_, &s)| !current(s))
+        .map(|(p, _)| p)
         .collect();
     let t: f64 = ts.iter().map(|p| estimate_train_s(p)).sum();
     let e: f64 = es.iter().map(|p| estimate_eval_s(p)).sum();
     println!(
-        "not yet in {}: {} train points ({:.0} s), {} eval points ({:.0} s); at --jobs {jobs}: ≈{:.1} h wall",
+        "not yet in {} (missing, or stale: {n_stale} made with another config): {} train points ({:.0} s), {} eval points ({:.0} s); at --jobs {jobs}: ≈{:.1} h wall",
         out.display(),
         ts.len(),
         t,
@@ -247,9 +261,10 @@ pub fn run(args: Args) -> Result<(), CliError> {
     };
     let rep = run_points(&out, &ts, &es, &opts, &|l| eprintln!("{l}"));
     println!(
-        "ran {} points in {:.1} s ({} already done, {} waiting for their model, {} failed)",
+        "ran {} points in {:.1} s ({} of them stale: made with another config or model; {} already done, {} waiting for their model, {} failed)",
         rep.done.len(),
         rep.wall_s,
+        rep.stale,
         rep.skipped,
         rep.waiting.len(),
         rep.failed.len()

@@ -163,6 +163,18 @@ pub enum MapFrame {
     Absolute,
 }
 
+/// Which unvisited cell the navigation features (and local greedy) aim at (docs/TUNING.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UnvisitedTarget {
+    /// The nearest unvisited cell of the UAV's own map.
+    Nearest,
+    /// The nearest unvisited cell nearer to this UAV than to any of its K graph
+    /// neighbours (its Voronoi share among them); the plain nearest if it has
+    /// none (default).
+    Voronoi,
+}
+
 /// Observation layout (SPEC §2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -181,6 +193,9 @@ pub struct ObsConfig {
     /// centre of the nearest cell that UAV's own (shared) map shows unvisited, d/L,
     /// present-bit (0 once every cell is visited). Decentralised: from its own map only.
     pub unvisited_direction: bool,
+    /// `voronoi` (default) or `nearest`: the cell the navigation features point at
+    /// (`voronoi-greedy` resp. SPEC's greedy fly to the same cell).
+    pub unvisited_target: UnvisitedTarget,
 }
 
 impl Default for ObsConfig {
@@ -192,6 +207,7 @@ impl Default for ObsConfig {
             map_frame: MapFrame::Ego,
             grid_size: 16,
             unvisited_direction: true,
+            unvisited_target: UnvisitedTarget::Voronoi,
         }
     }
 }

@@ -2,6 +2,7 @@
 //! greedy (local: only the UAV's own observation and map) and oracle greedy
 //! (global knowledge; an upper reference, not decentralised).
 
+use super::physics;
 use super::sim::Env;
 use super::types::{Action, NO_USER};
 use rand::rngs::SmallRng;
@@ -24,17 +25,20 @@ pub enum Heuristic {
     Hover,
     /// Local greedy (SPEC §4).
     Greedy,
+    /// Local greedy flying to its Voronoi share of the unvisited cells (beyond SPEC).
+    VoronoiGreedy,
     /// Oracle greedy (SPEC §4), global knowledge.
     Oracle,
 }
 
 impl Heuristic {
-    /// Parses `random|hover|greedy|oracle`.
+    /// Parses `random|hover|greedy|voronoi-greedy|oracle`.
     pub fn parse(s: &str) -> Option<Heuristic> {
         match s {
             "random" => Some(Heuristic::Random),
             "hover" => Some(Heuristic::Hover),
             "greedy" => Some(Heuristic::Greedy),
+            "voronoi-greedy" => Some(Heuristic::VoronoiGreedy),
             "oracle" => Some(Heuristic::Oracle),
             _ => None,
         }
@@ -45,6 +49,7 @@ impl Heuristic {
             Heuristic::Random => "random",
             Heuristic::Hover => "hover",
             Heuristic::Greedy => "greedy",
+            Heuristic::VoronoiGreedy => "voronoi-greedy",
             Heuristic::Oracle => "oracle",
         }
     }
@@ -53,7 +58,8 @@ impl Heuristic {
         match self {
             Heuristic::Random => Box::new(RandomPolicy::new(0)),
             Heuristic::Hover => Box::new(HoverPolicy),
-            Heuristic::Greedy => Box::new(GreedyPolicy),
+            Heuristic::Greedy => Box::new(GreedyPolicy { voronoi: false }),
+            Heuristic::VoronoiGreedy => Box::new(GreedyPolicy { voronoi: true }),
             Heuristic::Oracle => Box::new(OraclePolicy::default()),
         }
     }
@@ -124,8 +130,15 @@ impl Policy for HoverPolicy {
 /// Local greedy (SPEC §4), from the UAV's own observation only: serve the
 /// best-rate covered user (the nearest: rate falls with distance); fly toward
 /// the nearest covered user that still has tasks after this slot's service,
-/// else toward the nearest unvisited cell of its map, else hover.
-pub struct GreedyPolicy;
+/// else toward the nearest unvisited cell of its map, else hover. `voronoi`
+/// (the `voronoi-greedy` heuristic, beyond SPEC): toward the nearest unvisited
+/// cell of its map window that no neighbour in its feats is nearer to, if any
+/// (needs `obs.neighbour_offset`; the cell `obs.unvisited_target = "voronoi"`
+/// points at, when that lies in the window).
+pub struct GreedyPolicy {
+    /// Aim at the UAV's Voronoi share of the unvisited cells.
+    pub voronoi: bool,
+}
 
 impl Policy for GreedyPolicy {
     fn reset(&mut self, _seed: u64) {}
@@ -154,7 +167,13 @@ impl Policy for GreedyPolicy {
                 }
             }
             if target.is_none() {
-                target = nearest_unvisited(env, m, f[0] as f64 * l, f[1] as f64 * l, cell);
+                let nbs = if self.voronoi && cfg.obs.neighbour_offset {
+                    neighbour_offsets(f.as_slice().expect("contiguous"), cfg)
+                } else {
+                    NeighbourOffsets::default()
+                };
+                let (x, y) = (f[0] as f64 * l, f[1] as f64 * l);
+                target = nearest_unvisited(env, m, x, y, cell, nbs.as_slice());
             }
             let mv = target.map_or([0.0, 0.0], |(dx, dy)| move_toward(dx, dy, step));
             *a = Action { mv, serve };
@@ -162,9 +181,50 @@ impl Policy for GreedyPolicy {
     }
 }
 
+/// Up to K neighbour offsets (m), read from a feats row (needs `obs.neighbour_offset`).
+#[derive(Default)]
+struct NeighbourOffsets {
+    buf: [(f64, f64); MAX_NEIGHBOUR_OFFSETS],
+    len: usize,
+}
+
+/// Neighbour slots greedy reads for its Voronoi target (K beyond this are ignored).
+const MAX_NEIGHBOUR_OFFSETS: usize = 16;
+
+impl NeighbourOffsets {
+    fn as_slice(&self) -> &[(f64, f64)] {
+        &self.buf[..self.len]
+    }
+}
+
+/// The present neighbour slots' (dx, dy) of a feats row, in metres.
+fn neighbour_offsets(f: &[f32], cfg: &super::EnvConfig) -> NeighbourOffsets {
+    let mut out = NeighbourOffsets::default();
+    let k = cfg.obs.num_neighbours.min(MAX_NEIGHBOUR_OFFSETS);
+    for s in 0..k {
+        let blk = &f[5 + 5 * s..10 + 5 * s];
+        if blk[4] == 0.0 {
+            break;
+        }
+        let r = cfg.r_com_m;
+        out.buf[out.len] = (blk[0] as f64 * r, blk[1] as f64 * r);
+        out.len += 1;
+    }
+    out
+}
+
 /// Offset (m) to the centre of the nearest cell that UAV m's observed map
-/// (channel 0, in its frame) shows unvisited; None if every cell is visited.
-fn nearest_unvisited(env: &Env, m: usize, x: f64, y: f64, cell: f64) -> Option<(f64, f64)> {
+/// (channel 0, in its frame) shows unvisited; with neighbour offsets `nbs`, the
+/// nearest such cell none of them is nearer to, if there is one. None if every
+/// cell is visited.
+fn nearest_unvisited(
+    env: &Env,
+    m: usize,
+    x: f64,
+    y: f64,
+    cell: f64,
+    nbs: &[(f64, f64)],
+) -> Option<(f64, f64)> {
     let cfg = env.config();
     let g = cfg.obs.grid_size;
     let map = env.observations().maps.slice(ndarray::s![m, 0, .., ..]);
@@ -175,7 +235,8 @@ fn nearest_unvisited(env: &Env, m: usize, x: f64, y: f64, cell: f64) -> Option<(
             (c(x) - (g / 2) as isize, c(y) - (g / 2) as isize)
         }
     };
-    let mut best: Option<(f64, f64, f64)> = None;
+    let mut any: Option<(f64, f64, f64)> = None;
+    let mut own = any;
     for wy in 0..g {
         for wx in 0..g {
             if map[[wy, wx]] != 0.0 {
@@ -184,12 +245,15 @@ fn nearest_unvisited(env: &Env, m: usize, x: f64, y: f64, cell: f64) -> Option<(
             let cx = ((ox + wx as isize) as f64 + 0.5) * cell - x;
             let cy = ((oy + wy as isize) as f64 + 0.5) * cell - y;
             let d2 = cx * cx + cy * cy;
-            if best.is_none_or(|b| d2 < b.0) {
-                best = Some((d2, cx, cy));
+            if any.is_none_or(|b| d2 < b.0) {
+                any = Some((d2, cx, cy));
+            }
+            if own.is_none_or(|b| d2 < b.0) && !physics::nearer_to_a_neighbour(cx, cy, nbs) {
+                own = Some((d2, cx, cy));
             }
         }
     }
-    best.map(|(_, dx, dy)| (dx, dy))
+    own.or(any).map(|(_, dx, dy)| (dx, dy))
 }
 
 /// Oracle greedy (SPEC §4), reading the full env state: serve by a global

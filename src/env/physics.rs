@@ -20,6 +20,14 @@ pub fn covered(dx: f64, dy: f64, r_cov_m: f64) -> bool {
     dx * dx + dy * dy <= r_cov_m * r_cov_m
 }
 
+/// True if the point at offset (cx, cy) from a UAV is nearer to one of its
+/// neighbours (offsets `nbs`, same frame) than to it: |c − n|² < |c|², i.e.
+/// c·n > |n|²/2. The Voronoi test of `obs.unvisited_target = "voronoi"`.
+pub fn nearer_to_a_neighbour(cx: f64, cy: f64, nbs: &[(f64, f64)]) -> bool {
+    nbs.iter()
+        .any(|&(nx, ny)| cx * nx + cy * ny > 0.5 * (nx * nx + ny * ny))
+}
+
 /// Channel power gain h = G0/d² (eq. 9); `g0` linear, `d_sq` the squared 3-D distance.
 pub fn channel_gain(g0: f64, d_sq: f64) -> f64 {
     g0 / d_sq
@@ -111,6 +119,22 @@ pub fn hash_uniform(seed: u64, a: u64, b: u64, c: u64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn voronoi_test_is_the_perpendicular_bisector() {
+        // Neighbour 20 m east: the bisector is x = 10.
+        let nb = [(20.0, 0.0)];
+        assert!(nearer_to_a_neighbour(10.5, 7.0, &nb));
+        assert!(!nearer_to_a_neighbour(9.5, -7.0, &nb));
+        assert!(!nearer_to_a_neighbour(-30.0, 0.0, &nb));
+        assert!(!nearer_to_a_neighbour(10.5, 0.0, &[]));
+        // Any of several neighbours counts.
+        assert!(nearer_to_a_neighbour(
+            0.0,
+            -9.0,
+            &[(20.0, 0.0), (0.0, -15.0)]
+        ));
+    }
 
     #[test]
     fn units() {

@@ -5,7 +5,9 @@
 // The state is struct-of-arrays indexed by UAV/user id; index loops read best.
 #![allow(clippy::needless_range_loop)]
 
-use super::config::{EnvConfig, MapFrame, MobilityModel, RewardCredit, RewardScale};
+use super::config::{
+    EnvConfig, MapFrame, MobilityModel, RewardCredit, RewardScale, UnvisitedTarget,
+};
 use super::grid::SpatialGrid;
 use super::physics as ph;
 use super::types::*;
@@ -86,6 +88,8 @@ pub struct Env {
     touched: Vec<u32>,
     psi: Vec<f64>,
     best: Vec<(f64, usize)>,
+    /// Scratch: offsets (m) of the UAV's graph neighbours, for the Voronoi target.
+    nb_offsets: Vec<(f64, f64)>,
     // Episode accumulators.
     acc_return: f64,
     acc_disc: f64,
@@ -165,6 +169,7 @@ impl Env {
             touched: Vec::with_capacity(m),
             psi: vec![0.0; m],
             best: Vec::with_capacity(k.max(umax) + 1),
+            nb_offsets: Vec::with_capacity(k),
             acc_return: 0.0,
             acc_disc: 0.0,
             acc_processed: 0,
@@ -664,10 +669,23 @@ impl Env {
                 }
             }
             if cfg.obs.unvisited_direction {
-                // Nearest unvisited cell centre of m's own map (docs/TUNING.md).
+                // Nearest unvisited cell centre of m's own map (docs/TUNING.md); with the
+                // Voronoi target, the nearest one no graph neighbour is nearer to.
+                let nbs = &mut self.nb_offsets;
+                nbs.clear();
+                if cfg.obs.unvisited_target == UnvisitedTarget::Voronoi {
+                    for s in 0..self.k {
+                        if !self.graph.mask[[m, s]] {
+                            break;
+                        }
+                        let j = self.graph.neighbours[[m, s]];
+                        nbs.push((self.uav_x[j] - x, self.uav_y[j] - y));
+                    }
+                }
                 let (g, rw, c) = (self.g, self.row_words, self.cell_m);
                 let bits = &self.visited[m * self.words..(m + 1) * self.words];
-                let mut best = (f64::INFINITY, 0.0, 0.0);
+                let mut any = (f64::INFINITY, 0.0, 0.0);
+                let mut own = any;
                 for iy in 0..g {
                     let cy = (iy as f64 + 0.5) * c - y;
                     let row = &bits[iy * rw..(iy + 1) * rw];
@@ -675,12 +693,16 @@ impl Env {
                         if (row[ix / 64] >> (ix % 64)) & 1 == 0 {
                             let cx = (ix as f64 + 0.5) * c - x;
                             let d2 = cx * cx + cy * cy;
-                            if d2 < best.0 {
-                                best = (d2, cx, cy);
+                            if d2 < any.0 {
+                                any = (d2, cx, cy);
+                            }
+                            if d2 < own.0 && !ph::nearer_to_a_neighbour(cx, cy, nbs) {
+                                own = (d2, cx, cy);
                             }
                         }
                     }
                 }
+                let best = if own.0.is_finite() { own } else { any };
                 let o = user_base + 4 * self.umax;
                 if best.0.is_finite() {
                     let d = best.0.sqrt().max(1e-9);
@@ -1068,6 +1090,64 @@ mod tests {
             insert_top(&mut b, 3, (*d, i));
         }
         assert_eq!(b, vec![(0.5, 4), (1.0, 1), (1.0, 3)]);
+    }
+
+    /// With `unvisited_target = "voronoi"` the features point at the nearest unvisited
+    /// cell no graph neighbour is nearer to (brute force over cells and neighbours).
+    #[test]
+    fn voronoi_target_skips_cells_a_neighbour_is_nearer_to() {
+        let mut cfg = EnvConfig::default();
+        cfg.obs.unvisited_target = UnvisitedTarget::Voronoi;
+        let (g, c, l) = (
+            cfg.obs.grid_size,
+            cfg.area_m / cfg.obs.grid_size as f64,
+            cfg.area_m,
+        );
+        let mut env = Env::new(cfg).unwrap();
+        let o = env.feature_dim() - 4;
+        let mut differs = 0;
+        for seed in 0..4 {
+            env.reset(seed);
+            for _ in 0..6 {
+                for m in 0..env.num_uavs() {
+                    let (x, y) = (env.uav_x()[m], env.uav_y()[m]);
+                    let nbs: Vec<(f64, f64)> = (0..env.graph().mask.ncols())
+                        .take_while(|&s| env.graph().mask[[m, s]])
+                        .map(|s| env.graph().neighbours[[m, s]])
+                        .map(|j| (env.uav_x()[j] - x, env.uav_y()[j] - y))
+                        .collect();
+                    let (mut any, mut own) = (f64::INFINITY, f64::INFINITY);
+                    for iy in 0..g {
+                        for ix in 0..g {
+                            if env.visited(m, ix, iy) {
+                                continue;
+                            }
+                            let (dx, dy) = ((ix as f64 + 0.5) * c - x, (iy as f64 + 0.5) * c - y);
+                            let d = dx.hypot(dy);
+                            any = any.min(d);
+                            let theirs = nbs.iter().any(|&(nx, ny)| {
+                                (dx - nx).powi(2) + (dy - ny).powi(2) < dx * dx + dy * dy
+                            });
+                            if !theirs {
+                                own = own.min(d);
+                            }
+                        }
+                    }
+                    let want = if own.is_finite() { own } else { any };
+                    let f = env.observations().feats.row(m).to_vec();
+                    assert!((f[o + 2] as f64 * l - want).abs() < 1e-3, "uav {m}");
+                    differs += usize::from((want - any).abs() > 1e-6);
+                }
+                env.step(&vec![
+                    Action {
+                        mv: [1.0, 0.5],
+                        serve: 0
+                    };
+                    env.num_uavs()
+                ]);
+            }
+        }
+        assert!(differs > 0, "the Voronoi rule never changed a target");
     }
 
     /// The 4 navigation features point at the nearest cell the UAV's map shows unvisited.

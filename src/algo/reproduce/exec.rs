@@ -1,10 +1,12 @@
 //! Runs training and evaluation points in parallel, one result file per point.
 //!
-//! A point whose file exists is skipped, so an interrupted `reproduce` picks up
-//! where it stopped (a training point with a checkpoint but no file resumes from
-//! the checkpoint). `--shard i/n` runs the points whose index in the sorted
+//! A point whose file exists and records the config the plan resolves to now is
+//! skipped, so an interrupted `reproduce` picks up where it stopped (a training
+//! point with a checkpoint but no file resumes from the checkpoint). A point
+//! made with another config (a default changed since) is *stale*: it is run
+//! again from scratch. `--shard i/n` runs the points whose index in the sorted
 //! point list is ≡ i (mod n). An evaluation of a trained model waits until that
-//! model's training point file exists (reported as "waiting", not run).
+//! model's training point is current (reported as "waiting", not run).
 
 use super::{merge_json, EvalKind, EvalSpec, PlayerSpec, TrainSpec};
 use crate::algo::config::RunConfig;
@@ -17,7 +19,7 @@ use crate::env::{Action, Env, EpisodeMetrics};
 use crate::report::csv::CsvTable;
 use crate::report::files::atomic_write;
 use serde::{Deserialize, Serialize};
-use serde_json::json;
+use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -46,6 +48,10 @@ pub struct TrainPoint {
     pub episodes_done: usize,
     /// Run directory, relative to `--out`.
     pub run_dir: String,
+    /// The resolved config it trained with ([`train_fingerprint`]); absent in
+    /// files written before it was recorded (then `manifest.json`'s is used).
+    #[serde(default)]
+    pub config: Option<Value>,
 }
 
 /// Positions of one test episode and the coverage they give (Fig. 9–10).
@@ -82,6 +88,110 @@ pub struct EvalPoint {
     pub mean: BTreeMap<String, Option<f64>>,
     /// Positions, for `EvalKind::Trace`.
     pub trace: Option<Trace>,
+    /// The resolved config it ran with ([`eval_fingerprint`]); a file without
+    /// it counts as stale.
+    #[serde(default)]
+    pub config: Option<Value>,
+}
+
+/// A point's file against the plan.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PointState {
+    /// No file.
+    Missing,
+    /// A file made with the config the plan resolves to now.
+    Current,
+    /// A file made with another config (or one not recorded).
+    Stale,
+}
+
+/// `cfg` as JSON without `train.threads` (results do not depend on it).
+fn fingerprint(cfg: &RunConfig) -> Result<Value, String> {
+    let mut v = serde_json::to_value(cfg).map_err(|e| e.to_string())?;
+    normalise(&mut v);
+    Ok(v)
+}
+
+fn normalise(v: &mut Value) {
+    if let Some(t) = v.get_mut("train").and_then(Value::as_object_mut) {
+        t.remove("threads");
+    }
+}
+
+/// The resolved config a training point trains with, as recorded in its file.
+pub fn train_fingerprint(spec: &TrainSpec) -> Result<Value, String> {
+    fingerprint(&train_config(spec, 1)?)
+}
+
+/// The resolved config an evaluation point plays with; `model` is the training
+/// point of a trained player.
+pub fn eval_fingerprint(spec: &EvalSpec, model: Option<&TrainSpec>) -> Result<Value, String> {
+    let cfg = match (&spec.player, model) {
+        (PlayerSpec::Trained(_), Some(t)) => {
+            let mut c = train_config(t, 1)?
+                .overlay(&spec.overlay)
+                .map_err(|e| e.to_string())?;
+            c.eval.episodes = spec.episodes;
+            c
+        }
+        (PlayerSpec::Trained(k), None) => return Err(format!("no training point {k} in the plan")),
+        (PlayerSpec::Heuristic(_), _) => heuristic_config(spec).map_err(|e| e.to_string())?,
+    };
+    fingerprint(&cfg)
+}
+
+/// State of a training point's file: its recorded config (or, in older files,
+/// the run's `manifest.json` config, as written) against the plan's.
+pub fn train_state(out: &Path, spec: &TrainSpec) -> PointState {
+    let path = train_point_path(out, &spec.key);
+    if !path.is_file() {
+        return PointState::Missing;
+    }
+    let recorded = read_json::<TrainPoint>(&path).ok().and_then(|p| {
+        p.config
+            .or_else(|| manifest_config(&run_dir(out, &spec.key)))
+    });
+    match (recorded, train_fingerprint(spec)) {
+        (Some(r), Ok(want)) if r == want => PointState::Current,
+        _ => PointState::Stale,
+    }
+}
+
+/// State of an evaluation point's file; `model` as in [`eval_fingerprint`].
+/// It is also stale if its model's point file is newer (trained again since).
+pub fn eval_state(out: &Path, spec: &EvalSpec, model: Option<&TrainSpec>) -> PointState {
+    let path = eval_point_path(out, &spec.key);
+    if !path.is_file() {
+        return PointState::Missing;
+    }
+    let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    if let Some(t) = model {
+        let (e, m) = (modified(&path), modified(&train_point_path(out, &t.key)));
+        if matches!((e, m), (Some(e), Some(m)) if m > e) {
+            return PointState::Stale;
+        }
+    }
+    let recorded = read_json::<EvalPoint>(&path).ok().and_then(|p| p.config);
+    match (recorded, eval_fingerprint(spec, model)) {
+        (Some(r), Ok(want)) if r == want => PointState::Current,
+        _ => PointState::Stale,
+    }
+}
+
+/// The training point of each trained player among `evals`, by key.
+pub fn models_by_key(trains: &[TrainSpec]) -> BTreeMap<&str, &TrainSpec> {
+    trains.iter().map(|t| (t.key.as_str(), t)).collect()
+}
+
+/// The training point an evaluation plays, if it plays a trained model.
+pub fn model_of<'a>(
+    spec: &EvalSpec,
+    models: &BTreeMap<&str, &'a TrainSpec>,
+) -> Option<&'a TrainSpec> {
+    match &spec.player {
+        PlayerSpec::Trained(k) => models.get(k.as_str()).copied(),
+        PlayerSpec::Heuristic(_) => None,
+    }
 }
 
 /// Which points to run.
@@ -113,8 +223,10 @@ pub struct ExecOptions {
 pub struct ExecReport {
     /// Points run now.
     pub done: Vec<String>,
-    /// Points already done before.
+    /// Points already done before (current).
     pub skipped: usize,
+    /// Points found stale and run again.
+    pub stale: usize,
     /// Evaluations whose model is not trained yet.
     pub waiting: Vec<String>,
     /// `(key, error)`.
@@ -184,12 +296,19 @@ pub fn train_config(spec: &TrainSpec, threads: usize) -> Result<RunConfig, Strin
         .map_err(|e| e.to_string())
 }
 
-/// Trains one point in `out/runs/<key>/` (resuming a checkpoint there) and
-/// writes its point file.
-pub fn run_train(out: &Path, spec: &TrainSpec, threads: usize) -> Result<TrainPoint, String> {
+/// Trains one point in `out/runs/<key>/` (resuming a checkpoint there unless
+/// `fresh`) and writes its point file.
+pub fn run_train(
+    out: &Path,
+    spec: &TrainSpec,
+    threads: usize,
+    fresh: bool,
+) -> Result<TrainPoint, String> {
     let cfg = train_config(spec, threads)?;
     let dir = run_dir(out, &spec.key);
-    let start = if dir.join("manifest.json").is_file() && train::find_checkpoint(&dir).is_ok() {
+    // Resume only a run made with this very config (its manifest, as written).
+    let resumable = !fresh && manifest_config(&dir).is_some_and(|c| Ok(c) == fingerprint(&cfg));
+    let start = if resumable && train::find_checkpoint(&dir).is_ok() {
         Start::Resume
     } else {
         Start::Fresh { force: true }
@@ -201,9 +320,19 @@ pub fn run_train(out: &Path, spec: &TrainSpec, threads: usize) -> Result<TrainPo
         wall_s: t0.elapsed().as_secs_f64(),
         episodes_done: sum.episodes_done,
         run_dir: format!("runs/{}", spec.key),
+        config: Some(fingerprint(&cfg)?),
     };
     write_json(&train_point_path(out, &spec.key), &p)?;
     Ok(p)
+}
+
+/// The config in `dir/manifest.json` as written (not re-parsed: a field added
+/// since would take today's default), without `train.threads`.
+fn manifest_config(dir: &Path) -> Option<Value> {
+    let m: Value = read_json(&dir.join("manifest.json")).ok()?;
+    let mut c = m.get("config")?.clone();
+    normalise(&mut c);
+    Some(c)
 }
 
 /// A training point's per-episode column (from its `metrics.csv`).
@@ -223,11 +352,27 @@ enum EvalError {
 /// The config of an evaluation and what plays it (a learner or a heuristic).
 type EvalSetup = (RunConfig, Option<Box<dyn Learner>>, Option<Box<dyn Policy>>);
 
-fn eval_setup(out: &Path, spec: &EvalSpec) -> Result<EvalSetup, EvalError> {
+/// A heuristic evaluation's config: the defaults under its overlay.
+fn heuristic_config(spec: &EvalSpec) -> Result<RunConfig, crate::env::ConfigError> {
+    let mut cfg = RunConfig::resolve(Some(&spec.overlay), None)?;
+    cfg.train.seed = spec.seed;
+    cfg.eval.episodes = spec.episodes;
+    Ok(cfg)
+}
+
+fn eval_setup(
+    out: &Path,
+    spec: &EvalSpec,
+    model: Option<&TrainSpec>,
+) -> Result<EvalSetup, EvalError> {
     let fail = |e: String| EvalError::Failed(e);
     match &spec.player {
         PlayerSpec::Trained(k) => {
-            if !train_point_path(out, k).is_file() {
+            let current = match model {
+                Some(t) => train_state(out, t) == PointState::Current,
+                None => train_point_path(out, k).is_file(),
+            };
+            if !current {
                 return Err(EvalError::Waiting);
             }
             let ckpt = train::find_checkpoint(&run_dir(out, k)).map_err(|e| fail(e.to_string()))?;
@@ -244,10 +389,7 @@ fn eval_setup(out: &Path, spec: &EvalSpec) -> Result<EvalSetup, EvalError> {
         }
         PlayerSpec::Heuristic(h) => {
             let kind = Heuristic::parse(h).ok_or_else(|| fail(format!("unknown heuristic {h}")))?;
-            let mut cfg =
-                RunConfig::resolve(Some(&spec.overlay), None).map_err(|e| fail(e.to_string()))?;
-            cfg.train.seed = spec.seed;
-            cfg.eval.episodes = spec.episodes;
+            let cfg = heuristic_config(spec).map_err(|e| fail(e.to_string()))?;
             Ok((cfg, None, Some(kind.build())))
         }
     }
@@ -378,8 +520,12 @@ fn trace_episode(
     (env.metrics(), tr)
 }
 
-fn run_eval(out: &Path, spec: &EvalSpec) -> Result<EvalPoint, EvalError> {
-    let (cfg, mut learner, mut policy) = eval_setup(out, spec)?;
+fn run_eval(
+    out: &Path,
+    spec: &EvalSpec,
+    model: Option<&TrainSpec>,
+) -> Result<EvalPoint, EvalError> {
+    let (cfg, mut learner, mut policy) = eval_setup(out, spec, model)?;
     let t0 = Instant::now();
     let mut env = Env::new(cfg.env.clone()).map_err(|e| EvalError::Failed(e.to_string()))?;
     let base = eval_base_seed(cfg.train.seed, cfg.eval.seed_offset);
@@ -416,6 +562,7 @@ fn run_eval(out: &Path, spec: &EvalSpec) -> Result<EvalPoint, EvalError> {
         episodes,
         mean,
         trace,
+        config: Some(fingerprint(&cfg).map_err(EvalError::Failed)?),
     };
     write_json(&eval_point_path(out, &spec.key), &p).map_err(EvalError::Failed)?;
     Ok(p)
@@ -433,21 +580,30 @@ pub fn run_points(
     let t0 = Instant::now();
     let rep = Mutex::new(ExecReport::default());
     let (i, n) = opts.shard;
+    let models = models_by_key(trains);
     if opts.stage != Stage::Eval {
-        let todo: Vec<TrainSpec> = shard(trains, i, n)
+        let todo: Vec<(TrainSpec, bool)> = shard(trains, i, n)
             .into_iter()
-            .filter(|t| {
-                let done = train_point_path(out, &t.key).is_file();
-                if done {
+            .filter_map(|t| match train_state(out, &t) {
+                PointState::Current => {
                     rep.lock().unwrap().skipped += 1;
+                    None
                 }
-                !done
+                PointState::Stale => {
+                    log(&format!(
+                        "[stale] {}: made with another config, training again",
+                        t.key
+                    ));
+                    rep.lock().unwrap().stale += 1;
+                    Some((t, true))
+                }
+                PointState::Missing => Some((t, false)),
             })
             .collect();
         let total = todo.len();
         let count = AtomicUsize::new(0);
-        pool(&todo, opts.jobs, &|t: &TrainSpec| {
-            let r = run_train(out, t, opts.threads);
+        pool(&todo, opts.jobs, &|(t, stale): &(TrainSpec, bool)| {
+            let r = run_train(out, t, opts.threads, *stale);
             let k = count.fetch_add(1, Ordering::Relaxed) + 1;
             let mut g = rep.lock().unwrap();
             match r {
@@ -468,18 +624,22 @@ pub fn run_points(
     if opts.stage != Stage::Train {
         let todo: Vec<EvalSpec> = shard(evals, i, n)
             .into_iter()
-            .filter(|e| {
-                let done = eval_point_path(out, &e.key).is_file();
-                if done {
+            .filter(|e| match eval_state(out, e, model_of(e, &models)) {
+                PointState::Current => {
                     rep.lock().unwrap().skipped += 1;
+                    false
                 }
-                !done
+                PointState::Stale => {
+                    rep.lock().unwrap().stale += 1;
+                    true
+                }
+                PointState::Missing => true,
             })
             .collect();
         let total = todo.len();
         let count = AtomicUsize::new(0);
         pool(&todo, opts.jobs, &|e: &EvalSpec| {
-            let r = run_eval(out, e);
+            let r = run_eval(out, e, model_of(e, &models));
             let k = count.fetch_add(1, Ordering::Relaxed) + 1;
             let mut g = rep.lock().unwrap();
             match r {
