@@ -1,50 +1,68 @@
 //! Draws the tuning curves of docs/TUNING.md with `report::svg`.
 //! `cargo run --release --example tuning_plots` reads
-//! `results/tuning/plots.json` — `[{"name", "title", "series": [{"label", "runs": [dir, …]}]}]`
-//! — and writes `results/tuning/<name>.svg`: per series the mean over its runs of the
-//! 20-episode trailing mean of `processed_pct` (band: ± one std across runs).
+//! `results/tuning/plots.json` — `[{"name", "title", "series": [{"label", "runs": [dir, …]}],
+//! "metrics"?: [column, …]}]` — and writes `results/tuning/<name>.svg` (and
+//! `<name>_<column>.svg` for every further metric): per series the mean over its runs of
+//! the 20-episode trailing mean of the column (default `processed_pct`; band: ± one std
+//! across runs).
 
 use std::path::Path;
 use uavmec::report::csv::CsvTable;
 use uavmec::report::stats::{mean_std_across, moving_average};
 use uavmec::report::svg::{line_chart, Chart, Series};
 
+/// Axis label of a `metrics.csv` column.
+fn axis(column: &str) -> String {
+    match column {
+        "processed_pct" => "processed tasks, % (20-episode mean)".into(),
+        "collisions" => "collisions per episode (20-episode mean)".into(),
+        c => format!("{c} (20-episode mean)"),
+    }
+}
+
 fn main() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/tuning");
     let spec: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(root.join("plots.json")).unwrap()).unwrap();
     for fig in spec.as_array().unwrap() {
-        let mut chart = Chart::new(
-            fig["title"].as_str().unwrap(),
-            "episode",
-            "processed tasks, % (20-episode mean)",
-        );
-        for s in fig["series"].as_array().unwrap() {
-            let mut curves = Vec::new();
-            for r in s["runs"].as_array().unwrap() {
-                let p = root
-                    .join("runs")
-                    .join(r.as_str().unwrap())
-                    .join("metrics.csv");
-                let Ok(t) = CsvTable::read(&p) else {
-                    eprintln!("skip {}", p.display());
+        let name = fig["name"].as_str().unwrap();
+        let metrics: Vec<&str> = fig["metrics"]
+            .as_array()
+            .map(|m| m.iter().map(|c| c.as_str().unwrap()).collect())
+            .unwrap_or_else(|| vec!["processed_pct"]);
+        for (k, column) in metrics.iter().enumerate() {
+            let mut chart = Chart::new(fig["title"].as_str().unwrap(), "episode", axis(column));
+            for s in fig["series"].as_array().unwrap() {
+                let mut curves = Vec::new();
+                for r in s["runs"].as_array().unwrap() {
+                    let p = root
+                        .join("runs")
+                        .join(r.as_str().unwrap())
+                        .join("metrics.csv");
+                    let Ok(t) = CsvTable::read(&p) else {
+                        eprintln!("skip {}", p.display());
+                        continue;
+                    };
+                    curves.push(moving_average(&t.column_f64(column).unwrap(), 20));
+                }
+                if curves.is_empty() {
                     continue;
-                };
-                curves.push(moving_average(&t.column_f64("processed_pct").unwrap(), 20));
+                }
+                let (mean, std) = mean_std_across(&curves);
+                let x = (0..mean.len()).map(|i| i as f64).collect();
+                let label = format!("{} (n={})", s["label"].as_str().unwrap(), curves.len());
+                let mut series = Series::new(label, x, mean);
+                if curves.len() > 1 {
+                    series = series.with_spread(&std);
+                }
+                chart = chart.with_series(series);
             }
-            if curves.is_empty() {
-                continue;
-            }
-            let (mean, std) = mean_std_across(&curves);
-            let x = (0..mean.len()).map(|i| i as f64).collect();
-            let label = format!("{} (n={})", s["label"].as_str().unwrap(), curves.len());
-            let mut series = Series::new(label, x, mean);
-            if curves.len() > 1 {
-                series = series.with_spread(&std);
-            }
-            chart = chart.with_series(series);
+            let file = if k == 0 {
+                format!("{name}.svg")
+            } else {
+                format!("{name}_{column}.svg")
+            };
+            line_chart(&root.join(file), &chart).unwrap();
         }
-        let out = root.join(format!("{}.svg", fig["name"].as_str().unwrap()));
-        line_chart(&out, &chart).unwrap();
     }
 }
