@@ -130,6 +130,7 @@ fn quick_figures_write_documented_files_and_shards_merge_to_the_same_table() {
         "MAPPO",
         "hover",
         "greedy",
+        "voronoi-greedy",
         "oracle",
     ] {
         let v = mean_of(&t7, s, "processed_pct");
@@ -176,10 +177,10 @@ fn quick_figures_write_documented_files_and_shards_merge_to_the_same_table() {
     assert!(f.iter().all(|v| (0.0..=1.0).contains(v)) && f.iter().any(|&v| v > 0.0));
     svg(&d10.join("coverage.svg"));
 
-    // Fig. 11: 10 radii for GAT-EPS-PPO and the three heuristics.
+    // Fig. 11: 10 radii for GAT-EPS-PPO and the four heuristics.
     let d11 = out.join("fig11");
     let t11 = check_table(&d11);
-    assert_eq!(t11.rows.len(), 4 * 10);
+    assert_eq!(t11.rows.len(), 5 * 10);
     let greedy = mean_of(&t11, "greedy", "processed_pct");
     assert!(
         greedy[9] > greedy[0],

@@ -35,8 +35,9 @@ pub const HEADLINE: [AlgoName; 4] = [
     AlgoName::Mappo,
 ];
 
-/// The heuristic references (SPEC §4).
-pub const REFERENCES: [&str; 3] = ["hover", "greedy", "oracle"];
+/// The heuristic references (SPEC §4, and `voronoi-greedy`: greedy with the
+/// default navigation target, docs/ENVIRONMENT.md).
+pub const REFERENCES: [&str; 4] = ["hover", "greedy", "voronoi-greedy", "oracle"];
 
 /// The legend name of a learner.
 pub fn label(a: AlgoName) -> &'static str {
