@@ -17,7 +17,7 @@ pub struct Args {
     /// A run directory (or its checkpoint/); its own config is used unless --config overrides fields.
     #[arg(long, value_name = "DIR", conflicts_with = "policy")]
     pub checkpoint: Option<PathBuf>,
-    /// Evaluate a heuristic instead: random | hover | greedy | oracle.
+    /// Evaluate a heuristic instead: random | hover | greedy | voronoi-greedy | oracle.
     #[arg(long)]
     pub policy: Option<String>,
     /// Config file laid over the run's config (e.g. another num_uavs or r_cov_m).
@@ -102,7 +102,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
     } else if let Some(name) = &args.policy {
         let kind = Heuristic::parse(name).ok_or_else(|| {
             CliError::usage(format!(
-                "--policy must be one of random, hover, greedy, oracle; got `{name}`"
+                "--policy must be one of random, hover, greedy, voronoi-greedy, oracle; got `{name}`"
             ))
         })?;
         let mut cfg =

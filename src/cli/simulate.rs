@@ -11,7 +11,7 @@ use uavmec::env::{Env, EpisodeMetrics};
 /// Arguments of `uavmec simulate`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Policy: random | hover | greedy | oracle.
+    /// Policy: random | hover | greedy | voronoi-greedy | oracle.
     #[arg(long, default_value = "greedy")]
     pub policy: String,
     /// Config file (JSON, `{"env": {...}}`).
@@ -35,7 +35,7 @@ pub struct Args {
 pub fn run(args: Args) -> Result<(), CliError> {
     let kind = Heuristic::parse(&args.policy).ok_or_else(|| {
         CliError::usage(format!(
-            "--policy must be one of random, hover, greedy, oracle; got `{}`",
+            "--policy must be one of random, hover, greedy, voronoi-greedy, oracle; got `{}`",
             args.policy
         ))
     })?;

@@ -5,7 +5,7 @@
 //! - [`physics`]: the equations (3)–(15) as functions;
 //! - [`sim`]: [`Env`], the parallel multi-agent API (`reset(seed)`, `step(&[Action])`);
 //! - [`types`]: actions, observations, graph, infos, metrics;
-//! - [`heuristics`]: random, hover, greedy (local), oracle (global);
+//! - [`heuristics`]: random, hover, greedy and voronoi-greedy (local), oracle (global);
 //! - [`runner`]: episode loop, JSON-lines trace;
 //! - [`bench`]: UAV-slots per second;
 //! - [`cartpole`]: CartPole-v1, the sanity bed for PPO.
