@@ -805,7 +805,7 @@ impl Learner for EpsPpo {
         let warm = explore && self.warming();
         let anchor = explore && !warm && self.cfg.anchor_coef > 0.0;
         if warm || anchor {
-            GreedyPolicy { voronoi: false }.act(env, &mut self.teacher);
+            GreedyPolicy::new(false).act(env, &mut self.teacher);
         }
         for m in 0..m_all {
             self.stored[m] = false;

@@ -150,13 +150,18 @@ fn parse_shard(s: &str) -> Result<(usize, usize), CliError> {
     Ok((i, n))
 }
 
+/// Σ seconds; `+ 0.0` turns the empty sum's −0.0 (Rust's float `Sum`) into 0.
+fn total_s(v: impl Iterator<Item = f64>) -> f64 {
+    v.sum::<f64>() + 0.0
+}
+
 /// The plan with its cost model; points already finished in `out` are counted apart.
 fn print_plan(figs: &[Figure], jobs: usize, out: &Path) {
     println!("| figure | train points | eval points | est. one-core s (own points) |");
     println!("|---|---|---|---|");
     for f in figs {
-        let t: f64 = f.trains.iter().map(estimate_train_s).sum();
-        let e: f64 = f.evals.iter().map(estimate_eval_s).sum();
+        let t = total_s(f.trains.iter().map(estimate_train_s));
+        let e = total_s(f.evals.iter().map(estimate_eval_s));
         println!(
             "| {} | {} | {} | {:.0} |",
             f.id,
@@ -166,8 +171,8 @@ fn print_plan(figs: &[Figure], jobs: usize, out: &Path) {
         );
     }
     let (ts, es) = plan::points_of(figs);
-    let t: f64 = ts.iter().map(estimate_train_s).sum();
-    let e: f64 = es.iter().map(estimate_eval_s).sum();
+    let t = total_s(ts.iter().map(estimate_train_s));
+    let e = total_s(es.iter().map(estimate_eval_s));
     println!(
         "unique: {} train points ({:.0} s), {} eval points ({:.0} s); at --jobs {jobs}: ≈{:.1} h wall",
         ts.len(),
@@ -198,8 +203,8 @@ fn print_plan(figs: &[Figure], jobs: usize, out: &Path) {
         .filter(|(_, &s)| !current(s))
         .map(|(p, _)| p)
         .collect();
-    let t: f64 = ts.iter().map(|p| estimate_train_s(p)).sum();
-    let e: f64 = es.iter().map(|p| estimate_eval_s(p)).sum();
+    let t = total_s(ts.iter().map(|p| estimate_train_s(p)));
+    let e = total_s(es.iter().map(|p| estimate_eval_s(p)));
     println!(
         "not yet in {} (missing, or stale: {n_stale} made with another config): {} train points ({:.0} s), {} eval points ({:.0} s); at --jobs {jobs}: ≈{:.1} h wall",
         out.display(),

@@ -58,8 +58,8 @@ impl Heuristic {
         match self {
             Heuristic::Random => Box::new(RandomPolicy::new(0)),
             Heuristic::Hover => Box::new(HoverPolicy),
-            Heuristic::Greedy => Box::new(GreedyPolicy { voronoi: false }),
-            Heuristic::VoronoiGreedy => Box::new(GreedyPolicy { voronoi: true }),
+            Heuristic::Greedy => Box::new(GreedyPolicy::new(false)),
+            Heuristic::VoronoiGreedy => Box::new(GreedyPolicy::new(true)),
             Heuristic::Oracle => Box::new(OraclePolicy::default()),
         }
     }
@@ -137,7 +137,19 @@ impl Policy for HoverPolicy {
 /// points at, when that lies in the window).
 pub struct GreedyPolicy {
     /// Aim at the UAV's Voronoi share of the unvisited cells.
-    pub voronoi: bool,
+    voronoi: bool,
+    /// Scratch: one UAV's neighbour offsets (m), reused across UAVs and slots.
+    nbs: Vec<(f64, f64)>,
+}
+
+impl GreedyPolicy {
+    /// SPEC's greedy (`voronoi = false`) or `voronoi-greedy`.
+    pub fn new(voronoi: bool) -> Self {
+        GreedyPolicy {
+            voronoi,
+            nbs: Vec::new(),
+        }
+    }
 }
 
 impl Policy for GreedyPolicy {
@@ -167,50 +179,25 @@ impl Policy for GreedyPolicy {
                 }
             }
             if target.is_none() {
-                let nbs = if self.voronoi && cfg.obs.neighbour_offset {
-                    neighbour_offsets(f.as_slice().expect("contiguous"), cfg)
-                } else {
-                    NeighbourOffsets::default()
-                };
+                // Neighbour blocks: dx/R_com, dy/R_com, d, battery, present (feats layout).
+                self.nbs.clear();
+                if self.voronoi && cfg.obs.neighbour_offset {
+                    for s in 0..cfg.obs.num_neighbours {
+                        let o = 5 + per_nb * s;
+                        if f[o + 4] == 0.0 {
+                            break;
+                        }
+                        let r = cfg.r_com_m;
+                        self.nbs.push((f[o] as f64 * r, f[o + 1] as f64 * r));
+                    }
+                }
                 let (x, y) = (f[0] as f64 * l, f[1] as f64 * l);
-                target = nearest_unvisited(env, m, x, y, cell, nbs.as_slice());
+                target = nearest_unvisited(env, m, x, y, cell, &self.nbs);
             }
             let mv = target.map_or([0.0, 0.0], |(dx, dy)| move_toward(dx, dy, step));
             *a = Action { mv, serve };
         }
     }
-}
-
-/// Up to K neighbour offsets (m), read from a feats row (needs `obs.neighbour_offset`).
-#[derive(Default)]
-struct NeighbourOffsets {
-    buf: [(f64, f64); MAX_NEIGHBOUR_OFFSETS],
-    len: usize,
-}
-
-/// Neighbour slots greedy reads for its Voronoi target (K beyond this are ignored).
-const MAX_NEIGHBOUR_OFFSETS: usize = 16;
-
-impl NeighbourOffsets {
-    fn as_slice(&self) -> &[(f64, f64)] {
-        &self.buf[..self.len]
-    }
-}
-
-/// The present neighbour slots' (dx, dy) of a feats row, in metres.
-fn neighbour_offsets(f: &[f32], cfg: &super::EnvConfig) -> NeighbourOffsets {
-    let mut out = NeighbourOffsets::default();
-    let k = cfg.obs.num_neighbours.min(MAX_NEIGHBOUR_OFFSETS);
-    for s in 0..k {
-        let blk = &f[5 + 5 * s..10 + 5 * s];
-        if blk[4] == 0.0 {
-            break;
-        }
-        let r = cfg.r_com_m;
-        out.buf[out.len] = (blk[0] as f64 * r, blk[1] as f64 * r);
-        out.len += 1;
-    }
-    out
 }
 
 /// Offset (m) to the centre of the nearest cell that UAV m's observed map

@@ -2,9 +2,10 @@
 //!
 //! A point whose file exists and records the config the plan resolves to now is
 //! skipped, so an interrupted `reproduce` picks up where it stopped (a training
-//! point with a checkpoint but no file resumes from the checkpoint). A point
-//! made with another config (a default changed since) is *stale*: it is run
-//! again from scratch. `--shard i/n` runs the points whose index in the sorted
+//! point with a checkpoint but no file resumes from the checkpoint, if the run
+//! was made with the planned config). A point made with another config (a
+//! default changed since) is *stale*: it is run again (a training run from
+//! scratch unless its run directory already matches the plan). `--shard i/n` runs the points whose index in the sorted
 //! point list is ≡ i (mod n). An evaluation of a trained model waits until that
 //! model's training point is current (reported as "waiting", not run).
 
@@ -296,18 +297,13 @@ pub fn train_config(spec: &TrainSpec, threads: usize) -> Result<RunConfig, Strin
         .map_err(|e| e.to_string())
 }
 
-/// Trains one point in `out/runs/<key>/` (resuming a checkpoint there unless
-/// `fresh`) and writes its point file.
-pub fn run_train(
-    out: &Path,
-    spec: &TrainSpec,
-    threads: usize,
-    fresh: bool,
-) -> Result<TrainPoint, String> {
+/// Trains one point in `out/runs/<key>/` and writes its point file. A run there
+/// made with this very config (its manifest, as written) resumes from its
+/// checkpoint; any other is trained again from scratch.
+pub fn run_train(out: &Path, spec: &TrainSpec, threads: usize) -> Result<TrainPoint, String> {
     let cfg = train_config(spec, threads)?;
     let dir = run_dir(out, &spec.key);
-    // Resume only a run made with this very config (its manifest, as written).
-    let resumable = !fresh && manifest_config(&dir).is_some_and(|c| Ok(c) == fingerprint(&cfg));
+    let resumable = manifest_config(&dir).is_some_and(|c| Ok(c) == fingerprint(&cfg));
     let start = if resumable && train::find_checkpoint(&dir).is_ok() {
         Start::Resume
     } else {
@@ -568,6 +564,31 @@ fn run_eval(
     Ok(p)
 }
 
+/// The points of `items` to run (missing or stale), counting the current ones
+/// as skipped and the stale ones (each also passed to `on_stale`) in `rep`.
+fn to_run<T>(
+    items: Vec<T>,
+    rep: &Mutex<ExecReport>,
+    state: impl Fn(&T) -> PointState,
+    on_stale: impl Fn(&T),
+) -> Vec<T> {
+    items
+        .into_iter()
+        .filter(|p| match state(p) {
+            PointState::Current => {
+                rep.lock().unwrap().skipped += 1;
+                false
+            }
+            PointState::Stale => {
+                on_stale(p);
+                rep.lock().unwrap().stale += 1;
+                true
+            }
+            PointState::Missing => true,
+        })
+        .collect()
+}
+
 /// Runs the selected points of `trains` and `evals` (already deduplicated and
 /// sorted, e.g. by [`super::plan::points_of`]). `log` gets one line per point.
 pub fn run_points(
@@ -582,28 +603,16 @@ pub fn run_points(
     let (i, n) = opts.shard;
     let models = models_by_key(trains);
     if opts.stage != Stage::Eval {
-        let todo: Vec<(TrainSpec, bool)> = shard(trains, i, n)
-            .into_iter()
-            .filter_map(|t| match train_state(out, &t) {
-                PointState::Current => {
-                    rep.lock().unwrap().skipped += 1;
-                    None
-                }
-                PointState::Stale => {
-                    log(&format!(
-                        "[stale] {}: made with another config, training again",
-                        t.key
-                    ));
-                    rep.lock().unwrap().stale += 1;
-                    Some((t, true))
-                }
-                PointState::Missing => Some((t, false)),
-            })
-            .collect();
+        let todo = to_run(
+            shard(trains, i, n),
+            &rep,
+            |t| train_state(out, t),
+            |t| log(&format!("[stale] {}: made with another config", t.key)),
+        );
         let total = todo.len();
         let count = AtomicUsize::new(0);
-        pool(&todo, opts.jobs, &|(t, stale): &(TrainSpec, bool)| {
-            let r = run_train(out, t, opts.threads, *stale);
+        pool(&todo, opts.jobs, &|t: &TrainSpec| {
+            let r = run_train(out, t, opts.threads);
             let k = count.fetch_add(1, Ordering::Relaxed) + 1;
             let mut g = rep.lock().unwrap();
             match r {
@@ -622,20 +631,8 @@ pub fn run_points(
         });
     }
     if opts.stage != Stage::Train {
-        let todo: Vec<EvalSpec> = shard(evals, i, n)
-            .into_iter()
-            .filter(|e| match eval_state(out, e, model_of(e, &models)) {
-                PointState::Current => {
-                    rep.lock().unwrap().skipped += 1;
-                    false
-                }
-                PointState::Stale => {
-                    rep.lock().unwrap().stale += 1;
-                    true
-                }
-                PointState::Missing => true,
-            })
-            .collect();
+        let state = |e: &EvalSpec| eval_state(out, e, model_of(e, &models));
+        let todo = to_run(shard(evals, i, n), &rep, state, |_| {});
         let total = todo.len();
         let count = AtomicUsize::new(0);
         pool(&todo, opts.jobs, &|e: &EvalSpec| {
