@@ -128,3 +128,71 @@ fn episode_return_is_the_budget_identity() {
     );
     assert!(mm.return_sum > 0.0 && mm.return_discounted < mm.return_sum);
 }
+
+/// `unreached_tasks` by hand: static users and hovering UAVs that never serve,
+/// so a user's tasks count iff no UAV's start position covers it.
+#[test]
+fn unreached_tasks_counts_users_no_uav_ever_covered() {
+    let mut c = EnvConfig {
+        num_uavs: 4,
+        num_users: 30,
+        num_slots: 5,
+        ..EnvConfig::default()
+    };
+    c.mobility.model = MobilityModel::Static;
+    let r = c.r_cov_m;
+    let mut env = Env::new(c).unwrap();
+    env.reset(3);
+    let hover = [Action {
+        mv: [0.0, 0.0],
+        serve: 0,
+    }; 4];
+    while !env.step(&hover).done() {}
+    let (ux, uy, ax, ay) = (env.user_x(), env.user_y(), env.uav_x(), env.uav_y());
+    let mut want = 0;
+    let mut covered_users = 0;
+    for u in 0..ux.len() {
+        let covered =
+            (0..ax.len()).any(|m| (ux[u] - ax[m]).powi(2) + (uy[u] - ay[m]).powi(2) <= r * r);
+        if covered {
+            covered_users += 1;
+        } else {
+            want += env.tasks_per_user()[u] as usize;
+        }
+    }
+    assert!(
+        covered_users > 0 && want > 0,
+        "the seed must give both kinds"
+    );
+    let m = env.metrics();
+    assert_eq!(m.processed, 0);
+    assert_eq!(m.unreached_tasks, want);
+}
+
+/// A heuristic that flies and serves: unreached tasks are a part of the tasks left.
+#[test]
+fn unreached_tasks_are_among_the_tasks_left() {
+    use uavmec::env::heuristics::{GreedyPolicy, Policy};
+    let mut env = Env::new(EnvConfig::default()).unwrap();
+    let mut p = GreedyPolicy::new(false);
+    let mut acts = vec![Action::default(); env.num_uavs()];
+    env.reset(11);
+    loop {
+        p.act(&env, &mut acts);
+        if env.step(&acts).done() {
+            break;
+        }
+    }
+    let m = env.metrics();
+    assert!(m.unreached_tasks <= m.tasks_total - m.processed);
+    let left_with_unserved: usize = (0..env.num_users())
+        .filter(|&u| env.remaining()[u] == env.tasks_per_user()[u])
+        .map(|u| env.tasks_per_user()[u] as usize)
+        .sum();
+    // A never-covered user was never served, so it keeps all its tasks.
+    assert!(m.unreached_tasks <= left_with_unserved);
+    assert!(
+        m.unreached_tasks > 0,
+        "greedy misses some users in 80 slots"
+    );
+}

@@ -206,3 +206,84 @@ fn non_finite_parameters_stop_training_and_keep_the_last_good_checkpoint() {
     );
     let _ = fs::remove_dir_all(d);
 }
+
+/// Drops `field` (dotted path) from a JSON file's `config` object.
+fn drop_config_field(path: &Path, field: &str) {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(path).unwrap()).unwrap();
+    let mut o = v.get_mut("config").unwrap();
+    let parts: Vec<&str> = field.split('.').collect();
+    for p in &parts[..parts.len() - 1] {
+        o = o.get_mut(*p).unwrap();
+    }
+    assert!(o
+        .as_object_mut()
+        .unwrap()
+        .remove(parts[parts.len() - 1])
+        .is_some());
+    fs::write(path, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+}
+
+#[test]
+fn runs_older_than_a_config_field_are_not_resumed_and_old_metrics_gain_new_columns() {
+    // A run made before `env.obs.unvisited_target` existed: resuming would
+    // continue it under today's default for that field, so it is refused.
+    let d = tmp("older-field");
+    let cfg = tiny(AlgoName::GatEpsPpo, 2, 1);
+    train(&cfg, &d, Start::Fresh { force: false }, &mut quiet()).unwrap();
+    drop_config_field(&d.join("manifest.json"), "env.obs.unvisited_target");
+    let e = train(
+        &tiny(AlgoName::GatEpsPpo, 4, 1),
+        &d,
+        Start::Resume,
+        &mut quiet(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("predates") && e.contains("env.obs.unvisited_target = \"voronoi\""),
+        "{e}"
+    );
+    let _ = fs::remove_dir_all(&d);
+
+    // A metrics.csv written before the `unreached_tasks` column: resume adds
+    // the column (NaN for the old rows) and the new rows carry values.
+    let d = tmp("older-column");
+    train(&cfg, &d, Start::Fresh { force: false }, &mut quiet()).unwrap();
+    let strip = |p: &Path| {
+        let t = uavmec::report::csv::CsvTable::read(p).unwrap();
+        let keep: Vec<&str> = t
+            .header
+            .iter()
+            .map(|s| s.as_str())
+            .filter(|&h| h != "unreached_tasks")
+            .collect();
+        let mut out = keep.join(",") + "\n";
+        for row in &t.rows {
+            let f: Vec<&str> = t
+                .header
+                .iter()
+                .zip(row)
+                .filter(|(h, _)| *h != "unreached_tasks")
+                .map(|(_, v)| v.as_str())
+                .collect();
+            out += &(f.join(",") + "\n");
+        }
+        fs::write(p, out).unwrap();
+    };
+    strip(&d.join("metrics.csv"));
+    strip(&d.join("checkpoint/metrics.csv"));
+    train(
+        &tiny(AlgoName::GatEpsPpo, 4, 1),
+        &d,
+        Start::Resume,
+        &mut quiet(),
+    )
+    .unwrap();
+    let t = uavmec::report::csv::CsvTable::read(&d.join("metrics.csv")).unwrap();
+    let col = t.column_f64("unreached_tasks").unwrap();
+    assert_eq!(col.len(), 4);
+    assert!(col[..2].iter().all(|v| v.is_nan()), "{col:?}");
+    assert!(col[2..].iter().all(|v| v.is_finite()), "{col:?}");
+    let _ = fs::remove_dir_all(d);
+}

@@ -572,6 +572,34 @@ pub fn diff(a: &RunConfig, b: &RunConfig) -> Vec<String> {
     out
 }
 
+/// Fields of `cfg` that a recorded config (a manifest's or checkpoint's JSON, as
+/// written) does not hold, as `path = value`: fields added after the run was
+/// made. Parsing the record gives them today's defaults, which need not be what
+/// the run used. A missing object is named once.
+pub fn fields_newer_than(recorded: &Value, cfg: &RunConfig) -> Vec<String> {
+    let mut out = Vec::new();
+    missing_values(recorded, &cfg.to_value(), &mut String::new(), &mut out);
+    out
+}
+
+fn missing_values(rec: &Value, full: &Value, path: &mut String, out: &mut Vec<String>) {
+    let (Value::Object(r), Value::Object(f)) = (rec, full) else {
+        return;
+    };
+    for (k, v) in f {
+        let len = path.len();
+        if !path.is_empty() {
+            path.push('.');
+        }
+        path.push_str(k);
+        match r.get(k) {
+            None => out.push(format!("{path} = {v}")),
+            Some(rv) => missing_values(rv, v, path, out),
+        }
+        path.truncate(len);
+    }
+}
+
 fn diff_values(a: &Value, b: &Value, path: &mut String, out: &mut Vec<String>) {
     match (a, b) {
         (Value::Object(x), Value::Object(y)) if !x.is_empty() || !y.is_empty() => {

@@ -11,7 +11,7 @@
 //! same `metrics.csv` bytes except the `wall_s` column, whatever the thread
 //! count; a resumed run ⇒ the same file as an uninterrupted one.
 
-use super::config::{diff, AlgoName, EpsConfig, RunConfig};
+use super::config::{diff, fields_newer_than, AlgoName, EpsConfig, RunConfig};
 use super::eps_ppo::EpsPpo;
 use super::evaluate::{play_episode, EpisodeTimes, Player};
 use super::learner::{Learner, TrainError, UpdateStats};
@@ -53,6 +53,8 @@ crate::csv_record! {
         pub collisions: usize,
         /// Refused border moves, summed over slots and UAVs.
         pub border_violations: usize,
+        /// Tasks left with users no UAV ever covered (lost to search).
+        pub unreached_tasks: usize,
         /// Σ E_total, J (Fig. 15).
         pub energy_j: f64,
         /// energy_j / processed, NaN if none (Fig. 14).
@@ -82,6 +84,7 @@ impl MetricsRow {
             processed_pct: m.processed_pct,
             collisions: m.collisions,
             border_violations: m.border_violations,
+            unreached_tasks: m.unreached_tasks,
             energy_j: m.energy_j,
             energy_per_task_j: m.energy_per_task_j.unwrap_or(f64::NAN),
             energy_hover_j: m.energy_split.hover,
@@ -334,6 +337,15 @@ pub fn train(
         }
         Start::Resume => {
             let run = run_config(dir)?;
+            let recorded = Manifest::read(dir).map_err(|e| io("manifest.json", e))?;
+            let newer = fields_newer_than(&recorded.config, &run);
+            if !newer.is_empty() {
+                return Err(RunError::Config(format!(
+                    "--resume: the run predates these config fields, so resuming would continue \
+                     its model under today's defaults for them; start a new run instead:\n  {}",
+                    newer.join("\n  ")
+                )));
+            }
             check_resume_config(&run, cfg)?;
             let ckpt = find_checkpoint(dir)?;
             let (st, ck_cfg) = read_checkpoint_state(&ckpt)?;
@@ -353,7 +365,17 @@ pub fn train(
                     st.episodes_done
                 ))));
             }
-            atomic_write(&metrics_path, &rows).map_err(|e| io(metrics_path.display(), e))?;
+            // A file written before a column was added gets it, as NaN.
+            let text = table
+                .to_csv_with(MetricsRow::FIELDS, "NaN")
+                .ok_or_else(|| {
+                    RunError::Train(TrainError::Checkpoint(format!(
+                        "checkpoint's metrics.csv has columns this version does not write: {}",
+                        table.header.join(",")
+                    )))
+                })?;
+            atomic_write(&metrics_path, text.as_bytes())
+                .map_err(|e| io(metrics_path.display(), e))?;
             if run.train.episodes != cfg.train.episodes || run.train.threads != cfg.train.threads {
                 let mut m = Manifest::read(dir).map_err(|e| io("manifest.json", e))?;
                 m.config = cfg.to_value();

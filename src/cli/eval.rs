@@ -2,7 +2,7 @@
 
 use super::CliError;
 use std::path::PathBuf;
-use uavmec::algo::config::{diff, read_file, RunConfig};
+use uavmec::algo::config::{diff, fields_newer_than, read_file, RunConfig};
 use uavmec::algo::evaluate::{eval_base_seed, evaluate, EvalResult, Player};
 use uavmec::algo::learner::UpdateStats;
 use uavmec::algo::train::{self, MetricsRow, RunError};
@@ -69,7 +69,13 @@ pub fn run(args: Args) -> Result<(), CliError> {
     };
     let (cfg, label, result) = if let Some(path) = &args.checkpoint {
         let ckpt = train::find_checkpoint(path).map_err(run_err)?;
-        let (_, run_cfg) = train::read_checkpoint_state(&ckpt).map_err(run_err)?;
+        let (st, run_cfg) = train::read_checkpoint_state(&ckpt).map_err(run_err)?;
+        for f in fields_newer_than(&st.config, &run_cfg) {
+            eprintln!(
+                "warning: the run predates `{f}` (today's default, used here); \
+                 if it was trained without it, set the old value with --config"
+            );
+        }
         let mut cfg = match &file {
             Some(f) => run_cfg
                 .overlay(f)
@@ -166,7 +172,7 @@ fn print_mean(label: &str, r: &EvalResult) {
         .map_or("-".into(), |e| format!("{e:.2}"));
     println!(
         "{label}: {} episodes: processed {:.2}% (sd {:.2}), return {:.3} (disc {:.3}), collisions {:.2}, \
-         border {:.2}, energy {:.1} J ({ept} J/task)",
+         border {:.2}, unreached {:.2} tasks, energy {:.1} J ({ept} J/task)",
         m.episodes,
         m.processed_pct,
         m.processed_pct_std,
@@ -174,6 +180,7 @@ fn print_mean(label: &str, r: &EvalResult) {
         m.return_discounted,
         m.collisions,
         m.border_violations,
+        m.unreached_tasks,
         m.energy_j
     );
 }

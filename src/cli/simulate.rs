@@ -87,7 +87,7 @@ fn print_episode(k: usize, seed: u64, m: &EpisodeMetrics, json: bool) {
     let s = &m.energy_split;
     println!(
         "episode {k:3} seed {seed}: return {:.3} (disc {:.3}, per UAV {:.3}) processed {:.1}% ({}/{}) \
-         collisions {} border {} energy {:.1} J ({ept} J/task; hover {:.1} fly {:.1} rx {:.3e} proc {:.3e}) slots {}",
+         collisions {} border {} unreached {} energy {:.1} J ({ept} J/task; hover {:.1} fly {:.1} rx {:.3e} proc {:.3e}) slots {}",
         m.return_sum,
         m.return_discounted,
         m.return_per_uav,
@@ -96,6 +96,7 @@ fn print_episode(k: usize, seed: u64, m: &EpisodeMetrics, json: bool) {
         m.tasks_total,
         m.collisions,
         m.border_violations,
+        m.unreached_tasks,
         m.energy_j,
         s.hover,
         s.fly,
@@ -117,7 +118,7 @@ fn print_mean(policy: &str, m: &MeanMetrics, json: bool) {
     let s = &m.energy_split;
     println!(
         "mean of {} ({policy}): return {:.3} (disc {:.3}, per UAV {:.3}) processed {:.2}% (sd {:.2}) \
-         collisions {:.2} border {:.2} energy {:.1} J ({ept} J/task; hover {:.1} fly {:.1} rx {:.3e} proc {:.3e}) slots {:.1}",
+         collisions {:.2} border {:.2} unreached {:.2} energy {:.1} J ({ept} J/task; hover {:.1} fly {:.1} rx {:.3e} proc {:.3e}) slots {:.1}",
         m.episodes,
         m.return_sum,
         m.return_discounted,
@@ -126,6 +127,7 @@ fn print_mean(policy: &str, m: &MeanMetrics, json: bool) {
         m.processed_pct_std,
         m.collisions,
         m.border_violations,
+        m.unreached_tasks,
         m.energy_j,
         s.hover,
         s.fly,

@@ -293,6 +293,7 @@ pub struct MeanMetrics {
     pub processed_pct_std: f64,
     pub collisions: f64,
     pub border_violations: f64,
+    pub unreached_tasks: f64,
     pub energy_j: f64,
     /// Σ energy / Σ processed over all episodes (None if nothing was processed).
     pub energy_per_task_j: Option<f64>,
@@ -322,6 +323,7 @@ pub fn mean_metrics(ms: &[EpisodeMetrics]) -> MeanMetrics {
         processed_pct_std: var.sqrt(),
         collisions: mean(&|m| m.collisions as f64),
         border_violations: mean(&|m| m.border_violations as f64),
+        unreached_tasks: mean(&|m| m.unreached_tasks as f64),
         energy_j: mean(&|m| m.energy_j),
         energy_per_task_j: (processed > 0).then(|| energy / processed as f64),
         energy_split: EnergySplit {

@@ -62,6 +62,9 @@ pub struct Env {
     task_cpb: Vec<f64>,
     tasks_total: usize,
     tasks_left: usize,
+    /// `[N]` whether the user has lain within R_cov of an active UAV at some
+    /// slot of the episode while it still had tasks (for `unreached_tasks`).
+    reached: Vec<bool>,
     visited: Vec<u64>,
     visited_prev: Vec<u64>,
     /// `[M]` cells each UAV's own coverage newly marked at the last map update.
@@ -164,6 +167,7 @@ impl Env {
             slot_info: SlotInfo::default(),
             terminations: vec![false; m],
             truncations: vec![false; m],
+            reached: vec![false; n],
             claim: vec![NONE; n],
             claim_rate: vec![0.0; n],
             touched: Vec::with_capacity(m),
@@ -263,6 +267,7 @@ impl Env {
         self.acc_processed = 0;
         self.acc_collisions = 0;
         self.acc_border = 0;
+        self.reached.fill(false);
         self.acc_energy
             .iter_mut()
             .for_each(|e| *e = EnergySplit::default());
@@ -643,11 +648,12 @@ impl Env {
             // The U_max nearest covered users that still have tasks (horizontal distance).
             self.best.clear();
             if self.active[m] {
-                let best = &mut self.best;
+                let (best, reached) = (&mut self.best, &mut self.reached);
                 let umax = self.umax;
                 self.user_grid.for_each_near(x, y, rcov, |u| {
                     let (dx, dy) = (ux[u] - x, uy[u] - y);
                     if ph::covered(dx, dy, rcov) {
+                        reached[u] = true;
                         insert_top(best, umax, (dx * dx + dy * dy, u));
                     }
                 });
@@ -956,6 +962,10 @@ impl Env {
             processed_pct: 100.0 * self.acc_processed as f64 / self.tasks_total.max(1) as f64,
             collisions: self.acc_collisions,
             border_violations: self.acc_border,
+            unreached_tasks: (0..self.n)
+                .filter(|&u| !self.reached[u])
+                .map(|u| self.remaining[u] as usize)
+                .sum(),
             energy_j: energy,
             energy_per_task_j: (self.acc_processed > 0).then(|| energy / self.acc_processed as f64),
             energy_split: split,

@@ -148,6 +148,9 @@ pub struct EpisodeMetrics {
     pub collisions: usize,
     /// UAV-slots with a refused border move.
     pub border_violations: usize,
+    /// Tasks left at the end held by users that never lay within R_cov of an
+    /// active UAV at the start of a slot: tasks lost to search, not to service.
+    pub unreached_tasks: usize,
     /// Σ E_total, J.
     pub energy_j: f64,
     /// energy_j / processed (None when nothing was processed).

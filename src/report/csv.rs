@@ -283,6 +283,33 @@ pub struct CsvTable {
 }
 
 impl CsvTable {
+    /// The table as CSV text with columns `header`, in that order; a column
+    /// the table lacks is filled with `fill` (e.g. a column added since a
+    /// file was written). None if the table has a column `header` lacks.
+    pub fn to_csv_with(&self, header: &[&str], fill: &str) -> Option<String> {
+        if self.header.iter().any(|h| !header.contains(&h.as_str())) {
+            return None;
+        }
+        let idx: Vec<Option<usize>> = header
+            .iter()
+            .map(|h| self.header.iter().position(|x| x == h))
+            .collect();
+        let mut out = header_line(header);
+        for row in &self.rows {
+            for (i, j) in idx.iter().enumerate() {
+                if i > 0 {
+                    out.push(',');
+                }
+                match j {
+                    Some(j) => row[*j].as_str().write_field(&mut out),
+                    None => fill.write_field(&mut out),
+                }
+            }
+            out.push('\n');
+        }
+        Some(out)
+    }
+
     /// Read and parse `path`.
     pub fn read(path: &Path) -> io::Result<Self> {
         let text = fs::read_to_string(path)?;
