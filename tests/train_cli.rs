@@ -81,6 +81,29 @@ fn train_then_eval_with_overrides() {
     assert!(out.contains("override: env.r_cov_m: 25.0 -> 40.0"), "{out}");
     let rows = fs::read_to_string(base.join("ev/eval.csv")).unwrap();
     assert_eq!(rows.lines().count(), 3);
+    // a checkpoint older than a config field: it still evaluates, with a warning naming the
+    // field and the default it gets
+    let st_path = run.join("checkpoint/train_state.json");
+    let mut st: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(&st_path).unwrap()).unwrap();
+    st["config"]["env"]["obs"]
+        .as_object_mut()
+        .unwrap()
+        .remove("unvisited_target")
+        .unwrap();
+    fs::write(&st_path, st.to_string()).unwrap();
+    let (c, _, err) = uavmec(&[
+        "eval",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--episodes",
+        "1",
+    ]);
+    assert_eq!(c, 0, "{err}");
+    assert!(
+        err.contains("predates `env.obs.unvisited_target = \"voronoi\"`"),
+        "{err}"
+    );
     // a heuristic through the same loop
     let (c, out, _) = uavmec(&[
         "eval",
