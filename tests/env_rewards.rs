@@ -196,3 +196,67 @@ fn unreached_tasks_are_among_the_tasks_left() {
         "greedy misses some users in 80 slots"
     );
 }
+
+/// `reward.abandon_penalty` by hand: UAV 0 serves user 0 (24 m away, 3 tasks)
+/// and flies 2 m away from it, so at q(t+1) the user (2 tasks left) is outside
+/// R_cov: UAV 0 pays 2 × penalty, once. A UAV that stays with its user pays nothing.
+#[test]
+fn abandon_penalty_is_charged_once_per_walk_off() {
+    let pen = 1.5;
+    let build = |p: f64| {
+        let mut c = EnvConfig {
+            num_uavs: 2,
+            num_users: 2,
+            ..EnvConfig::default()
+        };
+        c.mobility.model = MobilityModel::Static;
+        c.tasks.per_user_min = 3;
+        c.tasks.per_user_max = 3;
+        c.reward.abandon_penalty = p;
+        let mut env = Env::new(c).unwrap();
+        env.reset(5);
+        env.set_state(&StateOverride {
+            uavs: Some((&[100.0, 200.0], &[100.0, 200.0])),
+            users: Some((&[124.0, 200.0], &[100.0, 210.0])),
+            ..Default::default()
+        });
+        env
+    };
+    let (mut with, mut without) = (build(pen), build(0.0));
+    // UAV 0 serves and leaves (−x); UAV 1 serves its user and stays.
+    let leave = [
+        Action {
+            mv: [-1.0, 0.0],
+            serve: 1,
+        },
+        Action {
+            mv: [0.0, 0.0],
+            serve: 1,
+        },
+    ];
+    let hover_serve = [
+        Action {
+            mv: [0.0, 0.0],
+            serve: 0,
+        },
+        Action {
+            mv: [0.0, 0.0],
+            serve: 1,
+        },
+    ];
+    with.step(&leave);
+    without.step(&leave);
+    assert_eq!(with.remaining()[0], 2);
+    let d0 = with.rewards()[0] - without.rewards()[0];
+    assert!((d0 + 2.0 * pen).abs() < 1e-12, "{d0}");
+    assert_eq!(with.rewards()[1], without.rewards()[1]);
+    // Next slots: no second charge for the same walk-off; UAV 1 finishes its user.
+    for _ in 0..3 {
+        with.step(&hover_serve);
+        without.step(&hover_serve);
+        assert_eq!(with.rewards(), without.rewards());
+    }
+    assert_eq!(with.remaining()[1], 0);
+    let (a, b) = (with.metrics(), without.metrics());
+    assert!((a.return_sum - (b.return_sum - 2.0 * pen)).abs() < 1e-9);
+}

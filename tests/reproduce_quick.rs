@@ -222,6 +222,24 @@ fn quick_figures_write_documented_files_and_shards_merge_to_the_same_table() {
     assert!(e["config"].is_object());
     assert!(run(&args).starts_with("ran 0 points"));
 
+    // A field added since whose default keeps the old behaviour
+    // (config::NEUTRAL_FIELDS) does not make older points stale.
+    let other = out.join("points/train/gat-eps-ppo__default__s10000__e1.json");
+    let mut p: serde_json::Value = serde_json::from_slice(&fs::read(&other).unwrap()).unwrap();
+    let reward = p["config"]["env"]["reward"].as_object_mut().unwrap();
+    assert!(reward.remove("abandon_penalty").is_some());
+    // Keep the file's time: a training point newer than its evaluations makes them stale.
+    let mtime = fs::metadata(&other).unwrap().modified().unwrap();
+    fs::write(&other, p.to_string()).unwrap();
+    fs::File::options()
+        .write(true)
+        .open(&other)
+        .unwrap()
+        .set_modified(mtime)
+        .unwrap();
+    let fourth = run(&args);
+    assert!(fourth.starts_with("ran 0 points"), "{fourth}");
+
     // Two shards per stage, then merge: the same bytes as the unsharded run.
     let sh = tmp("shard");
     let s = sh.to_str().unwrap();

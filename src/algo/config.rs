@@ -572,13 +572,40 @@ pub fn diff(a: &RunConfig, b: &RunConfig) -> Vec<String> {
     out
 }
 
+/// Config fields added after results were recorded whose default reproduces
+/// the behaviour from before they existed. A recorded config (manifest,
+/// checkpoint, reproduce point file) that lacks one is read as holding that
+/// default ([`fill_neutral`]), so such a field neither makes older results
+/// stale nor warns about them. A field whose default changes behaviour must not
+/// be listed.
+pub const NEUTRAL_FIELDS: &[&str] = &["env.reward.abandon_penalty"];
+
+/// Inserts each [`NEUTRAL_FIELDS`] entry a recorded config lacks, with its
+/// default (only where its parent object is present).
+pub fn fill_neutral(recorded: &mut Value) {
+    let defaults = RunConfig::default().to_value();
+    for path in NEUTRAL_FIELDS {
+        let (parent, last) = path.rsplit_once('.').expect("a dotted path");
+        let parent = format!("/{}", parent.replace('.', "/"));
+        let default = defaults.pointer(&format!("{parent}/{last}"));
+        if let (Some(o), Some(d)) = (
+            recorded.pointer_mut(&parent).and_then(Value::as_object_mut),
+            default,
+        ) {
+            o.entry(last).or_insert_with(|| d.clone());
+        }
+    }
+}
+
 /// Fields of `cfg` that a recorded config (a manifest's or checkpoint's JSON, as
 /// written) does not hold, as `path = value`: fields added after the run was
-/// made. Parsing the record gives them today's defaults, which need not be what
-/// the run used. A missing object is named once.
+/// made, except [`NEUTRAL_FIELDS`]. Parsing the record gives them today's
+/// defaults, which need not be what the run used. A missing object is named once.
 pub fn fields_newer_than(recorded: &Value, cfg: &RunConfig) -> Vec<String> {
+    let mut rec = recorded.clone();
+    fill_neutral(&mut rec);
     let mut out = Vec::new();
-    missing_values(recorded, &cfg.to_value(), &mut String::new(), &mut out);
+    missing_values(&rec, &cfg.to_value(), &mut String::new(), &mut out);
     out
 }
 

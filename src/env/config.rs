@@ -138,6 +138,11 @@ pub struct RewardConfig {
     /// (reward units) per map cell its own coverage marks that its map did not
     /// show visited yet. 0 = the paper's reward.
     pub new_cell_bonus: f64,
+    /// Service shaping beyond eq. 19 (docs/TUNING.md, session 5): UAV m pays
+    /// this much (reward units) per task left with the user it served last,
+    /// when at q(t+1) that user still has tasks and lies outside m's R_cov
+    /// (m walked off it, or let it walk off). 0 = the paper's reward.
+    pub abandon_penalty: f64,
 }
 
 impl Default for RewardConfig {
@@ -149,6 +154,7 @@ impl Default for RewardConfig {
             w2: 0.8,
             lambda: 500.0,
             new_cell_bonus: 2.0,
+            abandon_penalty: 0.0,
         }
     }
 }
@@ -406,6 +412,7 @@ impl EnvConfig {
         check_range("reward.w2", r.w2, 0.0, big, false)?;
         check_range("reward.lambda", r.lambda, 0.0, big, false)?;
         check_range("reward.new_cell_bonus", r.new_cell_bonus, 0.0, big, false)?;
+        check_range("reward.abandon_penalty", r.abandon_penalty, 0.0, big, false)?;
         if r.scale == RewardScale::Normalized && self.e_ref_j() <= 0.0 {
             return Err(err(
                 "reward.scale",

@@ -65,6 +65,9 @@ pub struct Env {
     /// `[N]` whether the user has lain within R_cov of an active UAV at some
     /// slot of the episode while it still had tasks (for `unreached_tasks`).
     reached: Vec<bool>,
+    /// `[M]` the user each UAV served last while it still had tasks, or
+    /// `NO_USER` (for `reward.abandon_penalty`).
+    ward: Vec<usize>,
     visited: Vec<u64>,
     visited_prev: Vec<u64>,
     /// `[M]` cells each UAV's own coverage newly marked at the last map update.
@@ -168,6 +171,7 @@ impl Env {
             terminations: vec![false; m],
             truncations: vec![false; m],
             reached: vec![false; n],
+            ward: vec![NO_USER; m],
             claim: vec![NONE; n],
             claim_rate: vec![0.0; n],
             touched: Vec::with_capacity(m),
@@ -268,6 +272,7 @@ impl Env {
         self.acc_collisions = 0;
         self.acc_border = 0;
         self.reached.fill(false);
+        self.ward.fill(NO_USER);
         self.acc_energy
             .iter_mut()
             .for_each(|e| *e = EnergySplit::default());
@@ -467,7 +472,10 @@ impl Env {
         }
         let r_before = self.rewards.iter().sum::<f64>();
         self.refresh_view();
-        let bonus = self.cfg.reward.new_cell_bonus;
+        let (bonus, abandon) = (
+            self.cfg.reward.new_cell_bonus,
+            self.cfg.reward.abandon_penalty,
+        );
         if bonus > 0.0 {
             // Exploration shaping (docs/TUNING.md): cells marked at q(t+1) by own coverage.
             for m in 0..self.m {
@@ -475,6 +483,34 @@ impl Env {
                 self.rewards[m] += b;
                 self.infos[m].reward += b;
             }
+        }
+        if abandon > 0.0 {
+            // Service shaping (docs/TUNING.md): the last served user, left unfinished at q(t+1).
+            let rcov = self.cfg.r_cov_m;
+            for m in 0..self.m {
+                if let Some(u) = self.infos[m].served {
+                    self.ward[m] = u;
+                }
+                let u = self.ward[m];
+                if u == NO_USER {
+                    continue;
+                }
+                let left = self.remaining[u];
+                let (dx, dy) = (
+                    self.user_x[u] - self.uav_x[m],
+                    self.user_y[u] - self.uav_y[m],
+                );
+                if left == 0 || !self.active[m] {
+                    self.ward[m] = NO_USER;
+                } else if !ph::covered(dx, dy, rcov) {
+                    let p = abandon * left as f64;
+                    self.rewards[m] -= p;
+                    self.infos[m].reward -= p;
+                    self.ward[m] = NO_USER;
+                }
+            }
+        }
+        if bonus > 0.0 || abandon > 0.0 {
             let extra = self.rewards.iter().sum::<f64>() - r_before;
             self.acc_return += extra;
             self.acc_disc += self.cfg.gamma.powi(self.t as i32 - 1) * extra;

@@ -113,10 +113,21 @@ fn fingerprint(cfg: &RunConfig) -> Result<Value, String> {
     Ok(v)
 }
 
+/// Drops `train.threads` and fills fields added since with their
+/// behaviour-preserving defaults ([`crate::algo::config::NEUTRAL_FIELDS`]).
 fn normalise(v: &mut Value) {
     if let Some(t) = v.get_mut("train").and_then(Value::as_object_mut) {
         t.remove("threads");
     }
+    crate::algo::config::fill_neutral(v);
+}
+
+/// A point file's recorded config, normalised as the plan's is.
+fn normalised(config: Option<Value>) -> Option<Value> {
+    config.map(|mut c| {
+        normalise(&mut c);
+        c
+    })
 }
 
 /// The resolved config a training point trains with, as recorded in its file.
@@ -148,10 +159,9 @@ pub fn train_state(out: &Path, spec: &TrainSpec) -> PointState {
     if !path.is_file() {
         return PointState::Missing;
     }
-    let recorded = read_json::<TrainPoint>(&path).ok().and_then(|p| {
-        p.config
-            .or_else(|| manifest_config(&run_dir(out, &spec.key)))
-    });
+    let recorded = read_json::<TrainPoint>(&path)
+        .ok()
+        .and_then(|p| normalised(p.config).or_else(|| manifest_config(&run_dir(out, &spec.key))));
     match (recorded, train_fingerprint(spec)) {
         (Some(r), Ok(want)) if r == want => PointState::Current,
         _ => PointState::Stale,
@@ -172,7 +182,9 @@ pub fn eval_state(out: &Path, spec: &EvalSpec, model: Option<&TrainSpec>) -> Poi
             return PointState::Stale;
         }
     }
-    let recorded = read_json::<EvalPoint>(&path).ok().and_then(|p| p.config);
+    let recorded = read_json::<EvalPoint>(&path)
+        .ok()
+        .and_then(|p| normalised(p.config));
     match (recorded, eval_fingerprint(spec, model)) {
         (Some(r), Ok(want)) if r == want => PointState::Current,
         _ => PointState::Stale,
