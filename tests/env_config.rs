@@ -106,3 +106,32 @@ fn cli_exits_2_on_a_bad_config() {
     assert_eq!(v["env"]["num_uavs"], 10);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Every `NEUTRAL_FIELDS` entry names a real field; a record without it is
+/// complete after `fill_neutral`, while a record without any other field is not.
+#[test]
+fn neutral_fields_exist_and_only_they_are_filled_in() {
+    use uavmec::algo::config::{fields_newer_than, fill_neutral, NEUTRAL_FIELDS};
+    let cfg = RunConfig::default();
+    for path in NEUTRAL_FIELDS {
+        let (parent, last) = path.rsplit_once('.').unwrap();
+        let ptr = format!("/{}", parent.replace('.', "/"));
+        let mut rec = cfg.to_value();
+        let o = rec.pointer_mut(&ptr).unwrap().as_object_mut().unwrap();
+        let want = o
+            .remove(last)
+            .unwrap_or_else(|| panic!("{path} is not a config field"));
+        assert!(fields_newer_than(&rec, &cfg).is_empty(), "{path}");
+        fill_neutral(&mut rec);
+        assert_eq!(rec.pointer(&format!("{ptr}/{last}")), Some(&want));
+    }
+    let mut rec = cfg.to_value();
+    rec["env"]["obs"]
+        .as_object_mut()
+        .unwrap()
+        .remove("unvisited_target");
+    assert_eq!(
+        fields_newer_than(&rec, &cfg),
+        vec!["env.obs.unvisited_target = \"voronoi\"".to_string()]
+    );
+}
