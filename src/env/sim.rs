@@ -726,20 +726,44 @@ impl Env {
                 }
                 let (g, rw, c) = (self.g, self.row_words, self.cell_m);
                 let bits = &self.visited[m * self.words..(m + 1) * self.words];
-                let mut any = (f64::INFINITY, 0.0, 0.0);
+                // Best (d², iy, ix) over unvisited cells, and over those no neighbour is
+                // nearer to; ties go to the first cell in row-major order. Rows are walked
+                // outward from the UAV's and a side stops once its rows lie beyond both bests;
+                // within a row only the unvisited bits are visited.
+                let mut any = (f64::INFINITY, 0, 0);
                 let mut own = any;
-                for iy in 0..g {
-                    let cy = (iy as f64 + 0.5) * c - y;
-                    let row = &bits[iy * rw..(iy + 1) * rw];
-                    for ix in 0..g {
-                        if (row[ix / 64] >> (ix % 64)) & 1 == 0 {
-                            let cx = (ix as f64 + 0.5) * c - x;
-                            let d2 = cx * cx + cy * cy;
-                            if d2 < any.0 {
-                                any = (d2, cx, cy);
-                            }
-                            if d2 < own.0 && !ph::nearer_to_a_neighbour(cx, cy, nbs) {
-                                own = (d2, cx, cy);
+                let lt = |a: (f64, usize, usize), b: (f64, usize, usize)| {
+                    a.0 < b.0 || (a.0 == b.0 && (a.1, a.2) < (b.1, b.2))
+                };
+                let iy0 = ((y / c) as usize).min(g - 1) as isize;
+                for (start, step) in [(iy0, -1isize), (iy0 + 1, 1)] {
+                    let mut iy = start;
+                    while (0..g as isize).contains(&iy) {
+                        let iyu = iy as usize;
+                        iy += step;
+                        let cy = (iyu as f64 + 0.5) * c - y;
+                        if cy * cy > any.0 && cy * cy > own.0 {
+                            break;
+                        }
+                        let row = &bits[iyu * rw..(iyu + 1) * rw];
+                        for (wi, &word) in row.iter().enumerate() {
+                            let valid = if (wi + 1) * 64 <= g {
+                                u64::MAX
+                            } else {
+                                (1u64 << (g - wi * 64)) - 1
+                            };
+                            let mut free = !word & valid;
+                            while free != 0 {
+                                let ix = wi * 64 + free.trailing_zeros() as usize;
+                                free &= free - 1;
+                                let cx = (ix as f64 + 0.5) * c - x;
+                                let cand = (cx * cx + cy * cy, iyu, ix);
+                                if lt(cand, any) {
+                                    any = cand;
+                                }
+                                if lt(cand, own) && !ph::nearer_to_a_neighbour(cx, cy, nbs) {
+                                    own = cand;
+                                }
                             }
                         }
                     }
@@ -747,9 +771,10 @@ impl Env {
                 let best = if own.0.is_finite() { own } else { any };
                 let o = user_base + 4 * self.umax;
                 if best.0.is_finite() {
+                    let (bx, by) = ((best.2 as f64 + 0.5) * c - x, (best.1 as f64 + 0.5) * c - y);
                     let d = best.0.sqrt().max(1e-9);
-                    row[o] = (best.1 / d) as f32;
-                    row[o + 1] = (best.2 / d) as f32;
+                    row[o] = (bx / d) as f32;
+                    row[o + 1] = (by / d) as f32;
                     row[o + 2] = (d / l) as f32;
                     row[o + 3] = 1.0;
                 }
