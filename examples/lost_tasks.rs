@@ -18,6 +18,7 @@ use uavmec::algo::evaluate::eval_base_seed;
 use uavmec::algo::learner::Learner;
 use uavmec::algo::train;
 use uavmec::env::heuristics::{Heuristic, Policy};
+use uavmec::env::physics::covered;
 use uavmec::env::runner::{episode_seed, policy_seed};
 use uavmec::env::{Action, Env};
 
@@ -48,7 +49,7 @@ fn main() {
     };
     let mut env = Env::new(cfg.env.clone()).expect("env");
     let (m_uavs, n_users) = (env.num_uavs(), env.num_users());
-    let r2 = cfg.env.r_cov_m * cfg.env.r_cov_m;
+    let r_cov = cfg.env.r_cov_m;
     let base = eval_base_seed(cfg.train.seed, cfg.eval.seed_offset);
     let mut actions = vec![Action::default(); m_uavs];
     let mut served = vec![false; n_users];
@@ -88,8 +89,8 @@ fn main() {
             );
             for &u in &pending {
                 unfinished_serves += 1;
-                let covered = (0..m_uavs)
-                    .any(|m| act[m] && (ux[u] - ax[m]).powi(2) + (uy[u] - ay[m]).powi(2) <= r2);
+                let covered =
+                    (0..m_uavs).any(|m| act[m] && covered(ux[u] - ax[m], uy[u] - ay[m], r_cov));
                 walk_offs += usize::from(!covered);
             }
             if done {

@@ -310,8 +310,10 @@ fn write_checkpoint(dir: &Path, learner: &dyn Learner, st: &TrainState) -> Resul
 ///
 /// `Start::Fresh` creates the run directory (refusing a non-empty one without
 /// `force`) and writes `manifest.json`; `Start::Resume` loads `dir`'s checkpoint
-/// (its config must equal `cfg` except `train.episodes`), restores `metrics.csv`
-/// to the checkpoint's rows and continues. A non-finite loss or parameter stops
+/// (its config must equal `cfg` except `train.episodes`, and its manifest must
+/// hold every config field but [`super::config::NEUTRAL_FIELDS`]), restores
+/// `metrics.csv` to the checkpoint's rows (adding columns newer than the file,
+/// as NaN) and continues. A non-finite loss or parameter stops
 /// the run with an error; the last good checkpoint stays.
 pub fn train(
     cfg: &RunConfig,

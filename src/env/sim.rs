@@ -496,13 +496,13 @@ impl Env {
                     continue;
                 }
                 let left = self.remaining[u];
-                let (dx, dy) = (
-                    self.user_x[u] - self.uav_x[m],
-                    self.user_y[u] - self.uav_y[m],
-                );
                 if left == 0 || !self.active[m] {
                     self.ward[m] = NO_USER;
-                } else if !ph::covered(dx, dy, rcov) {
+                } else if !ph::covered(
+                    self.user_x[u] - self.uav_x[m],
+                    self.user_y[u] - self.uav_y[m],
+                    rcov,
+                ) {
                     let p = abandon * left as f64;
                     self.rewards[m] -= p;
                     self.infos[m].reward -= p;
