@@ -1,6 +1,6 @@
 //! Self-written SVG figures (no plotting crate): line charts with shaded
 //! bands (Fig. 6–8, 11–15), scatter/trajectory plots (Fig. 9) and heat maps
-//! with a colour bar (Fig. 10). Non-finite points are skipped (a line is
+//! with a colour bar (Fig. 10); each is also written as PNG. Non-finite points are skipped (a line is
 //! broken there); every coordinate written is finite; text is XML-escaped.
 
 use super::files::atomic_write;
@@ -224,19 +224,28 @@ impl HeatMap {
     }
 }
 
-/// Write `chart` as SVG to `path` (atomically).
+/// Write `chart` as SVG to `path` and its PNG copy beside it (atomically).
 pub fn line_chart(path: &Path, chart: &Chart) -> io::Result<()> {
-    atomic_write(path, render_line_chart(chart).as_bytes())
+    write_figure(path, &render_line_chart(chart))
 }
 
-/// Write `chart` as SVG to `path` (atomically).
+/// Write `chart` as SVG to `path` and its PNG copy beside it (atomically).
 pub fn scatter_chart(path: &Path, chart: &ScatterChart) -> io::Result<()> {
-    atomic_write(path, render_scatter_chart(chart).as_bytes())
+    write_figure(path, &render_scatter_chart(chart))
 }
 
-/// Write `map` as SVG to `path` (atomically).
+/// Write `map` as SVG to `path` and its PNG copy beside it (atomically).
 pub fn heat_map(path: &Path, map: &HeatMap) -> io::Result<()> {
-    atomic_write(path, render_heat_map(map).as_bytes())
+    write_figure(path, &render_heat_map(map))
+}
+
+/// `svg` to `path`, and its rasterised copy ([`super::raster`]) to
+/// `path` with the extension `png`.
+fn write_figure(path: &Path, svg: &str) -> io::Result<()> {
+    atomic_write(path, svg.as_bytes())?;
+    let png = super::raster::svg_to_png(svg)
+        .map_err(|e| io::Error::new(io::ErrorKind::InvalidData, e))?;
+    atomic_write(&path.with_extension("png"), &png)
 }
 
 /// Escape `&`, `<`, `>`, `"`, `'` for XML text and attributes.
