@@ -358,3 +358,76 @@ fn config_validation_names_the_field() {
     assert_eq!(j.tau, 0.05);
     assert_eq!(j.batch_size, 1024);
 }
+
+fn params_of(l: &Maddpg, m: usize) -> Vec<f32> {
+    (0..m)
+        .flat_map(|a| {
+            let (on, c) = l.params(a);
+            let (ta, tc) = l.target_params(a);
+            [on, c, ta, tc]
+                .into_iter()
+                .flat_map(|s| s.iter_scalars().collect::<Vec<_>>())
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+#[test]
+fn shared_minibatch_with_one_uav_equals_the_per_uav_update() {
+    // With M = 1 "one minibatch for all" and "one per UAV" are the same
+    // update, so the two code paths must agree bit for bit.
+    let env_cfg = EnvConfig {
+        num_uavs: 1,
+        ..tiny_env()
+    };
+    let mut env = Env::new(env_cfg.clone()).unwrap();
+    let mut own = Maddpg::new(&env_cfg, &tiny_cfg(), 4).unwrap();
+    let s_own = play(&mut own, &mut env, 0, 3);
+    let shared_cfg = MaddpgConfig {
+        shared_minibatch: true,
+        ..tiny_cfg()
+    };
+    let mut shared = Maddpg::new(&env_cfg, &shared_cfg, 4).unwrap();
+    let s_shared = play(&mut shared, &mut env, 0, 3);
+    assert_eq!(own.counters(), shared.counters());
+    assert!(own.counters().1 >= 4, "updates ran: {:?}", own.counters());
+    assert_eq!(
+        s_own
+            .iter()
+            .map(|s| s.map(f64::to_bits))
+            .collect::<Vec<_>>(),
+        s_shared
+            .iter()
+            .map(|s| s.map(f64::to_bits))
+            .collect::<Vec<_>>()
+    );
+    assert_eq!(params_of(&own, 1), params_of(&shared, 1));
+}
+
+#[test]
+fn shared_minibatch_is_deterministic_thread_independent_and_differs_from_per_uav() {
+    let env_cfg = tiny_env();
+    let mut env = Env::new(env_cfg.clone()).unwrap();
+    let shared_cfg = MaddpgConfig {
+        shared_minibatch: true,
+        ..tiny_cfg()
+    };
+    let mut a = Maddpg::new(&env_cfg, &shared_cfg, 7).unwrap();
+    let sa = play(&mut a, &mut env, 0, 3);
+    let mut b = Maddpg::new(&env_cfg, &shared_cfg, 7).unwrap();
+    b.set_threads(2);
+    let sb = play(&mut b, &mut env, 0, 3);
+    assert_eq!(a.counters(), (30, 5));
+    for s in &sa[1..] {
+        assert!(s[0].is_finite() && s[1].is_finite(), "{s:?}");
+    }
+    assert_eq!(
+        sa.iter().map(|s| s.map(f64::to_bits)).collect::<Vec<_>>(),
+        sb.iter().map(|s| s.map(f64::to_bits)).collect::<Vec<_>>()
+    );
+    assert_eq!(params_of(&a, 3), params_of(&b, 3));
+    // Agents 1.. draw from other minibatches in the per-UAV update.
+    let mut own = Maddpg::new(&env_cfg, &tiny_cfg(), 7).unwrap();
+    play(&mut own, &mut env, 0, 3);
+    assert_ne!(params_of(&a, 3), params_of(&own, 3));
+}

@@ -91,6 +91,14 @@ fn train_then_eval_with_overrides() {
         .unwrap()
         .remove("unvisited_target")
         .unwrap();
+    // a field of a section this learner reads, and one of another learner's
+    for section in ["ppo", "mappo"] {
+        st["config"]["algo"][section]
+            .as_object_mut()
+            .unwrap()
+            .remove("reward_scale")
+            .unwrap();
+    }
     fs::write(&st_path, st.to_string()).unwrap();
     let (c, _, err) = uavmec(&[
         "eval",
@@ -103,6 +111,14 @@ fn train_then_eval_with_overrides() {
     assert!(
         err.contains("predates `env.obs.unvisited_target = \"voronoi\"`"),
         "{err}"
+    );
+    assert!(
+        err.contains("predates `algo.ppo.reward_scale = 0.1`"),
+        "{err}"
+    );
+    assert!(
+        !err.contains("algo.mappo"),
+        "MAPPO's fields are not this run's: {err}"
     );
     // a heuristic through the same loop
     let (c, out, _) = uavmec(&[

@@ -74,6 +74,18 @@ pub enum AlgoName {
 }
 
 impl AlgoName {
+    /// The `algo.*` sections this learner reads; the others ride along in its
+    /// config unused.
+    pub fn sections(self) -> &'static [&'static str] {
+        match self {
+            AlgoName::GatEpsPpo | AlgoName::EpsPpo | AlgoName::PsPpo | AlgoName::Ippo => {
+                &["eps", "ppo"]
+            }
+            AlgoName::Mappo => &["mappo"],
+            AlgoName::Maddpg => &["maddpg"],
+        }
+    }
+
     /// All names, in `--help` order.
     pub const ALL: [AlgoName; 6] = [
         AlgoName::GatEpsPpo,
@@ -578,7 +590,7 @@ pub fn diff(a: &RunConfig, b: &RunConfig) -> Vec<String> {
 /// default ([`fill_neutral`]), so such a field neither makes older results
 /// stale nor warns about them. A field whose default changes behaviour must not
 /// be listed.
-pub const NEUTRAL_FIELDS: &[&str] = &["env.reward.abandon_penalty"];
+pub const NEUTRAL_FIELDS: &[&str] = &["env.reward.abandon_penalty", "algo.maddpg.shared_minibatch"];
 
 /// Inserts each [`NEUTRAL_FIELDS`] entry a recorded config lacks, with its
 /// default (only where its parent object is present).
@@ -599,13 +611,23 @@ pub fn fill_neutral(recorded: &mut Value) {
 
 /// Fields of `cfg` that a recorded config (a manifest's or checkpoint's JSON, as
 /// written) does not hold, as `path = value`: fields added after the run was
-/// made, except [`NEUTRAL_FIELDS`]. Parsing the record gives them today's
-/// defaults, which need not be what the run used. A missing object is named once.
+/// made, except [`NEUTRAL_FIELDS`] and the `algo.*` sections `cfg`'s learner
+/// does not read ([`AlgoName::sections`]). Parsing the record gives them
+/// today's defaults, which need not be what the run used. A missing object is
+/// named once.
 pub fn fields_newer_than(recorded: &Value, cfg: &RunConfig) -> Vec<String> {
     let mut rec = recorded.clone();
     fill_neutral(&mut rec);
     let mut out = Vec::new();
     missing_values(&rec, &cfg.to_value(), &mut String::new(), &mut out);
+    let read = cfg.algo.name.sections();
+    out.retain(|f| match f.strip_prefix("algo.") {
+        Some(rest) => {
+            let section = rest.split(['.', ' ']).next().unwrap_or("");
+            section == "name" || read.contains(&section)
+        }
+        None => true,
+    });
     out
 }
 

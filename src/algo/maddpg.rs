@@ -71,6 +71,10 @@ pub struct MaddpgConfig {
     /// Multiplier on the rewards stored in the replay buffer (the critics learn Q
     /// in these units; as `ppo.reward_scale`); 1 = SPEC.
     pub reward_scale: f64,
+    /// One minibatch per update for all UAVs, its target actions a' computed
+    /// once, instead of openai/maddpg's own minibatch per UAV (which costs M
+    /// gathers and M² target-actor passes per update). false = openai.
+    pub shared_minibatch: bool,
 }
 
 impl Default for MaddpgConfig {
@@ -91,6 +95,7 @@ impl Default for MaddpgConfig {
             move_noise_std: 1.0,
             checkpoint_replay: true,
             reward_scale: 1.0,
+            shared_minibatch: false,
         }
     }
 }
@@ -706,7 +711,76 @@ impl Maddpg {
             &self.targets,
         );
         let mut results: Vec<Result<AgentLoss, TrainError>> = Vec::with_capacity(m);
-        if threads == 1 {
+        if cfg.shared_minibatch {
+            // UAV 0's update stream draws the minibatch and the target noise,
+            // then its own actor noise, so with M = 1 this equals the
+            // per-UAV update bit for bit (tests/algo_maddpg.rs).
+            let mut rng0 = ctde::rng_for(derive_seed(seed, k), stream::UPDATE, 0);
+            let Some(index) = replay.sample_index(cfg.batch_size, &mut rng0) else {
+                return Ok((0.0, 0.0));
+            };
+            let all: Vec<usize> = (0..m).collect();
+            let mut tape = Tape::new();
+            let batch = replay.gather(&index, &all);
+            let l = replay.layout();
+            let (parts, next_x) = split_batch(batch, l, cfg, actor, targets, &mut rng0, &mut tape);
+            let mut rngs = vec![rng0];
+            rngs.extend(
+                (1..m).map(|a| ctde::rng_for(derive_seed(seed, k), stream::UPDATE, a as u64)),
+            );
+            let work: Vec<(AgentBatch, SmallRng)> = parts.into_iter().zip(rngs).collect();
+            let step = |a: usize,
+                        on: &mut Online,
+                        (part, mut rng): (AgentBatch, SmallRng),
+                        tape: &mut Tape<f32>| {
+                agent_step(
+                    a,
+                    cfg,
+                    actor,
+                    critic,
+                    l,
+                    &targets[a],
+                    on,
+                    part,
+                    &next_x,
+                    &mut rng,
+                    k,
+                    tape,
+                )
+            };
+            if threads == 1 {
+                for (a, (on, w)) in self.online.iter_mut().zip(work).enumerate() {
+                    results.push(step(a, on, w, &mut tape));
+                }
+            } else {
+                let chunk = m.div_ceil(threads);
+                let mut work = work.into_iter();
+                let per_chunk: Vec<Vec<Result<AgentLoss, TrainError>>> = std::thread::scope(|sc| {
+                    let handles: Vec<_> = self
+                        .online
+                        .chunks_mut(chunk)
+                        .enumerate()
+                        .map(|(ci, ons)| {
+                            let mine: Vec<_> = work.by_ref().take(ons.len()).collect();
+                            let step = &step;
+                            sc.spawn(move || {
+                                let mut tape = Tape::new();
+                                ons.iter_mut()
+                                    .zip(mine)
+                                    .enumerate()
+                                    .map(|(j, (on, w))| step(ci * chunk + j, on, w, &mut tape))
+                                    .collect::<Vec<_>>()
+                            })
+                        })
+                        .collect();
+                    handles
+                        .into_iter()
+                        .map(|h| h.join().expect("update thread panicked"))
+                        .collect()
+                });
+                results.extend(per_chunk.into_iter().flatten());
+            }
+        } else if threads == 1 {
             let mut tape = Tape::new();
             for (a, on) in self.online.iter_mut().enumerate() {
                 results.push(update_agent(
@@ -796,7 +870,99 @@ impl Maddpg {
     }
 }
 
-/// Agent m's critic and actor step on its own minibatch (openai/maddpg `update`).
+/// One UAV's share of a minibatch: what its critic and actor steps read.
+struct AgentBatch {
+    /// `[B, D]`.
+    state: Array2<f32>,
+    /// Own observation `[B, O]` and choice mask `[B, n_cat]`.
+    obs: Array2<f32>,
+    mask: ArrayD<bool>,
+    /// Joint stored action `[B, M·A]`.
+    actions: Array2<f32>,
+    /// Own reward `[B]`.
+    reward: Vec<f32>,
+    done: Vec<bool>,
+}
+
+/// The critic input at s': `[B, D + M·A]` = (s', a'_1..a'_M) with
+/// a'_j = μ'_j(o'_j) sampled from every UAV's target actor.
+#[allow(clippy::too_many_arguments)]
+fn target_next_input(
+    cfg: &MaddpgConfig,
+    actor: &MaddpgActor,
+    l: &ReplayLayout,
+    targets: &[Target],
+    next_state: Array2<f32>,
+    next_obs: Vec<Array2<f32>>,
+    next_mask: &[ArrayD<bool>],
+    rng: &mut SmallRng,
+    tape: &mut Tape<f32>,
+) -> Array2<f32> {
+    let b = next_state.nrows();
+    let mut blocks = Vec::with_capacity(l.num_agents + 1);
+    blocks.push(next_state);
+    for (j, (nobs, nmask)) in next_obs.into_iter().zip(next_mask).enumerate() {
+        tape.clear();
+        let vars = ctde::params_as_constants(&targets[j].actor, tape);
+        let x = tape.constant(nobs.into_dyn());
+        let out = actor.forward_tape(tape, &vars, x);
+        let noise = ActorNoise::<f32>::draw(b, l.n_move, l.n_cat, rng);
+        blocks.push(batch_actions(
+            tape.value(out),
+            nmask,
+            Some(&noise),
+            l.n_move,
+            cfg.move_noise_std,
+        ));
+    }
+    let views: Vec<_> = blocks.iter().map(|a| a.view()).collect();
+    concatenate(Axis(1), &views).expect("same rows")
+}
+
+/// A minibatch gathered for every UAV, split into one [`AgentBatch`] per UAV,
+/// with the shared critic input at s' ([`target_next_input`]).
+fn split_batch(
+    batch: ReplayBatch,
+    l: &ReplayLayout,
+    cfg: &MaddpgConfig,
+    actor: &MaddpgActor,
+    targets: &[Target],
+    rng: &mut SmallRng,
+    tape: &mut Tape<f32>,
+) -> (Vec<AgentBatch>, Array2<f32>) {
+    let ReplayBatch {
+        state,
+        next_state,
+        obs,
+        next_obs,
+        mask,
+        next_mask,
+        actions,
+        rewards,
+        done,
+        ..
+    } = batch;
+    let next_x = target_next_input(
+        cfg, actor, l, targets, next_state, next_obs, &next_mask, rng, tape,
+    );
+    let parts = obs
+        .into_iter()
+        .zip(mask)
+        .enumerate()
+        .map(|(m, (obs, mask))| AgentBatch {
+            state: state.clone(),
+            obs,
+            mask,
+            actions: actions.clone(),
+            reward: rewards.column(m).to_vec(),
+            done: done.clone(),
+        })
+        .collect();
+    (parts, next_x)
+}
+
+/// Agent m's update on its own minibatch (openai/maddpg `update`): sample,
+/// gather, target actions of every UAV, then [`agent_step`].
 #[allow(clippy::too_many_arguments)]
 fn update_agent(
     m: usize,
@@ -826,34 +992,73 @@ fn update_agent(
         done,
         ..
     } = replay.gather(&index, &[m]);
-    let l = replay.layout();
-    let b = index.len();
-    // target actions of every UAV on its next observation (target actors, sampled)
-    let mut blocks = Vec::with_capacity(l.num_agents + 1);
-    blocks.push(next_state);
-    for (j, (nobs, nmask)) in next_obs.into_iter().zip(&next_mask).enumerate() {
-        tape.clear();
-        let vars = ctde::params_as_constants(&targets[j].actor, tape);
-        let x = tape.constant(nobs.into_dyn());
-        let out = actor.forward_tape(tape, &vars, x);
-        let noise = ActorNoise::<f32>::draw(b, l.n_move, l.n_cat, &mut rng);
-        blocks.push(batch_actions(
-            tape.value(out),
-            nmask,
-            Some(&noise),
-            l.n_move,
-            cfg.move_noise_std,
-        ));
-    }
-    let views: Vec<_> = blocks.iter().map(|a| a.view()).collect();
-    let next_x = concatenate(Axis(1), &views).expect("same rows");
+    let next_x = target_next_input(
+        cfg,
+        actor,
+        replay.layout(),
+        targets,
+        next_state,
+        next_obs,
+        &next_mask,
+        &mut rng,
+        tape,
+    );
+    let part = AgentBatch {
+        state,
+        obs: std::mem::replace(&mut obs[m], Array2::zeros((0, 0))),
+        mask: std::mem::replace(&mut mask[m], ArrayD::from_elem(IxDyn(&[0]), false)),
+        actions,
+        reward: rewards.column(m).to_vec(),
+        done,
+    };
+    agent_step(
+        m,
+        cfg,
+        actor,
+        critic,
+        replay.layout(),
+        &targets[m],
+        on,
+        part,
+        &next_x,
+        &mut rng,
+        k,
+        tape,
+    )
+}
+
+/// Agent m's critic step toward y = r_m + γ(1 − d)·Q'_m(s', a') (`next_x` =
+/// (s', a')), then its actor step through the updated critic.
+#[allow(clippy::too_many_arguments)]
+fn agent_step(
+    m: usize,
+    cfg: &MaddpgConfig,
+    actor: &MaddpgActor,
+    critic: &MaddpgCritic,
+    l: &ReplayLayout,
+    target: &Target,
+    on: &mut Online,
+    part: AgentBatch,
+    next_x: &Array2<f32>,
+    rng: &mut SmallRng,
+    k: u64,
+    tape: &mut Tape<f32>,
+) -> Result<AgentLoss, TrainError> {
+    let AgentBatch {
+        state,
+        obs,
+        mask,
+        actions,
+        reward,
+        done,
+    } = part;
+    let b = state.nrows();
     tape.clear();
-    let vars = ctde::params_as_constants(&targets[m].critic, tape);
-    let x = tape.constant(next_x.into_dyn());
+    let vars = ctde::params_as_constants(&target.critic, tape);
+    let x = tape.constant(next_x.clone().into_dyn());
     let q_next = critic.forward_tape(tape, &vars, x);
     let q_next: Vec<f32> = tape.value(q_next).iter().copied().collect();
-    let r_m: Vec<f32> = rewards.column(m).to_vec();
-    let y = td_target(&r_m, &done, &q_next, cfg.gamma);
+    let y = td_target(&reward, &done, &q_next, cfg.gamma);
     // critic step
     let x = concatenate(Axis(1), &[state.view(), actions.view()]).expect("same rows");
     tape.clear();
@@ -867,13 +1072,13 @@ fn update_agent(
     clip_grad_norm(&mut g, cfg.max_grad_norm);
     on.critic_adam.step(&mut on.critic, &g);
     // actor step through the updated critic
-    let noise = ActorNoise::<f32>::draw(b, l.n_move, l.n_cat, &mut rng);
+    let noise = ActorNoise::<f32>::draw(b, l.n_move, l.n_cat, rng);
     tape.clear();
     let avars = on.actor.to_tape(tape);
     let cvars = ctde::params_as_constants(&on.critic, tape);
     let inp = ActorLossInputs {
-        obs: std::mem::replace(&mut obs[m], Array2::zeros((0, 0))).into_dyn(),
-        mask: std::mem::replace(&mut mask[m], ArrayD::from_elem(IxDyn(&[0]), false)),
+        obs: obs.into_dyn(),
+        mask,
         state: state.into_dyn(),
         actions: actions.into_dyn(),
         agent: m,
