@@ -258,6 +258,21 @@ fn quick_figures_write_documented_files_and_shards_merge_to_the_same_table() {
         fs::read(sh.join("fig11/table.csv")).unwrap(),
         fs::read(d11.join("table.csv")).unwrap()
     );
+    // Fig. 11 only evaluates, yet its cost counts the training of the models
+    // it evaluates: without one model's training point, one point is missing.
+    let points = |t: &str| -> (usize, usize) {
+        let after = t.split("Points: ").nth(1).expect("a Points: line");
+        let mut w = after.split_whitespace();
+        let done = w.next().unwrap().parse().unwrap();
+        assert_eq!(w.next(), Some("of"));
+        (done, w.next().unwrap().parse().unwrap())
+    };
+    let (done, all) = points(&fs::read_to_string(sh.join("fig11/table.md")).unwrap());
+    assert_eq!(done, all);
+    fs::remove_file(sh.join("points/train/gat-eps-ppo__default__s0__e1.json")).unwrap();
+    run(&m);
+    let table = fs::read_to_string(sh.join("fig11/table.md")).unwrap();
+    assert_eq!(points(&table), (all - 1, all), "{table}");
     let _ = fs::remove_dir_all(&out);
     let _ = fs::remove_dir_all(&sh);
 }

@@ -11,7 +11,7 @@ use super::exec::{
     eval_point_path, read_json, train_curve, train_point_path, EvalPoint, TrainPoint,
 };
 use super::plan::{CurveSeries, Draw, Figure, Metric, SweepSeries, PROCESSED};
-use super::Scale;
+use super::{PlayerSpec, Scale};
 use crate::report::csv::{format_f64, CsvTable};
 use crate::report::files::atomic_write;
 use crate::report::stats::{
@@ -131,7 +131,8 @@ pub struct MergeSummary {
     pub missing: usize,
     /// Points of the figure.
     pub points: usize,
-    /// Σ wall seconds of the figure's points (CPU cost, one core each).
+    /// Σ wall seconds of the figure's points, the training points of the
+    /// models it evaluates included (CPU cost, one core each).
     pub point_wall_s: f64,
     /// The table.
     pub rows: Vec<TableRow>,
@@ -160,9 +161,15 @@ impl Ctx<'_> {
         }
     }
 
+    /// An evaluation point; its wall time counts, and so does the training
+    /// point of the model it evaluated (once per figure).
     fn eval(&mut self, key: &str) -> Option<EvalPoint> {
         let p = read_json::<EvalPoint>(&eval_point_path(self.out, key)).ok();
         self.count(key, p.as_ref().map(|p| p.wall_s));
+        if let Some(PlayerSpec::Trained(model)) = p.as_ref().map(|p| &p.spec.player) {
+            let t = read_json::<TrainPoint>(&train_point_path(self.out, model)).ok();
+            self.count(model, t.map(|t| t.wall_s));
+        }
         p
     }
 
