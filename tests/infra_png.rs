@@ -279,7 +279,15 @@ fn deflate_round_trips_and_compresses_runs() {
     for i in (1..fib.len()).rev() {
         fib.swap(i, rng.random_range(0..=i));
     }
-    for data in [vec![], vec![42], random, text.clone(), mixed, runs.clone(), fib] {
+    for data in [
+        vec![],
+        vec![42],
+        random,
+        text.clone(),
+        mixed,
+        runs.clone(),
+        fib,
+    ] {
         let z = deflate(&data);
         assert_eq!(inflate(&z), data, "round trip of {} bytes", data.len());
     }
