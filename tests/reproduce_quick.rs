@@ -273,6 +273,21 @@ fn quick_figures_write_documented_files_and_shards_merge_to_the_same_table() {
     run(&m);
     let table = fs::read_to_string(sh.join("fig11/table.md")).unwrap();
     assert_eq!(points(&table), (all - 1, all), "{table}");
+    // Merging where no point of a figure exists (wrong --out) keeps the
+    // figure already there and fails.
+    fs::rename(sh.join("points"), sh.join("points.away")).unwrap();
+    let mut m2 = vec!["merge", "--fig", "11", "--out", s];
+    m2.extend(TINY);
+    let (code, _, err) = uavmec(&m2);
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("fig 11: none of its") && err.contains("is kept"),
+        "{err}"
+    );
+    assert_eq!(
+        fs::read_to_string(sh.join("fig11/table.md")).unwrap(),
+        table
+    );
     let _ = fs::remove_dir_all(&out);
     let _ = fs::remove_dir_all(&sh);
 }

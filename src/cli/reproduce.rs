@@ -216,9 +216,19 @@ fn print_plan(figs: &[Figure], jobs: usize, out: &Path) {
     );
 }
 
+/// Merges each figure; one that fails does not stop the others, and any
+/// failure makes the command fail.
 fn merge_all(out: &Path, figs: &[Figure], s: &Scale) -> Result<(), CliError> {
+    let mut failed = Vec::new();
     for f in figs {
-        let sum = merge_figure(out, f, s).map_err(CliError::failure)?;
+        let sum = match merge_figure(out, f, s) {
+            Ok(sum) => sum,
+            Err(e) => {
+                eprintln!("error: {e}");
+                failed.push(f.id.clone());
+                continue;
+            }
+        };
         println!(
             "fig {}: {} of {} points, {} files in {} (Σ point wall {:.1} s)",
             f.id,
@@ -229,7 +239,14 @@ fn merge_all(out: &Path, figs: &[Figure], s: &Scale) -> Result<(), CliError> {
             sum.point_wall_s
         );
     }
-    Ok(())
+    if failed.is_empty() {
+        Ok(())
+    } else {
+        Err(CliError::failure(format!(
+            "merge failed for fig {}",
+            failed.join(", ")
+        )))
+    }
 }
 
 /// Runs `uavmec reproduce`.

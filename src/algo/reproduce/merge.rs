@@ -251,6 +251,24 @@ fn table_md(fig: &Figure, scale: &Scale, sum: &MergeSummary) -> String {
 /// Merges figure `fig` from the point files under `out`.
 pub fn merge_figure(out: &Path, fig: &Figure, scale: &Scale) -> Result<MergeSummary, String> {
     let dir = figure_dir(out, &fig.id);
+    let any_point = fig
+        .trains
+        .iter()
+        .any(|t| train_point_path(out, &t.key).exists())
+        || fig
+            .evals
+            .iter()
+            .any(|e| eval_point_path(out, &e.key).exists());
+    if !any_point && dir.join("table.md").exists() {
+        return Err(format!(
+            "fig {}: none of its {} points is in {}; the figure already in {} is kept \
+             (wrong --out or size flags?)",
+            fig.id,
+            fig.trains.len() + fig.evals.len(),
+            out.join("points").display(),
+            dir.display()
+        ));
+    }
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut cx = Ctx {
         out,
