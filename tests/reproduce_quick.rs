@@ -228,6 +228,9 @@ fn quick_figures_write_documented_files_and_shards_merge_to_the_same_table() {
     let mut p: serde_json::Value = serde_json::from_slice(&fs::read(&other).unwrap()).unwrap();
     let reward = p["config"]["env"]["reward"].as_object_mut().unwrap();
     assert!(reward.remove("abandon_penalty").is_some());
+    // Nor does another learner's section: this GAT-EPS-PPO point does not
+    // read `algo.maddpg` (AlgoName::sections).
+    p["config"]["algo"]["maddpg"]["lr"] = 0.5.into();
     // Keep the file's time: a training point newer than its evaluations makes them stale.
     let mtime = fs::metadata(&other).unwrap().modified().unwrap();
     fs::write(&other, p.to_string()).unwrap();

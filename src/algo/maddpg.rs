@@ -36,7 +36,8 @@ use std::time::Instant;
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MaddpgConfig {
-    /// Adam step size of actors and critics (openai/maddpg train.py `--lr` 1e-2).
+    /// Adam step size of actors and critics (openai/maddpg train.py `--lr` is
+    /// 1e-2; 1e-3 with `reward_scale` 0.1 won on 3 seeds here, docs/TUNING.md session 6).
     pub lr: f64,
     /// Adam ε (TensorFlow `AdamOptimizer` default 1e-8, used by openai/maddpg).
     pub adam_eps: f64,
@@ -69,7 +70,7 @@ pub struct MaddpgConfig {
     /// Write the replay buffer into checkpoints (resumed run = uninterrupted run).
     pub checkpoint_replay: bool,
     /// Multiplier on the rewards stored in the replay buffer (the critics learn Q
-    /// in these units; as `ppo.reward_scale`); 1 = SPEC.
+    /// in these units; as `ppo.reward_scale`); 1 = SPEC, 0.1 tuned (with `lr` 1e-3).
     pub reward_scale: f64,
     /// One minibatch per update for all UAVs, its target actions a' computed
     /// once, instead of openai/maddpg's own minibatch per UAV (which costs M
@@ -80,7 +81,7 @@ pub struct MaddpgConfig {
 impl Default for MaddpgConfig {
     fn default() -> Self {
         MaddpgConfig {
-            lr: 1e-2,
+            lr: 1e-3,
             adam_eps: 1e-8,
             gamma: 0.99,
             batch_size: 1024,
@@ -94,7 +95,7 @@ impl Default for MaddpgConfig {
             gumbel_temperature: 1.0,
             move_noise_std: 1.0,
             checkpoint_replay: true,
-            reward_scale: 1.0,
+            reward_scale: 0.1,
             shared_minibatch: false,
         }
     }

@@ -10,7 +10,7 @@
 //! model's training point is current (reported as "waiting", not run).
 
 use super::{merge_json, EvalKind, EvalSpec, PlayerSpec, TrainSpec};
-use crate::algo::config::RunConfig;
+use crate::algo::config::{AlgoName, RunConfig};
 use crate::algo::evaluate::{eval_base_seed, evaluate, Player};
 use crate::algo::learner::Learner;
 use crate::algo::train::{self, Start, METRICS_FILE};
@@ -113,11 +113,22 @@ fn fingerprint(cfg: &RunConfig) -> Result<Value, String> {
     Ok(v)
 }
 
-/// Drops `train.threads` and fills fields added since with their
-/// behaviour-preserving defaults ([`crate::algo::config::NEUTRAL_FIELDS`]).
+/// Drops `train.threads` and the `algo.*` sections the config's learner does
+/// not read ([`AlgoName::sections`]: a MADDPG default does not stale a PPO
+/// point), and fills fields added since with their behaviour-preserving
+/// defaults ([`crate::algo::config::NEUTRAL_FIELDS`]).
 fn normalise(v: &mut Value) {
     if let Some(t) = v.get_mut("train").and_then(Value::as_object_mut) {
         t.remove("threads");
+    }
+    if let Some(a) = v.get_mut("algo").and_then(Value::as_object_mut) {
+        let name = a
+            .get("name")
+            .and_then(|n| serde_json::from_value::<AlgoName>(n.clone()).ok());
+        if let Some(name) = name {
+            let read = name.sections();
+            a.retain(|k, _| k == "name" || read.contains(&k.as_str()));
+        }
     }
     crate::algo::config::fill_neutral(v);
 }
