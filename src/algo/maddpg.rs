@@ -717,69 +717,77 @@ impl Maddpg {
             // then its own actor noise, so with M = 1 this equals the
             // per-UAV update bit for bit (tests/algo_maddpg.rs).
             let mut rng0 = ctde::rng_for(derive_seed(seed, k), stream::UPDATE, 0);
-            let Some(index) = replay.sample_index(cfg.batch_size, &mut rng0) else {
-                return Ok((0.0, 0.0));
-            };
-            let all: Vec<usize> = (0..m).collect();
-            let mut tape = Tape::new();
-            let batch = replay.gather(&index, &all);
-            let l = replay.layout();
-            let (parts, next_x) = split_batch(batch, l, cfg, actor, targets, &mut rng0, &mut tape);
-            let mut rngs = vec![rng0];
-            rngs.extend(
-                (1..m).map(|a| ctde::rng_for(derive_seed(seed, k), stream::UPDATE, a as u64)),
-            );
-            let work: Vec<(AgentBatch, SmallRng)> = parts.into_iter().zip(rngs).collect();
-            let step = |a: usize,
-                        on: &mut Online,
-                        (part, mut rng): (AgentBatch, SmallRng),
-                        tape: &mut Tape<f32>| {
-                agent_step(
-                    a,
-                    cfg,
-                    actor,
-                    critic,
-                    l,
-                    &targets[a],
-                    on,
-                    part,
-                    &next_x,
-                    &mut rng,
-                    k,
-                    tape,
-                )
-            };
-            if threads == 1 {
-                for (a, (on, w)) in self.online.iter_mut().zip(work).enumerate() {
-                    results.push(step(a, on, w, &mut tape));
-                }
-            } else {
-                let chunk = m.div_ceil(threads);
-                let mut work = work.into_iter();
-                let per_chunk: Vec<Vec<Result<AgentLoss, TrainError>>> = std::thread::scope(|sc| {
-                    let handles: Vec<_> = self
-                        .online
-                        .chunks_mut(chunk)
-                        .enumerate()
-                        .map(|(ci, ons)| {
-                            let mine: Vec<_> = work.by_ref().take(ons.len()).collect();
-                            let step = &step;
-                            sc.spawn(move || {
-                                let mut tape = Tape::new();
-                                ons.iter_mut()
-                                    .zip(mine)
+            // No sampleable slot: no step, as in the per-UAV path (targets still move).
+            match replay.sample_index(cfg.batch_size, &mut rng0) {
+                None => results.extend((0..m).map(|_| Ok(AgentLoss::default()))),
+                Some(index) => {
+                    let all: Vec<usize> = (0..m).collect();
+                    let mut tape = Tape::new();
+                    let batch = replay.gather(&index, &all);
+                    let l = replay.layout();
+                    let (parts, next_x) =
+                        split_batch(batch, l, cfg, actor, targets, &mut rng0, &mut tape);
+                    let mut rngs = vec![rng0];
+                    rngs.extend(
+                        (1..m)
+                            .map(|a| ctde::rng_for(derive_seed(seed, k), stream::UPDATE, a as u64)),
+                    );
+                    let work: Vec<(AgentBatch, SmallRng)> = parts.into_iter().zip(rngs).collect();
+                    let step = |a: usize,
+                                on: &mut Online,
+                                (part, mut rng): (AgentBatch, SmallRng),
+                                tape: &mut Tape<f32>| {
+                        agent_step(
+                            a,
+                            cfg,
+                            actor,
+                            critic,
+                            l,
+                            &targets[a],
+                            on,
+                            part,
+                            &next_x,
+                            &mut rng,
+                            k,
+                            tape,
+                        )
+                    };
+                    if threads == 1 {
+                        for (a, (on, w)) in self.online.iter_mut().zip(work).enumerate() {
+                            results.push(step(a, on, w, &mut tape));
+                        }
+                    } else {
+                        let chunk = m.div_ceil(threads);
+                        let mut work = work.into_iter();
+                        let per_chunk: Vec<Vec<Result<AgentLoss, TrainError>>> =
+                            std::thread::scope(|sc| {
+                                let handles: Vec<_> = self
+                                    .online
+                                    .chunks_mut(chunk)
                                     .enumerate()
-                                    .map(|(j, (on, w))| step(ci * chunk + j, on, w, &mut tape))
-                                    .collect::<Vec<_>>()
-                            })
-                        })
-                        .collect();
-                    handles
-                        .into_iter()
-                        .map(|h| h.join().expect("update thread panicked"))
-                        .collect()
-                });
-                results.extend(per_chunk.into_iter().flatten());
+                                    .map(|(ci, ons)| {
+                                        let mine: Vec<_> = work.by_ref().take(ons.len()).collect();
+                                        let step = &step;
+                                        sc.spawn(move || {
+                                            let mut tape = Tape::new();
+                                            ons.iter_mut()
+                                                .zip(mine)
+                                                .enumerate()
+                                                .map(|(j, (on, w))| {
+                                                    step(ci * chunk + j, on, w, &mut tape)
+                                                })
+                                                .collect::<Vec<_>>()
+                                        })
+                                    })
+                                    .collect();
+                                handles
+                                    .into_iter()
+                                    .map(|h| h.join().expect("update thread panicked"))
+                                    .collect()
+                            });
+                        results.extend(per_chunk.into_iter().flatten());
+                    }
+                }
             }
         } else if threads == 1 {
             let mut tape = Tape::new();
