@@ -253,19 +253,6 @@ fn play(learner: &mut dyn Learner, env: &mut Env, first: u64, n: u64) -> Vec<[f6
     out
 }
 
-fn all_params(l: &Maddpg) -> Vec<f32> {
-    (0..3)
-        .flat_map(|m| {
-            let (a, c) = l.params(m);
-            let (ta, tc) = l.target_params(m);
-            [a, c, ta, tc]
-                .into_iter()
-                .flat_map(|s| s.iter_scalars().collect::<Vec<_>>())
-                .collect::<Vec<_>>()
-        })
-        .collect()
-}
-
 #[test]
 fn few_episodes_are_deterministic_finite_and_thread_independent() {
     let env_cfg = tiny_env();
@@ -285,7 +272,7 @@ fn few_episodes_are_deterministic_finite_and_thread_independent() {
         sa.iter().map(|s| s.map(f64::to_bits)).collect::<Vec<_>>(),
         sb.iter().map(|s| s.map(f64::to_bits)).collect::<Vec<_>>()
     );
-    assert_eq!(all_params(&a), all_params(&b));
+    assert_eq!(params_of(&a, 3), params_of(&b, 3));
     // the targets moved toward the online nets but are not equal to them
     let (on, _) = a.params(0);
     let (ta, _) = a.target_params(0);
@@ -293,7 +280,7 @@ fn few_episodes_are_deterministic_finite_and_thread_independent() {
     // another seed differs
     let mut c = Maddpg::new(&env_cfg, &tiny_cfg(), 8).unwrap();
     play(&mut c, &mut env, 0, 3);
-    assert_ne!(all_params(&a), all_params(&c));
+    assert_ne!(params_of(&a, 3), params_of(&c, 3));
 }
 
 #[test]
@@ -308,10 +295,10 @@ fn checkpoint_resume_equals_uninterrupted_run() {
     first.save(&dir).unwrap();
     let mut resumed = Maddpg::new(&env_cfg, &tiny_cfg(), 3).unwrap();
     resumed.load(&dir).unwrap();
-    assert_eq!(all_params(&first), all_params(&resumed));
+    assert_eq!(params_of(&first, 3), params_of(&resumed, 3));
     let s_res = play(&mut resumed, &mut env, 2, 1);
     assert_eq!(s_res[0].map(f64::to_bits), s_full[2].map(f64::to_bits));
-    assert_eq!(all_params(&full), all_params(&resumed));
+    assert_eq!(params_of(&full, 3), params_of(&resumed, 3));
     // a wrong layout is refused
     let other = EnvConfig {
         num_users: 9,

@@ -752,86 +752,14 @@ impl Maddpg {
                             tape,
                         )
                     };
-                    if threads == 1 {
-                        for (a, (on, w)) in self.online.iter_mut().zip(work).enumerate() {
-                            results.push(step(a, on, w, &mut tape));
-                        }
-                    } else {
-                        let chunk = m.div_ceil(threads);
-                        let mut work = work.into_iter();
-                        let per_chunk: Vec<Vec<Result<AgentLoss, TrainError>>> =
-                            std::thread::scope(|sc| {
-                                let handles: Vec<_> = self
-                                    .online
-                                    .chunks_mut(chunk)
-                                    .enumerate()
-                                    .map(|(ci, ons)| {
-                                        let mine: Vec<_> = work.by_ref().take(ons.len()).collect();
-                                        let step = &step;
-                                        sc.spawn(move || {
-                                            let mut tape = Tape::new();
-                                            ons.iter_mut()
-                                                .zip(mine)
-                                                .enumerate()
-                                                .map(|(j, (on, w))| {
-                                                    step(ci * chunk + j, on, w, &mut tape)
-                                                })
-                                                .collect::<Vec<_>>()
-                                        })
-                                    })
-                                    .collect();
-                                handles
-                                    .into_iter()
-                                    .map(|h| h.join().expect("update thread panicked"))
-                                    .collect()
-                            });
-                        results.extend(per_chunk.into_iter().flatten());
-                    }
+                    results = per_agent(&mut self.online, work, threads, &step);
                 }
             }
-        } else if threads == 1 {
-            let mut tape = Tape::new();
-            for (a, on) in self.online.iter_mut().enumerate() {
-                results.push(update_agent(
-                    a, cfg, actor, critic, replay, targets, on, seed, k, &mut tape,
-                ));
-            }
         } else {
-            let chunk = m.div_ceil(threads);
-            let per_chunk: Vec<Vec<Result<AgentLoss, TrainError>>> = std::thread::scope(|sc| {
-                let handles: Vec<_> = self
-                    .online
-                    .chunks_mut(chunk)
-                    .enumerate()
-                    .map(|(ci, ons)| {
-                        sc.spawn(move || {
-                            let mut tape = Tape::new();
-                            ons.iter_mut()
-                                .enumerate()
-                                .map(|(j, on)| {
-                                    update_agent(
-                                        ci * chunk + j,
-                                        cfg,
-                                        actor,
-                                        critic,
-                                        replay,
-                                        targets,
-                                        on,
-                                        seed,
-                                        k,
-                                        &mut tape,
-                                    )
-                                })
-                                .collect::<Vec<_>>()
-                        })
-                    })
-                    .collect();
-                handles
-                    .into_iter()
-                    .map(|h| h.join().expect("update thread panicked"))
-                    .collect()
-            });
-            results.extend(per_chunk.into_iter().flatten());
+            let step = |a: usize, on: &mut Online, (): (), tape: &mut Tape<f32>| {
+                update_agent(a, cfg, actor, critic, replay, targets, on, seed, k, tape)
+            };
+            results = per_agent(&mut self.online, vec![(); m], threads, &step);
         }
         let mut sum = AgentLoss::default();
         for r in results {
@@ -877,6 +805,51 @@ impl Maddpg {
             ],
         )
     }
+}
+
+/// `step(a, online_a, work_a, tape)` for every UAV a, on `threads` threads
+/// (contiguous chunks of UAVs, one tape per thread); results in UAV order.
+fn per_agent<W: Send, F>(
+    online: &mut [Online],
+    work: Vec<W>,
+    threads: usize,
+    step: &F,
+) -> Vec<Result<AgentLoss, TrainError>>
+where
+    F: Fn(usize, &mut Online, W, &mut Tape<f32>) -> Result<AgentLoss, TrainError> + Sync,
+{
+    let chunk = online.len().div_ceil(threads.max(1)).max(1);
+    let mut work = work.into_iter();
+    if threads <= 1 {
+        let mut tape = Tape::new();
+        return online
+            .iter_mut()
+            .zip(work)
+            .enumerate()
+            .map(|(a, (on, w))| step(a, on, w, &mut tape))
+            .collect();
+    }
+    std::thread::scope(|sc| {
+        let handles: Vec<_> = online
+            .chunks_mut(chunk)
+            .enumerate()
+            .map(|(ci, ons)| {
+                let mine: Vec<W> = work.by_ref().take(ons.len()).collect();
+                sc.spawn(move || {
+                    let mut tape = Tape::new();
+                    ons.iter_mut()
+                        .zip(mine)
+                        .enumerate()
+                        .map(|(j, (on, w))| step(ci * chunk + j, on, w, &mut tape))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("update thread panicked"))
+            .collect()
+    })
 }
 
 /// One UAV's share of a minibatch: what its critic and actor steps read.
