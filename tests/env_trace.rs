@@ -170,14 +170,35 @@ fn heuristics_rank_hover_below_greedy_below_oracle() {
 /// over the whole map; a Voronoi target outside the window is skipped).
 #[test]
 fn greedy_flies_where_the_navigation_features_point() {
+    use uavmec::env::MapFrame;
     use uavmec::env::{Action, UnvisitedTarget};
+    // (target, heuristic, unvisited_gain, frame). With a gain the window's edge changes
+    // the counts, so that case uses the absolute map, where the window is the whole map.
     let cases = [
-        (UnvisitedTarget::Nearest, Heuristic::Greedy),
-        (UnvisitedTarget::Voronoi, Heuristic::VoronoiGreedy),
+        (
+            UnvisitedTarget::Nearest,
+            Heuristic::Greedy,
+            0.0,
+            MapFrame::Ego,
+        ),
+        (
+            UnvisitedTarget::Voronoi,
+            Heuristic::VoronoiGreedy,
+            0.0,
+            MapFrame::Ego,
+        ),
+        (
+            UnvisitedTarget::Voronoi,
+            Heuristic::VoronoiGreedy,
+            0.15,
+            MapFrame::Absolute,
+        ),
     ];
-    for (target, heuristic) in cases {
+    for (target, heuristic, gain, frame) in cases {
         let mut cfg = EnvConfig::default();
         cfg.obs.unvisited_target = target;
+        cfg.obs.unvisited_gain = gain;
+        cfg.obs.map_frame = frame;
         let step = cfg.v_max_mps * cfg.dt_s;
         let (g, cell) = (
             cfg.obs.grid_size as i64,

@@ -316,6 +316,21 @@ fn plans_are_consistent_at_full_size() {
         .iter()
         .any(|k| k.contains("__M10__") || k.contains("__w1-0p2__")));
     assert!(keys.contains("ippo__w1-0p35__s0__e900"));
+    // No two keys train the same thing: the literal figure's w1 = w2 = 0.5 is the
+    // trade-off's w1 = 0.5 point.
+    let mut same: std::collections::BTreeMap<String, &str> = Default::default();
+    for t in &ts {
+        let what = format!("{:?} {} {} {}", t.algo, t.overlay, t.seed, t.episodes);
+        if let Some(k) = same.insert(what, &t.key) {
+            panic!("{k} and {} train the same config", t.key);
+        }
+    }
+    let literal: std::collections::BTreeSet<&str> =
+        figs[13].trains.iter().map(|t| t.key.as_str()).collect();
+    assert!(
+        literal.contains("gat-eps-ppo__w1-0p5__s0__e900"),
+        "{literal:?}"
+    );
     for e in &es {
         if let Some(k) = e.needs() {
             assert!(keys.contains(k), "{} needs the unplanned {k}", e.key);

@@ -590,7 +590,12 @@ pub fn diff(a: &RunConfig, b: &RunConfig) -> Vec<String> {
 /// default ([`fill_neutral`]), so such a field neither makes older results
 /// stale nor warns about them. A field whose default changes behaviour must not
 /// be listed.
-pub const NEUTRAL_FIELDS: &[&str] = &["env.reward.abandon_penalty", "algo.maddpg.shared_minibatch"];
+pub const NEUTRAL_FIELDS: &[&str] = &[
+    "env.reward.abandon_penalty",
+    "algo.maddpg.shared_minibatch",
+    "env.obs.unvisited_gain",
+    "env.obs.unvisited_gain_radius",
+];
 
 /// Inserts each [`NEUTRAL_FIELDS`] entry a recorded config lacks, with its
 /// default (only where its parent object is present).

@@ -202,6 +202,14 @@ pub struct ObsConfig {
     /// `voronoi` (default) or `nearest`: the cell the navigation features point at
     /// (`voronoi-greedy` resp. SPEC's greedy fly to the same cell).
     pub unvisited_target: UnvisitedTarget,
+    /// μ ≥ 0, how much an unvisited cell's unvisited surroundings count (docs/TUNING.md,
+    /// session 7): the target is the unvisited cell with the least `d − μ·(L/G)·n`, where
+    /// `d` is its distance and `n` the unvisited cells of the map within
+    /// `unvisited_gain_radius` cells of it (Chebyshev, itself included). 0 (default) = the
+    /// nearest; `voronoi-greedy` uses the same score, SPEC's greedy never.
+    pub unvisited_gain: f64,
+    /// r, the half-side (cells) of the block `unvisited_gain` counts: `(2r+1)²` cells.
+    pub unvisited_gain_radius: usize,
 }
 
 impl Default for ObsConfig {
@@ -214,6 +222,8 @@ impl Default for ObsConfig {
             grid_size: 16,
             unvisited_direction: true,
             unvisited_target: UnvisitedTarget::Voronoi,
+            unvisited_gain: 0.0,
+            unvisited_gain_radius: 2,
         }
     }
 }
@@ -423,6 +433,13 @@ impl EnvConfig {
         check_count("obs.num_neighbours", o.num_neighbours, 0, 1024)?;
         check_count("obs.max_users", o.max_users, 1, 1024)?;
         check_count("obs.grid_size", o.grid_size, 2, 512)?;
+        check_range("obs.unvisited_gain", o.unvisited_gain, 0.0, 1e3, false)?;
+        check_count(
+            "obs.unvisited_gain_radius",
+            o.unvisited_gain_radius,
+            0,
+            o.grid_size,
+        )?;
         if !o.grid_size.is_multiple_of(2) {
             return Err(err(
                 "obs.grid_size",

@@ -192,7 +192,14 @@ impl Policy for GreedyPolicy {
                     }
                 }
                 let (x, y) = (f[0] as f64 * l, f[1] as f64 * l);
-                target = nearest_unvisited(env, m, x, y, cell, &self.nbs);
+                // SPEC's greedy aims at the plain nearest; voronoi-greedy scores cells
+                // as the navigation features do (`obs.unvisited_gain`).
+                let gain = if self.voronoi {
+                    (cfg.obs.unvisited_gain, cfg.obs.unvisited_gain_radius)
+                } else {
+                    (0.0, 0)
+                };
+                target = nearest_unvisited(env, m, x, y, cell, &self.nbs, gain);
             }
             let mv = target.map_or([0.0, 0.0], |(dx, dy)| move_toward(dx, dy, step));
             *a = Action { mv, serve };
@@ -203,7 +210,8 @@ impl Policy for GreedyPolicy {
 /// Offset (m) to the centre of the nearest cell that UAV m's observed map
 /// (channel 0, in its frame) shows unvisited; with neighbour offsets `nbs`, the
 /// nearest such cell none of them is nearer to, if there is one. None if every
-/// cell is visited.
+/// cell is visited. With `gain = (μ, r)`, μ > 0, "nearest" is the least
+/// `d − μ·cell·n`, n = unvisited window cells within r cells (`obs.unvisited_gain`).
 fn nearest_unvisited(
     env: &Env,
     m: usize,
@@ -211,6 +219,7 @@ fn nearest_unvisited(
     y: f64,
     cell: f64,
     nbs: &[(f64, f64)],
+    gain: (f64, usize),
 ) -> Option<(f64, f64)> {
     let cfg = env.config();
     let g = cfg.obs.grid_size;
@@ -232,11 +241,22 @@ fn nearest_unvisited(
             let cx = ((ox + wx as isize) as f64 + 0.5) * cell - x;
             let cy = ((oy + wy as isize) as f64 + 0.5) * cell - y;
             let d2 = cx * cx + cy * cy;
-            if any.is_none_or(|b| d2 < b.0) {
-                any = Some((d2, cx, cy));
+            let key = if gain.0 == 0.0 {
+                d2
+            } else {
+                let r = gain.1;
+                let near = |a: usize| a.saturating_sub(r)..(a + r + 1).min(g);
+                let n = near(wy)
+                    .flat_map(|qy| near(wx).map(move |qx| (qy, qx)))
+                    .filter(|&q| map[q] == 0.0)
+                    .count();
+                d2.sqrt() - gain.0 * cell * n as f64
+            };
+            if any.is_none_or(|b| key < b.0) {
+                any = Some((key, cx, cy));
             }
-            if own.is_none_or(|b| d2 < b.0) && !physics::nearer_to_a_neighbour(cx, cy, nbs) {
-                own = Some((d2, cx, cy));
+            if own.is_none_or(|b| key < b.0) && !physics::nearer_to_a_neighbour(cx, cy, nbs) {
+                own = Some((key, cx, cy));
             }
         }
     }

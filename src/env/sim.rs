@@ -726,10 +726,15 @@ impl Env {
                 }
                 let (g, rw, c) = (self.g, self.row_words, self.cell_m);
                 let bits = &self.visited[m * self.words..(m + 1) * self.words];
-                // Best (d², iy, ix) over unvisited cells, and over those no neighbour is
+                // With `unvisited_gain` μ > 0 a cell's key is d − μ·c·n (n = unvisited cells
+                // within `unvisited_gain_radius` of it), else d² (the nearest).
+                let (mu, gr) = (cfg.obs.unvisited_gain, cfg.obs.unvisited_gain_radius);
+                let pull = mu * c;
+                let max_pull = pull * ((2 * gr + 1) * (2 * gr + 1)) as f64;
+                // Best (key, iy, ix) over unvisited cells, and over those no neighbour is
                 // nearer to; ties go to the first cell in row-major order. Rows are walked
-                // outward from the UAV's and a side stops once its rows lie beyond both bests;
-                // within a row only the unvisited bits are visited.
+                // outward from the UAV's and a side stops once no cell of its rows can beat
+                // both bests; within a row only the unvisited bits are visited.
                 let mut any = (f64::INFINITY, 0, 0);
                 let mut own = any;
                 let lt = |a: (f64, usize, usize), b: (f64, usize, usize)| {
@@ -742,7 +747,12 @@ impl Env {
                         let iyu = iy as usize;
                         iy += step;
                         let cy = (iyu as f64 + 0.5) * c - y;
-                        if cy * cy > any.0 && cy * cy > own.0 {
+                        let bound = if mu == 0.0 {
+                            cy * cy
+                        } else {
+                            cy.abs() - max_pull
+                        };
+                        if bound > any.0 && bound > own.0 {
                             break;
                         }
                         let row = &bits[iyu * rw..(iyu + 1) * rw];
@@ -757,7 +767,14 @@ impl Env {
                                 let ix = wi * 64 + free.trailing_zeros() as usize;
                                 free &= free - 1;
                                 let cx = (ix as f64 + 0.5) * c - x;
-                                let cand = (cx * cx + cy * cy, iyu, ix);
+                                let d2 = cx * cx + cy * cy;
+                                let key = if mu == 0.0 {
+                                    d2
+                                } else {
+                                    let n = unvisited_near(bits, rw, g, ix, iyu, gr);
+                                    d2.sqrt() - pull * f64::from(n)
+                                };
+                                let cand = (key, iyu, ix);
                                 if lt(cand, any) {
                                     any = cand;
                                 }
@@ -772,7 +789,7 @@ impl Env {
                 let o = user_base + 4 * self.umax;
                 if best.0.is_finite() {
                     let (bx, by) = ((best.2 as f64 + 0.5) * c - x, (best.1 as f64 + 0.5) * c - y);
-                    let d = best.0.sqrt().max(1e-9);
+                    let d = (bx * bx + by * by).sqrt().max(1e-9);
                     row[o] = (bx / d) as f32;
                     row[o + 1] = (by / d) as f32;
                     row[o + 2] = (d / l) as f32;
@@ -1150,6 +1167,23 @@ fn draw_velocity(rng: &mut SmallRng, cfg: &EnvConfig) -> (f64, f64) {
     (speed * heading.cos(), speed * heading.sin())
 }
 
+/// Unvisited cells of a row-padded bitset map (`rw` words per row, `g` cells a side,
+/// bit set = visited) within Chebyshev distance `r` of cell `(ix, iy)`, itself included.
+pub fn unvisited_near(bits: &[u64], rw: usize, g: usize, ix: usize, iy: usize, r: usize) -> u32 {
+    let (x0, x1) = (ix.saturating_sub(r), (ix + r).min(g - 1));
+    let (y0, y1) = (iy.saturating_sub(r), (iy + r).min(g - 1));
+    let mut n = 0;
+    for row in bits[y0 * rw..(y1 + 1) * rw].chunks_exact(rw) {
+        for (wi, &word) in row.iter().enumerate().take(x1 / 64 + 1).skip(x0 / 64) {
+            let lo = x0.max(wi * 64) - wi * 64;
+            let hi = x1.min(wi * 64 + 63) - wi * 64;
+            let mask = (u64::MAX >> (63 - hi)) & (u64::MAX << lo);
+            n += (!word & mask).count_ones();
+        }
+    }
+    n
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1219,6 +1253,100 @@ mod tests {
             }
         }
         assert!(differs > 0, "the Voronoi rule never changed a target");
+    }
+
+    /// `unvisited_near` counts clear bits in the clipped (2r+1)² block, across word edges.
+    #[test]
+    fn unvisited_near_counts_the_clipped_block() {
+        let (g, rw) = (70, 2);
+        let mut bits = vec![0u64; g * rw];
+        // Visit every cell but a 3×3 hole at x 62..=64 (it spans both words), y 10..=12.
+        for iy in 0..g {
+            for ix in 0..g {
+                if !((62..=64).contains(&ix) && (10..=12).contains(&iy)) {
+                    bits[iy * rw + ix / 64] |= 1 << (ix % 64);
+                }
+            }
+        }
+        assert_eq!(unvisited_near(&bits, rw, g, 63, 11, 1), 9);
+        assert_eq!(unvisited_near(&bits, rw, g, 63, 11, 0), 1);
+        assert_eq!(unvisited_near(&bits, rw, g, 65, 13, 1), 1);
+        assert_eq!(unvisited_near(&bits, rw, g, 66, 11, 1), 0);
+        assert_eq!(unvisited_near(&bits, rw, g, 60, 9, 3), 2 * 3);
+        // A blank map: the block is clipped at the corner (3×3 of the 5×5).
+        let blank = vec![0u64; g * rw];
+        assert_eq!(unvisited_near(&blank, rw, g, 0, 0, 2), 9);
+        assert_eq!(unvisited_near(&blank, rw, g, g - 1, 5, 2), 3 * 5);
+    }
+
+    /// With `unvisited_gain` μ > 0 the features point at the unvisited cell with the
+    /// least `d − μ·cell·n` (n by brute force), and that is not always the nearest.
+    #[test]
+    fn unvisited_gain_prefers_cells_with_unvisited_surroundings() {
+        let mut cfg = EnvConfig::default();
+        cfg.obs.unvisited_target = UnvisitedTarget::Nearest;
+        cfg.obs.unvisited_gain = 0.15;
+        cfg.obs.unvisited_gain_radius = 2;
+        let (g, c, l, r) = (
+            cfg.obs.grid_size as i64,
+            cfg.area_m / cfg.obs.grid_size as f64,
+            cfg.area_m,
+            2i64,
+        );
+        let mut env = Env::new(cfg).unwrap();
+        let o = env.feature_dim() - 4;
+        let (mut checked, mut differs) = (0, 0);
+        for seed in 0..4 {
+            env.reset(seed);
+            for _ in 0..30 {
+                for m in 0..env.num_uavs() {
+                    let (x, y) = (env.uav_x()[m], env.uav_y()[m]);
+                    let free = |ix: i64, iy: i64| {
+                        (0..g).contains(&ix)
+                            && (0..g).contains(&iy)
+                            && !env.visited(m, ix as usize, iy as usize)
+                    };
+                    let (mut best, mut best_d, mut nearest) =
+                        (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+                    for iy in 0..g {
+                        for ix in 0..g {
+                            if !free(ix, iy) {
+                                continue;
+                            }
+                            let mut n = 0;
+                            for qy in iy - r..=iy + r {
+                                for qx in ix - r..=ix + r {
+                                    n += usize::from(free(qx, qy));
+                                }
+                            }
+                            let (dx, dy) = ((ix as f64 + 0.5) * c - x, (iy as f64 + 0.5) * c - y);
+                            let d = dx.hypot(dy);
+                            nearest = nearest.min(d);
+                            let key = d - 0.15 * c * n as f64;
+                            if key < best {
+                                (best, best_d) = (key, d);
+                            }
+                        }
+                    }
+                    if !best.is_finite() {
+                        continue;
+                    }
+                    let f = env.observations().feats.row(m).to_vec();
+                    assert!((f[o + 2] as f64 * l - best_d).abs() < 1e-3, "uav {m}");
+                    checked += 1;
+                    differs += usize::from((best_d - nearest).abs() > 1e-6);
+                }
+                env.step(&vec![
+                    Action {
+                        mv: [1.0, 0.5],
+                        serve: 0
+                    };
+                    env.num_uavs()
+                ]);
+            }
+        }
+        assert!(checked > 1000, "only {checked} UAV-slots checked");
+        assert!(differs > 0, "the gain never changed a target");
     }
 
     /// The 4 navigation features point at the nearest cell the UAV's map shows unvisited.

@@ -603,8 +603,9 @@ pub fn figure(id: &str, s: &Scale) -> Option<Figure> {
                     json!({"env": {"reward": {"credit": "team"}}}),
                 ),
                 (
+                    // The trade-off's w1 = 0.5 point (same tag, so trained once).
                     "w1 = w2 = 0.5",
-                    "w05",
+                    "w1-0p5",
                     json!({"env": {"reward": {"w1": 0.5, "w2": 0.5}}}),
                 ),
                 (
