@@ -369,6 +369,23 @@ fn scheduled_log_std_falls_linearly_and_is_not_learned() {
     }
     assert_eq!(seen, vec![0.0, -0.25, -0.5]);
     assert_ne!(weights[0], weights[1]);
+    // With log_std_decay_start S = 2 of E = 6 it holds init until S, then falls to v at E.
+    let mut late = cfg.clone();
+    late.algo.eps.log_std_decay_start = 2;
+    let mut l = EpsPpo::new(late.algo.name, &late.env, &late.algo.eps, &late.algo.ppo, 1).unwrap();
+    l.set_lr_horizon(6);
+    let mut seen = Vec::new();
+    for k in 0..7u64 {
+        seen.push(l.scheduled_log_std().unwrap());
+        let mut p = uavmec::algo::evaluate::Player::Learner {
+            learner: &mut l,
+            explore: true,
+            record: true,
+        };
+        uavmec::algo::evaluate::play_episode(&mut env, &mut p, k);
+        l.end_episode().unwrap();
+    }
+    assert_eq!(seen, vec![0.0, 0.0, 0.0, -0.25, -0.5, -0.75, -1.0]);
     let mut bad = small(0, 0.0, 0);
     bad.algo.eps.final_log_std = Some(5.0);
     assert_eq!(bad.validate().unwrap_err().field, "algo.eps.final_log_std");

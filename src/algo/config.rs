@@ -243,8 +243,12 @@ pub struct EpsConfig {
     pub init_log_std: f64,
     /// Scheduled move log-std (docs/TUNING.md): `null` = learned (SPEC); a value v =
     /// not learned, episode e of an E-episode run (`train.episodes`) explores with
-    /// log-std `init_log_std + (v − init_log_std) · min(1, e / E)`.
+    /// log-std `init_log_std + (v − init_log_std) · min(1, e / E)`; with
+    /// `log_std_decay_start` S > 0, `… · clamp((e − S) / (E − S), 0, 1)`.
     pub final_log_std: Option<f64>,
+    /// S, the episode the `final_log_std` schedule starts falling at (0 = from the
+    /// start; docs/TUNING.md, session 7). Until then the log-std is `init_log_std`.
+    pub log_std_decay_start: usize,
     /// Imitation warm start (docs/TUNING.md, reported apart from pure RL): the first
     /// this-many training episodes are flown by the local greedy heuristic (each UAV
     /// from its own observation) and the update is behaviour cloning of its actions
@@ -271,6 +275,7 @@ impl Default for EpsConfig {
             net: NetConfig::default(),
             init_log_std: 0.0,
             final_log_std: None,
+            log_std_decay_start: 0,
             warm_start_episodes: 0,
             anchor_coef: 0.0,
             anchor_decay_episodes: 0,
@@ -503,6 +508,12 @@ impl RunConfig {
             check_range("algo.eps.final_log_std", v, -10.0, 2.0, false)?;
         }
         check_count(
+            "algo.eps.log_std_decay_start",
+            e.log_std_decay_start,
+            0,
+            1_000_000_000,
+        )?;
+        check_count(
             "algo.eps.anchor_decay_episodes",
             e.anchor_decay_episodes,
             0,
@@ -595,6 +606,7 @@ pub const NEUTRAL_FIELDS: &[&str] = &[
     "algo.maddpg.shared_minibatch",
     "env.obs.unvisited_gain",
     "env.obs.unvisited_gain_radius",
+    "algo.eps.log_std_decay_start",
 ];
 
 /// Inserts each [`NEUTRAL_FIELDS`] entry a recorded config lacks, with its

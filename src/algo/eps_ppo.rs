@@ -343,15 +343,23 @@ impl EpsPpo {
     }
 
     /// The move log-std episode `episodes_done` explores with under
-    /// `eps.final_log_std` (linear from `init_log_std` over the run); `None` =
-    /// learned, or no run length set (then the stored value stays, e.g. in `eval`).
+    /// `eps.final_log_std` (linear from `init_log_std` between episode
+    /// `log_std_decay_start` and the run's end); `None` = learned, or no run length
+    /// set (then the stored value stays, e.g. in `eval`).
     pub fn scheduled_log_std(&self) -> Option<f64> {
         let c = &self.cfg;
         let v = c.final_log_std?;
         if self.lr_horizon == 0 {
             return None;
         }
-        let frac = (self.episodes_done as f64 / self.lr_horizon as f64).min(1.0);
+        let s = c.log_std_decay_start;
+        let frac = if self.episodes_done <= s {
+            0.0
+        } else if self.lr_horizon <= s {
+            1.0
+        } else {
+            ((self.episodes_done - s) as f64 / (self.lr_horizon - s) as f64).min(1.0)
+        };
         Some(c.init_log_std + (v - c.init_log_std) * frac)
     }
 

@@ -714,25 +714,28 @@ pub fn points_of(figs: &[Figure]) -> (Vec<TrainSpec>, Vec<EvalSpec>) {
     (t.into_values().collect(), e.into_values().collect())
 }
 
-/// Seconds per training episode on one core at M = 10 (measured, docs/REPRODUCTION.md).
+/// Seconds per training episode on one core at M = 10: medians of the
+/// `results/full` training points (`--jobs 2 --threads 1`, sessions 4–6; GAT-EPS-PPO
+/// 0.59 over 33 runs, IPPO 0.163, MAPPO 0.124, MADDPG 0.532; EPS-/PS-PPO not measured
+/// there, from docs/PERFORMANCE.md).
 pub fn train_episode_s(a: AlgoName) -> f64 {
     match a {
         AlgoName::GatEpsPpo => 0.6,
         AlgoName::EpsPpo | AlgoName::PsPpo => 0.4,
-        AlgoName::Ippo => 0.14,
-        AlgoName::Mappo => 0.16,
-        AlgoName::Maddpg => 0.6,
+        AlgoName::Ippo => 0.16,
+        AlgoName::Mappo => 0.125,
+        AlgoName::Maddpg => 0.53,
     }
 }
 
-/// Seconds per test episode on one core at M = 10 (deterministic policy; measured with
-/// `uavmec eval --checkpoint` at 1 and 21 episodes on a loaded machine).
+/// Seconds per test episode on one core at M = 10 (deterministic policy): medians of
+/// the `results/full` evaluation points (GAT-EPS-PPO 0.058 over 175, IPPO 0.016, MADDPG
+/// 0.0056); EPS-/PS-PPO and MAPPO, which no figure evaluates, as IPPO (no GAT).
 pub fn eval_episode_s(a: AlgoName) -> f64 {
     match a {
-        AlgoName::GatEpsPpo => 0.09,
-        AlgoName::EpsPpo | AlgoName::PsPpo | AlgoName::Ippo => 0.045,
-        AlgoName::Mappo => 0.03,
-        AlgoName::Maddpg => 0.015,
+        AlgoName::GatEpsPpo => 0.06,
+        AlgoName::EpsPpo | AlgoName::PsPpo | AlgoName::Ippo | AlgoName::Mappo => 0.016,
+        AlgoName::Maddpg => 0.006,
     }
 }
 
