@@ -4,7 +4,9 @@
 //! "metrics"?: [column, …]}]` — and writes `results/tuning/<name>.svg` (and
 //! `<name>_<column>.svg` for every further metric): per series the mean over its runs of
 //! the 20-episode trailing mean of the column (default `processed_pct`; band: ± one std
-//! across runs).
+//! across runs). With names as arguments (`… tuning_plots -- session7_gain`) it draws only
+//! those figures: a run some older figure reads may since have been replaced (session 6's
+//! MADDPG "defaults" series read `results/full`, rerun with new defaults later).
 
 use std::path::Path;
 use uavmec::report::csv::CsvTable;
@@ -24,8 +26,12 @@ fn main() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/tuning");
     let spec: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(root.join("plots.json")).unwrap()).unwrap();
+    let only: Vec<String> = std::env::args().skip(1).collect();
     for fig in spec.as_array().unwrap() {
         let name = fig["name"].as_str().unwrap();
+        if !only.is_empty() && !only.iter().any(|n| n == name) {
+            continue;
+        }
         let metrics: Vec<&str> = fig["metrics"]
             .as_array()
             .map(|m| m.iter().map(|c| c.as_str().unwrap()).collect())

@@ -604,7 +604,6 @@ pub fn diff(a: &RunConfig, b: &RunConfig) -> Vec<String> {
 pub const NEUTRAL_FIELDS: &[&str] = &[
     "env.reward.abandon_penalty",
     "algo.maddpg.shared_minibatch",
-    "env.obs.unvisited_gain",
     "env.obs.unvisited_gain_radius",
     "algo.eps.log_std_decay_start",
 ];

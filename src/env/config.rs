@@ -205,8 +205,8 @@ pub struct ObsConfig {
     /// μ ≥ 0, how much an unvisited cell's unvisited surroundings count (docs/TUNING.md,
     /// session 7): the target is the unvisited cell with the least `d − μ·(L/G)·n`, where
     /// `d` is its distance and `n` the unvisited cells of the map within
-    /// `unvisited_gain_radius` cells of it (Chebyshev, itself included). 0 (default) = the
-    /// nearest; `voronoi-greedy` uses the same score, SPEC's greedy never.
+    /// `unvisited_gain_radius` cells of it (Chebyshev, itself included). 0 = the nearest
+    /// (sessions 1–6); default 0.15. `voronoi-greedy` uses the same score, SPEC's greedy never.
     pub unvisited_gain: f64,
     /// r, the half-side (cells) of the block `unvisited_gain` counts: `(2r+1)²` cells.
     pub unvisited_gain_radius: usize,
@@ -222,7 +222,7 @@ impl Default for ObsConfig {
             grid_size: 16,
             unvisited_direction: true,
             unvisited_target: UnvisitedTarget::Voronoi,
-            unvisited_gain: 0.0,
+            unvisited_gain: 0.15,
             unvisited_gain_radius: 2,
         }
     }

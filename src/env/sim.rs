@@ -1203,6 +1203,7 @@ mod tests {
     fn voronoi_target_skips_cells_a_neighbour_is_nearer_to() {
         let mut cfg = EnvConfig::default();
         cfg.obs.unvisited_target = UnvisitedTarget::Voronoi;
+        cfg.obs.unvisited_gain = 0.0;
         let (g, c, l) = (
             cfg.obs.grid_size,
             cfg.area_m / cfg.obs.grid_size as f64,
@@ -1352,7 +1353,8 @@ mod tests {
     /// The 4 navigation features point at the nearest cell the UAV's map shows unvisited.
     #[test]
     fn unvisited_direction_points_at_the_nearest_unvisited_cell() {
-        let cfg = EnvConfig::default();
+        let mut cfg = EnvConfig::default();
+        cfg.obs.unvisited_gain = 0.0;
         assert!(cfg.obs.unvisited_direction);
         let mut env = Env::new(cfg.clone()).unwrap();
         env.reset(5);
