@@ -771,8 +771,13 @@ impl Env {
                                 let key = if mu == 0.0 {
                                     d2
                                 } else {
-                                    let n = unvisited_near(bits, rw, g, ix, iyu, gr);
-                                    d2.sqrt() - pull * f64::from(n)
+                                    // Skip the count when even a full block cannot beat
+                                    // both bests (exact: such a cell never wins).
+                                    let d = d2.sqrt();
+                                    if d - max_pull > any.0 && d - max_pull > own.0 {
+                                        continue;
+                                    }
+                                    d - pull * f64::from(unvisited_near(bits, rw, g, ix, iyu, gr))
                                 };
                                 let cand = (key, iyu, ix);
                                 if lt(cand, any) {
