@@ -63,6 +63,18 @@ fn bad_values_name_the_field_and_range() {
         "env.faults.grounded[0].uav"
     );
     assert_eq!(field_of(r#"{"env": {"d_min_m": 100}}"#), "env.d_min_m");
+    assert_eq!(
+        field_of(r#"{"env": {"obs": {"unvisited_gain": -0.1}}}"#),
+        "env.obs.unvisited_gain"
+    );
+    assert_eq!(
+        field_of(r#"{"env": {"obs": {"unvisited_gain_radius": 17}}}"#),
+        "env.obs.unvisited_gain_radius"
+    );
+    assert_eq!(
+        field_of(r#"{"algo": {"eps": {"log_std_decay_start": 2000000000}}}"#),
+        "algo.eps.log_std_decay_start"
+    );
     let e = RunConfig::from_json_str(r#"{"env": {"obs": {"max_users": 0}}}"#).unwrap_err();
     assert!(e.to_string().contains("1..=1024"), "{e}");
 }
