@@ -40,41 +40,44 @@ fn partial_files_override_only_their_fields() {
 
 #[test]
 fn bad_values_name_the_field_and_range() {
-    assert_eq!(field_of(r#"{"env": {"r_cov_m": -1}}"#), "env.r_cov_m");
-    assert_eq!(field_of(r#"{"env": {"num_uavs": 0}}"#), "env.num_uavs");
-    assert_eq!(
-        field_of(r#"{"env": {"obs": {"max_users": 0}}}"#),
-        "env.obs.max_users"
-    );
-    assert_eq!(
-        field_of(r#"{"env": {"obs": {"grid_size": 15}}}"#),
-        "env.obs.grid_size"
-    );
-    assert_eq!(
-        field_of(r#"{"env": {"tasks": {"per_user_min": 4}}}"#),
-        "env.tasks.per_user_max"
-    );
-    assert_eq!(
-        field_of(r#"{"env": {"faults": {"link_drop_prob": 1.5}}}"#),
-        "env.faults.link_drop_prob"
-    );
-    assert_eq!(
-        field_of(r#"{"env": {"faults": {"grounded": [{"uav": 10, "slot": 0}]}}}"#),
-        "env.faults.grounded[0].uav"
-    );
-    assert_eq!(field_of(r#"{"env": {"d_min_m": 100}}"#), "env.d_min_m");
-    assert_eq!(
-        field_of(r#"{"env": {"obs": {"unvisited_gain": -0.1}}}"#),
-        "env.obs.unvisited_gain"
-    );
-    assert_eq!(
-        field_of(r#"{"env": {"obs": {"unvisited_gain_radius": 17}}}"#),
-        "env.obs.unvisited_gain_radius"
-    );
-    assert_eq!(
-        field_of(r#"{"algo": {"eps": {"log_std_decay_start": 2000000000}}}"#),
-        "algo.eps.log_std_decay_start"
-    );
+    // (config text, the field its error must name)
+    let cases = [
+        (r#"{"env": {"r_cov_m": -1}}"#, "env.r_cov_m"),
+        (r#"{"env": {"num_uavs": 0}}"#, "env.num_uavs"),
+        (r#"{"env": {"obs": {"max_users": 0}}}"#, "env.obs.max_users"),
+        (
+            r#"{"env": {"obs": {"grid_size": 15}}}"#,
+            "env.obs.grid_size",
+        ),
+        (
+            r#"{"env": {"tasks": {"per_user_min": 4}}}"#,
+            "env.tasks.per_user_max",
+        ),
+        (
+            r#"{"env": {"faults": {"link_drop_prob": 1.5}}}"#,
+            "env.faults.link_drop_prob",
+        ),
+        (
+            r#"{"env": {"faults": {"grounded": [{"uav": 10, "slot": 0}]}}}"#,
+            "env.faults.grounded[0].uav",
+        ),
+        (r#"{"env": {"d_min_m": 100}}"#, "env.d_min_m"),
+        (
+            r#"{"env": {"obs": {"unvisited_gain": -0.1}}}"#,
+            "env.obs.unvisited_gain",
+        ),
+        (
+            r#"{"env": {"obs": {"unvisited_gain_radius": 17}}}"#,
+            "env.obs.unvisited_gain_radius",
+        ),
+        (
+            r#"{"algo": {"eps": {"log_std_decay_start": 2000000000}}}"#,
+            "algo.eps.log_std_decay_start",
+        ),
+    ];
+    for (text, field) in cases {
+        assert_eq!(field_of(text), field, "{text}");
+    }
     let e = RunConfig::from_json_str(r#"{"env": {"obs": {"max_users": 0}}}"#).unwrap_err();
     assert!(e.to_string().contains("1..=1024"), "{e}");
 }

@@ -250,7 +250,7 @@ fn nearest_unvisited(
                     .flat_map(|qy| near(wx).map(move |qx| (qy, qx)))
                     .filter(|&q| map[q] == 0.0)
                     .count();
-                d2.sqrt() - gain.0 * cell * n as f64
+                physics::unvisited_key(d2.sqrt(), gain.0 * cell, n as u32)
             };
             if any.is_none_or(|b| key < b.0) {
                 any = Some((key, cx, cy));

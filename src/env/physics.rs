@@ -28,6 +28,13 @@ pub fn nearer_to_a_neighbour(cx: f64, cy: f64, nbs: &[(f64, f64)]) -> bool {
         .any(|&(nx, ny)| cx * nx + cy * ny > 0.5 * (nx * nx + ny * ny))
 }
 
+/// Key of an unvisited cell as a navigation target under `obs.unvisited_gain` μ > 0 (the
+/// least wins): `d − pull·n` for a cell at distance `d` (m) with `n` unvisited cells
+/// around it, `pull = μ·(L/G)` metres per cell. With μ = 0 callers rank by d² instead.
+pub fn unvisited_key(d: f64, pull: f64, n: u32) -> f64 {
+    d - pull * f64::from(n)
+}
+
 /// Channel power gain h = G0/d² (eq. 9); `g0` linear, `d_sq` the squared 3-D distance.
 pub fn channel_gain(g0: f64, d_sq: f64) -> f64 {
     g0 / d_sq

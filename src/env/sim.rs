@@ -777,7 +777,11 @@ impl Env {
                                     if d - max_pull > any.0 && d - max_pull > own.0 {
                                         continue;
                                     }
-                                    d - pull * f64::from(unvisited_near(bits, rw, g, ix, iyu, gr))
+                                    ph::unvisited_key(
+                                        d,
+                                        pull,
+                                        unvisited_near(bits, rw, g, ix, iyu, gr),
+                                    )
                                 };
                                 let cand = (key, iyu, ix);
                                 if lt(cand, any) {
@@ -1174,7 +1178,7 @@ fn draw_velocity(rng: &mut SmallRng, cfg: &EnvConfig) -> (f64, f64) {
 
 /// Unvisited cells of a row-padded bitset map (`rw` words per row, `g` cells a side,
 /// bit set = visited) within Chebyshev distance `r` of cell `(ix, iy)`, itself included.
-pub fn unvisited_near(bits: &[u64], rw: usize, g: usize, ix: usize, iy: usize, r: usize) -> u32 {
+fn unvisited_near(bits: &[u64], rw: usize, g: usize, ix: usize, iy: usize, r: usize) -> u32 {
     let (x0, x1) = (ix.saturating_sub(r), (ix + r).min(g - 1));
     let (y0, y1) = (iy.saturating_sub(r), (iy + r).min(g - 1));
     let mut n = 0;
@@ -1202,6 +1206,24 @@ mod tests {
         assert_eq!(b, vec![(0.5, 4), (1.0, 1), (1.0, 3)]);
     }
 
+    /// Plays `slots` slots of each episode `0..seeds` with every UAV flying (1, 0.5),
+    /// calling `f(env, m)` for every UAV at each slot boundary, before the move.
+    fn for_each_uav_slot(env: &mut Env, seeds: u64, slots: usize, mut f: impl FnMut(&Env, usize)) {
+        for seed in 0..seeds {
+            env.reset(seed);
+            for _ in 0..slots {
+                for m in 0..env.num_uavs() {
+                    f(env, m);
+                }
+                let fly = Action {
+                    mv: [1.0, 0.5],
+                    serve: 0,
+                };
+                env.step(&vec![fly; env.num_uavs()]);
+            }
+        }
+    }
+
     /// With `unvisited_target = "voronoi"` the features point at the nearest unvisited
     /// cell no graph neighbour is nearer to (brute force over cells and neighbours).
     #[test]
@@ -1217,47 +1239,35 @@ mod tests {
         let mut env = Env::new(cfg).unwrap();
         let o = env.feature_dim() - 4;
         let mut differs = 0;
-        for seed in 0..4 {
-            env.reset(seed);
-            for _ in 0..6 {
-                for m in 0..env.num_uavs() {
-                    let (x, y) = (env.uav_x()[m], env.uav_y()[m]);
-                    let nbs: Vec<(f64, f64)> = (0..env.graph().mask.ncols())
-                        .take_while(|&s| env.graph().mask[[m, s]])
-                        .map(|s| env.graph().neighbours[[m, s]])
-                        .map(|j| (env.uav_x()[j] - x, env.uav_y()[j] - y))
-                        .collect();
-                    let (mut any, mut own) = (f64::INFINITY, f64::INFINITY);
-                    for iy in 0..g {
-                        for ix in 0..g {
-                            if env.visited(m, ix, iy) {
-                                continue;
-                            }
-                            let (dx, dy) = ((ix as f64 + 0.5) * c - x, (iy as f64 + 0.5) * c - y);
-                            let d = dx.hypot(dy);
-                            any = any.min(d);
-                            let theirs = nbs.iter().any(|&(nx, ny)| {
-                                (dx - nx).powi(2) + (dy - ny).powi(2) < dx * dx + dy * dy
-                            });
-                            if !theirs {
-                                own = own.min(d);
-                            }
-                        }
+        for_each_uav_slot(&mut env, 4, 6, |env, m| {
+            let (x, y) = (env.uav_x()[m], env.uav_y()[m]);
+            let nbs: Vec<(f64, f64)> = (0..env.graph().mask.ncols())
+                .take_while(|&s| env.graph().mask[[m, s]])
+                .map(|s| env.graph().neighbours[[m, s]])
+                .map(|j| (env.uav_x()[j] - x, env.uav_y()[j] - y))
+                .collect();
+            let (mut any, mut own) = (f64::INFINITY, f64::INFINITY);
+            for iy in 0..g {
+                for ix in 0..g {
+                    if env.visited(m, ix, iy) {
+                        continue;
                     }
-                    let want = if own.is_finite() { own } else { any };
-                    let f = env.observations().feats.row(m).to_vec();
-                    assert!((f[o + 2] as f64 * l - want).abs() < 1e-3, "uav {m}");
-                    differs += usize::from((want - any).abs() > 1e-6);
+                    let (dx, dy) = ((ix as f64 + 0.5) * c - x, (iy as f64 + 0.5) * c - y);
+                    let d = dx.hypot(dy);
+                    any = any.min(d);
+                    let theirs = nbs
+                        .iter()
+                        .any(|&(nx, ny)| (dx - nx).powi(2) + (dy - ny).powi(2) < dx * dx + dy * dy);
+                    if !theirs {
+                        own = own.min(d);
+                    }
                 }
-                env.step(&vec![
-                    Action {
-                        mv: [1.0, 0.5],
-                        serve: 0
-                    };
-                    env.num_uavs()
-                ]);
             }
-        }
+            let want = if own.is_finite() { own } else { any };
+            let f = env.observations().feats.row(m).to_vec();
+            assert!((f[o + 2] as f64 * l - want).abs() < 1e-3, "uav {m}");
+            differs += usize::from((want - any).abs() > 1e-6);
+        });
         assert!(differs > 0, "the Voronoi rule never changed a target");
     }
 
@@ -1302,55 +1312,42 @@ mod tests {
         let mut env = Env::new(cfg).unwrap();
         let o = env.feature_dim() - 4;
         let (mut checked, mut differs) = (0, 0);
-        for seed in 0..4 {
-            env.reset(seed);
-            for _ in 0..30 {
-                for m in 0..env.num_uavs() {
-                    let (x, y) = (env.uav_x()[m], env.uav_y()[m]);
-                    let free = |ix: i64, iy: i64| {
-                        (0..g).contains(&ix)
-                            && (0..g).contains(&iy)
-                            && !env.visited(m, ix as usize, iy as usize)
-                    };
-                    let (mut best, mut best_d, mut nearest) =
-                        (f64::INFINITY, f64::INFINITY, f64::INFINITY);
-                    for iy in 0..g {
-                        for ix in 0..g {
-                            if !free(ix, iy) {
-                                continue;
-                            }
-                            let mut n = 0;
-                            for qy in iy - r..=iy + r {
-                                for qx in ix - r..=ix + r {
-                                    n += usize::from(free(qx, qy));
-                                }
-                            }
-                            let (dx, dy) = ((ix as f64 + 0.5) * c - x, (iy as f64 + 0.5) * c - y);
-                            let d = dx.hypot(dy);
-                            nearest = nearest.min(d);
-                            let key = d - 0.15 * c * n as f64;
-                            if key < best {
-                                (best, best_d) = (key, d);
-                            }
-                        }
-                    }
-                    if !best.is_finite() {
+        for_each_uav_slot(&mut env, 4, 30, |env, m| {
+            let (x, y) = (env.uav_x()[m], env.uav_y()[m]);
+            let free = |ix: i64, iy: i64| {
+                (0..g).contains(&ix)
+                    && (0..g).contains(&iy)
+                    && !env.visited(m, ix as usize, iy as usize)
+            };
+            let (mut best, mut best_d, mut nearest) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+            for iy in 0..g {
+                for ix in 0..g {
+                    if !free(ix, iy) {
                         continue;
                     }
-                    let f = env.observations().feats.row(m).to_vec();
-                    assert!((f[o + 2] as f64 * l - best_d).abs() < 1e-3, "uav {m}");
-                    checked += 1;
-                    differs += usize::from((best_d - nearest).abs() > 1e-6);
+                    let mut n = 0;
+                    for qy in iy - r..=iy + r {
+                        for qx in ix - r..=ix + r {
+                            n += usize::from(free(qx, qy));
+                        }
+                    }
+                    let (dx, dy) = ((ix as f64 + 0.5) * c - x, (iy as f64 + 0.5) * c - y);
+                    let d = dx.hypot(dy);
+                    nearest = nearest.min(d);
+                    let key = d - 0.15 * c * n as f64;
+                    if key < best {
+                        (best, best_d) = (key, d);
+                    }
                 }
-                env.step(&vec![
-                    Action {
-                        mv: [1.0, 0.5],
-                        serve: 0
-                    };
-                    env.num_uavs()
-                ]);
             }
-        }
+            if !best.is_finite() {
+                return;
+            }
+            let f = env.observations().feats.row(m).to_vec();
+            assert!((f[o + 2] as f64 * l - best_d).abs() < 1e-3, "uav {m}");
+            checked += 1;
+            differs += usize::from((best_d - nearest).abs() > 1e-6);
+        });
         assert!(checked > 1000, "only {checked} UAV-slots checked");
         assert!(differs > 0, "the gain never changed a target");
     }
