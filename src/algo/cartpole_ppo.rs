@@ -4,13 +4,14 @@
 //! Reused: [`crate::algo::gae::gae`] (truncation at 500 steps treated as done,
 //! as CleanRL with gym's `done = terminated or truncated`), [`permutation`],
 //! [`Mlp`]/[`Linear`] with orthogonal init, the categorical of
-//! [`crate::nn::dist`], [`Adam`] and [`clip_grad_norm`]. The SPEC §4 loss
+//! [`crate::nn::dist`], [`Adam`] and [`clip_grad_norm`], and the clipped
+//! surrogate [`clipped_surrogate`] with its diagnostics. The SPEC §4 loss
 //! [`crate::algo::ppo::ppo_loss_tape`] is tied to the UAV actor-critic, so the
-//! small categorical loss with CleanRL's clipped value loss is written here
+//! small categorical loss with CleanRL's clipped value loss is assembled here
 //! ([`cartpole_ppo_loss_tape`]).
 
 use super::gae::gae;
-use super::ppo::{permutation, PpoLossParts, PpoStats};
+use super::ppo::{clipped_surrogate, permutation, ratio_diagnostics, PpoLossParts, PpoStats};
 use crate::env::cartpole::{CartPole, NUM_ACTIONS, OBS_DIM};
 use crate::nn::{
     clip_grad_norm, collect_grads, dist, Activation, Adam, AdamConfig, Linear,
@@ -266,15 +267,8 @@ pub fn cartpole_ppo_loss_tape<F: Scalar>(
     // clipped surrogate: −min(rA, clip(r)A) = max(−rA, −clip(r)A)
     let logp_old = tape.constant(mb.logp_old.clone());
     let adv = tape.constant(mb.adv.clone());
-    let log_ratio = tape.sub(logp, logp_old);
-    let ratio = tape.exp(log_ratio);
-    let surr1 = tape.mul(ratio, adv);
     let eps = cfg.clip_coef;
-    let clipped = tape.clamp(ratio, F::from_f64(1.0 - eps), F::from_f64(1.0 + eps));
-    let surr2 = tape.mul(clipped, adv);
-    let surr = tape.minimum(surr1, surr2);
-    let pg = tape.mean_all(surr);
-    let pg = tape.neg(pg);
+    let (pg, log_ratio) = clipped_surrogate(tape, logp, logp_old, adv, eps);
     // value loss
     let ret = tape.constant(mb.ret.clone());
     let du = tape.sub(value, ret);
@@ -295,24 +289,14 @@ pub fn cartpole_ppo_loss_tape<F: Scalar>(
     let v_term = tape.mul_scalar(vl, F::from_f64(cfg.vf_coef));
     let l = tape.add(pg, ent_term);
     let loss = tape.add(l, v_term);
-    // diagnostics (CleanRL's approx_kl = mean((r − 1) − log r), clipfrac)
-    let (mut kl, mut cf) = (0.0, 0.0);
-    let lr = tape.value(log_ratio);
-    for &x in lr.iter() {
-        let x = x.to_f64();
-        kl += x.exp() - 1.0 - x;
-        if (x.exp() - 1.0).abs() > eps {
-            cf += 1.0;
-        }
-    }
-    let n = lr.len().max(1) as f64;
+    let (approx_kl, clip_frac) = ratio_diagnostics(tape.value(log_ratio), eps);
     let parts = PpoLossParts {
         loss: tape.scalar(loss).to_f64(),
         policy_loss: tape.scalar(pg).to_f64(),
         value_loss: tape.scalar(vl).to_f64(),
         entropy: tape.scalar(ent).to_f64(),
-        approx_kl: kl / n,
-        clip_frac: cf / n,
+        approx_kl,
+        clip_frac,
     };
     (loss, parts)
 }

@@ -437,16 +437,7 @@ pub fn clipped_ppo_objective<F: Scalar>(
     let ent_c = cat.entropy(tape);
     let ent_c = tape.mean_all(ent_c);
     let ent = tape.add(ent_g, ent_c);
-    // clipped surrogate; the ratio is used twice
-    let log_ratio = tape.sub(logp, logp_old);
-    let ratio = tape.exp(log_ratio);
-    let surr1 = tape.mul(ratio, adv);
-    let eps = coefs.clip;
-    let clipped = tape.clamp(ratio, F::from_f64(1.0 - eps), F::from_f64(1.0 + eps));
-    let surr2 = tape.mul(clipped, adv);
-    let surr = tape.minimum(surr1, surr2);
-    let pg = tape.mean_all(surr);
-    let pg = tape.neg(pg);
+    let (pg, log_ratio) = clipped_surrogate(tape, logp, logp_old, adv, coefs.clip);
     // value loss ½ (V − R)²
     let dv = tape.sub(value, ret);
     let dv2 = tape.square(dv);
@@ -457,26 +448,52 @@ pub fn clipped_ppo_objective<F: Scalar>(
     let v_term = tape.mul_scalar(vl, F::from_f64(coefs.vf_coef));
     let l = tape.add(pg, ent_term);
     let loss = tape.add(l, v_term);
-    // diagnostics from values
-    let (mut kl, mut cf) = (0.0, 0.0);
-    let lr_vals = tape.value(log_ratio);
-    for &x in lr_vals.iter() {
-        let x = x.to_f64();
-        kl += x.exp() - 1.0 - x;
-        if (x.exp() - 1.0).abs() > eps {
-            cf += 1.0;
-        }
-    }
-    let n = lr_vals.len().max(1) as f64;
+    let (approx_kl, clip_frac) = ratio_diagnostics(tape.value(log_ratio), coefs.clip);
     let parts = PpoLossParts {
         loss: tape.scalar(loss).to_f64(),
         policy_loss: tape.scalar(pg).to_f64(),
         value_loss: tape.scalar(vl).to_f64(),
         entropy: tape.scalar(ent).to_f64(),
-        approx_kl: kl / n,
-        clip_frac: cf / n,
+        approx_kl,
+        clip_frac,
     };
     (loss, parts)
+}
+
+/// PPO's clipped surrogate (Schulman et al. 2017, eq. 7), negated for descent:
+/// `L_pg = −mean(min(r·Â, clip(r, 1−ε, 1+ε)·Â))`, `r = exp(log π − log π_old)`
+/// (the ratio node is used by both terms). `logp`, `logp_old`, `adv` are `[B]`.
+/// Returns `(L_pg, log r)`; `log r` feeds [`ratio_diagnostics`].
+pub fn clipped_surrogate<F: Scalar>(
+    tape: &mut Tape<F>,
+    logp: Var,
+    logp_old: Var,
+    adv: Var,
+    clip: f64,
+) -> (Var, Var) {
+    let log_ratio = tape.sub(logp, logp_old);
+    let ratio = tape.exp(log_ratio);
+    let surr1 = tape.mul(ratio, adv);
+    let clipped = tape.clamp(ratio, F::from_f64(1.0 - clip), F::from_f64(1.0 + clip));
+    let surr2 = tape.mul(clipped, adv);
+    let surr = tape.minimum(surr1, surr2);
+    let pg = tape.mean_all(surr);
+    (tape.neg(pg), log_ratio)
+}
+
+/// CleanRL's `approx_kl = mean((r − 1) − log r)` and the clip fraction
+/// `mean(|r − 1| > ε)` from the values of `log r` (any shape).
+pub fn ratio_diagnostics<F: Scalar>(log_ratio: &Array<F>, clip: f64) -> (f64, f64) {
+    let (mut kl, mut cf) = (0.0, 0.0);
+    for &x in log_ratio.iter() {
+        let x = x.to_f64();
+        kl += x.exp() - 1.0 - x;
+        if (x.exp() - 1.0).abs() > clip {
+            cf += 1.0;
+        }
+    }
+    let n = log_ratio.len().max(1) as f64;
+    (kl / n, cf / n)
 }
 
 /// Which loss an update minimises.
