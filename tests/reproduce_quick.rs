@@ -6,7 +6,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use uavmec::algo::reproduce::merge::{CURVE_COLUMNS, TABLE_COLUMNS};
-use uavmec::algo::reproduce::plan::{self, FIGURES};
+use uavmec::algo::reproduce::plan::{self, EXTRA_FIGURES, FIGURES};
 use uavmec::algo::reproduce::{exec, Scale};
 use uavmec::report::csv::CsvTable;
 
@@ -300,6 +300,7 @@ fn plans_are_consistent_at_full_size() {
     let s = Scale::full();
     let figs: Vec<_> = FIGURES
         .iter()
+        .chain(EXTRA_FIGURES.iter())
         .map(|id| plan::figure(id, &s).unwrap())
         .collect();
     assert_eq!(figs[1].trains.len(), 4 * 5, "Fig. 7: 4 learners × 5 seeds");
@@ -330,6 +331,22 @@ fn plans_are_consistent_at_full_size() {
     assert!(
         literal.contains("gat-eps-ppo__w1-0p5__s0__e900"),
         "{literal:?}"
+    );
+    // The ablation removes literal's three choices with literal's own points,
+    // and only `--fig ablation` plans it.
+    let ablation: std::collections::BTreeSet<&str> =
+        figs[15].trains.iter().map(|t| t.key.as_str()).collect();
+    assert_eq!(
+        ablation.len(),
+        11 * 3,
+        "ablation: defaults + 10 removals × 3 seeds"
+    );
+    for k in &literal {
+        assert!(k.contains("__literal__") || ablation.contains(k), "{k}");
+    }
+    assert!(
+        !FIGURES.contains(&"ablation"),
+        "--all leaves the ablation out"
     );
     for e in &es {
         if let Some(k) = e.needs() {

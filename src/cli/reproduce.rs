@@ -5,7 +5,9 @@ use super::CliError;
 use std::path::{Path, PathBuf};
 use uavmec::algo::reproduce::exec::{self, run_points, ExecOptions, Stage};
 use uavmec::algo::reproduce::merge::merge_figure;
-use uavmec::algo::reproduce::plan::{self, estimate_eval_s, estimate_train_s, Figure, FIGURES};
+use uavmec::algo::reproduce::plan::{
+    self, estimate_eval_s, estimate_train_s, Figure, EXTRA_FIGURES, FIGURES,
+};
 use uavmec::algo::reproduce::Scale;
 
 /// Which figures and at which sizes (shared by `reproduce` and `merge`; a
@@ -13,10 +15,10 @@ use uavmec::algo::reproduce::Scale;
 #[derive(clap::Args, Clone)]
 pub struct FigArgs {
     /// Figure ids, comma-separated or repeated: 6..15, robust-ground, robust-links,
-    /// reward-scale, literal, tradeoff.
+    /// reward-scale, literal, tradeoff; and ablation, which --all leaves out.
     #[arg(long, value_delimiter = ',')]
     pub fig: Vec<String>,
-    /// Every figure.
+    /// Every figure but the extras (ablation).
     #[arg(long)]
     pub all: bool,
     /// Smoke-test sizes (6 episodes, 2 seeds, 8 test episodes, window 3); default --out results/quick.
@@ -124,20 +126,26 @@ impl FigArgs {
         if ids.is_empty() {
             return Err(CliError::usage(format!(
                 "give --fig ID or --all; ids: {}",
-                FIGURES.join(", ")
+                figure_ids()
             )));
         }
         ids.iter()
             .map(|id| {
                 plan::figure(id, s).ok_or_else(|| {
-                    CliError::usage(format!(
-                        "unknown figure `{id}`; ids: {}",
-                        FIGURES.join(", ")
-                    ))
+                    CliError::usage(format!("unknown figure `{id}`; ids: {}", figure_ids()))
                 })
             })
             .collect()
     }
+}
+
+/// The ids `--fig` accepts: `--all`'s, then the extras it leaves out.
+fn figure_ids() -> String {
+    format!(
+        "{} (--all), {}",
+        FIGURES.join(", "),
+        EXTRA_FIGURES.join(", ")
+    )
 }
 
 fn parse_shard(s: &str) -> Result<(usize, usize), CliError> {

@@ -27,6 +27,10 @@ pub const FIGURES: [&str; 15] = [
     "tradeoff",
 ];
 
+/// Figures `--fig` accepts that `--all` leaves out: `ablation` (issue 5's
+/// one-ingredient-at-a-time check of the defaults, docs/TUNING.md).
+pub const EXTRA_FIGURES: [&str; 1] = ["ablation"];
+
 /// The four learners of the headline curves.
 pub const HEADLINE: [AlgoName; 4] = [
     AlgoName::GatEpsPpo,
@@ -270,6 +274,51 @@ fn headline_runs(p: &mut Points, algos: &[AlgoName], seeds: usize, s: &Scale) ->
                 .collect(),
         })
         .collect()
+}
+
+/// One training curve per `(label, algo, tag, overlay)` variant, `seeds` seeds each.
+fn variant_curves(
+    p: &mut Points,
+    variants: Vec<(&str, AlgoName, &str, Value)>,
+    seeds: usize,
+    s: &Scale,
+) -> Vec<CurveSeries> {
+    variants
+        .into_iter()
+        .map(|(l, algo, tag, ov)| CurveSeries {
+            label: l.to_string(),
+            runs: (0..seeds as u64)
+                .map(|seed| p.train(algo, tag, merge_json(&json!({}), &ov), seed, s))
+                .collect(),
+        })
+        .collect()
+}
+
+/// The paper's three choices that `literal` makes one at a time, as
+/// `(literal label, ablation label, tag, overlay)`; shared with `ablation`, so
+/// both train them once.
+fn literal_changes() -> [(&'static str, &'static str, &'static str, Value); 3] {
+    [
+        (
+            "team credit",
+            "− own credit (team)",
+            "team",
+            json!({"env": {"reward": {"credit": "team"}}}),
+        ),
+        (
+            // The trade-off's w1 = 0.5 point (same tag, so trained once).
+            "w1 = w2 = 0.5",
+            "− task weights (w 0.5/0.5)",
+            "w1-0p5",
+            json!({"env": {"reward": {"w1": 0.5, "w2": 0.5}}}),
+        ),
+        (
+            "absolute map",
+            "− ego map (absolute)",
+            "absmap",
+            json!({"env": {"obs": {"map_frame": "absolute"}}}),
+        ),
+    ]
 }
 
 fn heuristic_refs(
@@ -591,52 +640,78 @@ pub fn figure(id: &str, s: &Scale) -> Option<Figure> {
             )
         }
         "literal" => {
-            let variants: [(&str, &str, Value); 5] = [
-                (
-                    "defaults (own credit, w 0.2/0.8, ego map)",
-                    "default",
-                    json!({}),
-                ),
-                (
-                    "team credit",
-                    "team",
-                    json!({"env": {"reward": {"credit": "team"}}}),
-                ),
-                (
-                    // The trade-off's w1 = 0.5 point (same tag, so trained once).
-                    "w1 = w2 = 0.5",
-                    "w1-0p5",
-                    json!({"env": {"reward": {"w1": 0.5, "w2": 0.5}}}),
-                ),
-                (
-                    "absolute map",
-                    "absmap",
-                    json!({"env": {"obs": {"map_frame": "absolute"}}}),
-                ),
-                ("paper literal (all three)", "literal", literal_overlay()),
-            ];
-            let series = variants
-                .into_iter()
-                .map(|(l, tag, ov)| CurveSeries {
-                    label: l.to_string(),
-                    runs: (0..s.seeds as u64)
-                        .map(|seed| {
-                            p.train(
-                                AlgoName::GatEpsPpo,
-                                tag,
-                                merge_json(&json!({}), &ov),
-                                seed,
-                                s,
-                            )
-                        })
-                        .collect(),
-                })
-                .collect();
+            let g = AlgoName::GatEpsPpo;
+            let mut variants = vec![(
+                "defaults (own credit, w 0.2/0.8, ego map)",
+                g,
+                "default",
+                json!({}),
+            )];
+            variants.extend(literal_changes().map(|(l, _, t, ov)| (l, g, t, ov)));
+            variants.push(("paper literal (all three)", g, "literal", literal_overlay()));
+            let series = variant_curves(&mut p, variants, s.seeds, s);
             let refs = heuristic_refs(&mut p, json!({}), s.seeds, s);
             p.figure(
                 id,
                 "GAT-EPS-PPO: the paper's literal setting vs our defaults, one change at a time",
                 "the paper's setting (team credit, w1=w2=0.5, absolute map) reaches ≈99 %",
+                Draw::Curves {
+                    metrics: vec![PROCESSED, COLLISIONS],
+                    series,
+                    refs,
+                },
+            )
+        }
+        "ablation" => {
+            let g = AlgoName::GatEpsPpo;
+            let obs = |o: Value| json!({"env": {"obs": o}});
+            let mut variants = vec![
+                ("defaults", g, "default", json!({})),
+                (
+                    "− gain (unvisited_gain 0)",
+                    g,
+                    "nogain",
+                    obs(json!({"unvisited_gain": 0.0})),
+                ),
+                (
+                    "− Voronoi target (nearest)",
+                    g,
+                    "nearest",
+                    obs(json!({"unvisited_target": "nearest"})),
+                ),
+                (
+                    "− navigation features",
+                    g,
+                    "nonav",
+                    obs(json!({"unvisited_direction": false})),
+                ),
+                (
+                    "− new-cell bonus",
+                    g,
+                    "nobonus",
+                    json!({"env": {"reward": {"new_cell_bonus": 0.0}}}),
+                ),
+                (
+                    "− reward scale 0.1",
+                    g,
+                    "rs1",
+                    json!({"algo": {"ppo": {"reward_scale": 1.0}}}),
+                ),
+                (
+                    "− LR annealing",
+                    g,
+                    "noanneal",
+                    json!({"algo": {"ppo": {"anneal_lr": false}}}),
+                ),
+            ];
+            variants.extend(literal_changes().map(|(_, l, t, ov)| (l, g, t, ov)));
+            variants.push(("− GAT (EPS-PPO)", AlgoName::EpsPpo, "default", json!({})));
+            let series = variant_curves(&mut p, variants, s.seeds, s);
+            let refs = heuristic_refs(&mut p, json!({}), s.seeds, s);
+            p.figure(
+                id,
+                "GAT-EPS-PPO: today's defaults with one ingredient removed at a time",
+                "(issue 5, not the paper) every default ingredient earns its place",
                 Draw::Curves {
                     metrics: vec![PROCESSED, COLLISIONS],
                     series,
