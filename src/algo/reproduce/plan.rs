@@ -276,22 +276,36 @@ fn headline_runs(p: &mut Points, algos: &[AlgoName], seeds: usize, s: &Scale) ->
         .collect()
 }
 
-/// One training curve per `(label, algo, tag, overlay)` variant, `seeds` seeds each.
-fn variant_curves(
-    p: &mut Points,
+/// A learning-curve figure of processed % and collisions: one curve per
+/// `(label, algo, tag, overlay)` variant over `s.seeds` seeds, heuristics as references.
+fn variant_figure(
+    mut p: Points,
+    id: &str,
+    title: &str,
+    claim: &str,
     variants: Vec<(&str, AlgoName, &str, Value)>,
-    seeds: usize,
     s: &Scale,
-) -> Vec<CurveSeries> {
-    variants
+) -> Figure {
+    let series = variants
         .into_iter()
         .map(|(l, algo, tag, ov)| CurveSeries {
             label: l.to_string(),
-            runs: (0..seeds as u64)
-                .map(|seed| p.train(algo, tag, merge_json(&json!({}), &ov), seed, s))
+            runs: (0..s.seeds as u64)
+                .map(|seed| p.train(algo, tag, ov.clone(), seed, s))
                 .collect(),
         })
-        .collect()
+        .collect();
+    let refs = heuristic_refs(&mut p, json!({}), s.seeds, s);
+    p.figure(
+        id,
+        title,
+        claim,
+        Draw::Curves {
+            metrics: vec![PROCESSED, COLLISIONS],
+            series,
+            refs,
+        },
+    )
 }
 
 /// The paper's three choices that `literal` makes one at a time, as
@@ -649,17 +663,13 @@ pub fn figure(id: &str, s: &Scale) -> Option<Figure> {
             )];
             variants.extend(literal_changes().map(|(l, _, t, ov)| (l, g, t, ov)));
             variants.push(("paper literal (all three)", g, "literal", literal_overlay()));
-            let series = variant_curves(&mut p, variants, s.seeds, s);
-            let refs = heuristic_refs(&mut p, json!({}), s.seeds, s);
-            p.figure(
+            variant_figure(
+                p,
                 id,
                 "GAT-EPS-PPO: the paper's literal setting vs our defaults, one change at a time",
                 "the paper's setting (team credit, w1=w2=0.5, absolute map) reaches ≈99 %",
-                Draw::Curves {
-                    metrics: vec![PROCESSED, COLLISIONS],
-                    series,
-                    refs,
-                },
+                variants,
+                s,
             )
         }
         "ablation" => {
@@ -706,17 +716,13 @@ pub fn figure(id: &str, s: &Scale) -> Option<Figure> {
             ];
             variants.extend(literal_changes().map(|(_, l, t, ov)| (l, g, t, ov)));
             variants.push(("− GAT (EPS-PPO)", AlgoName::EpsPpo, "default", json!({})));
-            let series = variant_curves(&mut p, variants, s.seeds, s);
-            let refs = heuristic_refs(&mut p, json!({}), s.seeds, s);
-            p.figure(
+            variant_figure(
+                p,
                 id,
                 "GAT-EPS-PPO: today's defaults with one ingredient removed at a time",
                 "(issue 5, not the paper) every default ingredient earns its place",
-                Draw::Curves {
-                    metrics: vec![PROCESSED, COLLISIONS],
-                    series,
-                    refs,
-                },
+                variants,
+                s,
             )
         }
         "tradeoff" => {
