@@ -312,15 +312,76 @@ fn whole_actor_critic_ppo_loss_gradients_all_parameters_tiny() {
         }
         let buf = tiny_buffer(&cfg, 6, 13);
         let idx: Vec<usize> = (0..6).collect();
+        // SPEC's one entropy coefficient, and a separate one on the move Gaussian
+        for ent_coef_move in [None, Some(0.0), Some(0.05)] {
+            let ppo = PpoConfig {
+                factored_gat: form == GatForm::Factored,
+                ent_coef_move,
+                ..PpoConfig::default()
+            };
+            check_gradients(
+                |t, v| ppo_loss_tape(t, &net, v, buf.minibatch(&idx, true), &ppo).0,
+                s.arrays(),
+            )
+            .unwrap_or_else(|e| panic!("{form:?}, ent_coef_move {ent_coef_move:?}: {e}"));
+        }
+    }
+}
+
+/// `ent_coef_move` = c_m moves only the move Gaussian's entropy term: the loss by
+/// (c_e − c_m)·H_move, `∂L/∂log_std_d` by exactly c_e − c_m (∂H_move/∂σ_d = 1), and no
+/// other parameter's gradient.
+#[test]
+fn move_entropy_coefficient_shifts_only_the_log_std_gradient() {
+    let cfg = tiny();
+    let (net, mut s) = ActorCritic::new::<f64>(cfg.clone(), 31);
+    let mut r = rng(32);
+    for a in s.arrays_mut() {
+        let noise = normal_array(a.shape(), 0.2, &mut r);
+        *a += &noise;
+    }
+    let buf = tiny_buffer(&cfg, 6, 33);
+    let idx: Vec<usize> = (0..6).collect();
+    let loss_and_grads = |ent_coef_move: Option<f64>| {
         let ppo = PpoConfig {
-            factored_gat: form == GatForm::Factored,
+            ent_coef_move,
             ..PpoConfig::default()
         };
-        check_gradients(
-            |t, v| ppo_loss_tape(t, &net, v, buf.minibatch(&idx, true), &ppo).0,
-            s.arrays(),
-        )
-        .unwrap_or_else(|e| panic!("{form:?}: {e}"));
+        let mut t = Tape::new();
+        let v = s.to_tape(&mut t);
+        let loss = ppo_loss_tape(&mut t, &net, &v, buf.minibatch(&idx, true), &ppo).0;
+        let g = t.backward(loss);
+        let grads: Vec<Array<f64>> = v.iter().map(|&x| g.get(x).unwrap().clone()).collect();
+        (t.scalar(loss), grads)
+    };
+    let c_e = PpoConfig::default().ent_coef;
+    let c_m = 0.0;
+    let (l_spec, g_spec) = loss_and_grads(None);
+    let (l_move, g_move) = loss_and_grads(Some(c_m));
+    let ls = s.id("actor.log_std").unwrap();
+    let h_move: f64 = s
+        .get(ls)
+        .iter()
+        .map(|&x| 0.5 + 0.5 * (2.0 * std::f64::consts::PI).ln() + x)
+        .sum();
+    assert!(
+        ((l_move - l_spec) - (c_e - c_m) * h_move).abs() < 1e-12,
+        "loss moved by {}, expected {}",
+        l_move - l_spec,
+        (c_e - c_m) * h_move
+    );
+    for (i, (a, b)) in g_spec.iter().zip(&g_move).enumerate() {
+        if i == ls {
+            for (x, y) in a.iter().zip(b.iter()) {
+                assert!(
+                    ((y - x) - (c_e - c_m)).abs() < 1e-12,
+                    "log_std grad {x} -> {y}"
+                );
+            }
+        } else {
+            let d = (a - b).iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            assert!(d < 1e-12, "{} gradient moved by {d}", s.name(i));
+        }
     }
 }
 

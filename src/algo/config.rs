@@ -536,6 +536,9 @@ impl RunConfig {
         check_count("algo.ppo.minibatches", p.minibatches, 1, 1_000_000)?;
         check_range("algo.ppo.clip", p.clip, 0.0, 10.0, true)?;
         check_range("algo.ppo.ent_coef", p.ent_coef, 0.0, 1e6, false)?;
+        if let Some(c) = p.ent_coef_move {
+            check_range("algo.ppo.ent_coef_move", c, 0.0, 1e6, false)?;
+        }
         check_range("algo.ppo.vf_coef", p.vf_coef, 0.0, 1e6, false)?;
         check_range(
             "algo.ppo.max_grad_norm",
@@ -606,6 +609,8 @@ pub const NEUTRAL_FIELDS: &[&str] = &[
     "algo.maddpg.shared_minibatch",
     "env.obs.unvisited_gain_radius",
     "algo.eps.log_std_decay_start",
+    "algo.ppo.ent_coef_move",
+    "algo.mappo.ent_coef_move",
 ];
 
 /// Inserts each [`NEUTRAL_FIELDS`] entry a recorded config lacks, with its
@@ -757,6 +762,12 @@ mod tests {
         assert_eq!(e.field, "algo.maddpg.lr");
         let e = RunConfig::from_json_str(r#"{"algo": {"mappo": {"bogus": 1}}}"#).unwrap_err();
         assert_eq!(e.field, "algo.mappo.bogus");
+        let e =
+            RunConfig::from_json_str(r#"{"algo": {"ppo": {"ent_coef_move": -1}}}"#).unwrap_err();
+        assert_eq!(e.field, "algo.ppo.ent_coef_move");
+        let e =
+            RunConfig::from_json_str(r#"{"algo": {"mappo": {"ent_coef_move": -1}}}"#).unwrap_err();
+        assert_eq!(e.field, "algo.mappo.ent_coef_move");
         let e = RunConfig::from_json_str(r#"{"nope": {}}"#).unwrap_err();
         assert_eq!(e.field, "nope");
         let e = RunConfig::from_json_str(r#"{"algo": {"name": "dqn"}}"#).unwrap_err();

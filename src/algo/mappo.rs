@@ -43,6 +43,9 @@ pub struct MappoConfig {
     pub clip: f64,
     /// Entropy bonus coefficient.
     pub ent_coef: f64,
+    /// Entropy bonus on the move Gaussian alone; `None` = `ent_coef` (as
+    /// `algo.ppo.ent_coef_move`).
+    pub ent_coef_move: Option<f64>,
     /// Value-loss coefficient (on top of the ½ in the value loss).
     pub vf_coef: f64,
     /// Global grad-norm clip (actor and critic together).
@@ -83,6 +86,7 @@ impl Default for MappoConfig {
             minibatches: 4,
             clip: 0.2,
             ent_coef: 0.01,
+            ent_coef_move: None,
             vf_coef: 0.5,
             max_grad_norm: 0.5,
             lr: 3e-4,
@@ -109,6 +113,9 @@ impl MappoConfig {
         range_u("mappo.minibatches", self.minibatches, 1, 100_000)?;
         range_f("mappo.clip", self.clip, 0.0, 1.0, true)?;
         range_f("mappo.ent_coef", self.ent_coef, 0.0, 1e3, false)?;
+        if let Some(c) = self.ent_coef_move {
+            range_f("mappo.ent_coef_move", c, 0.0, 1e3, false)?;
+        }
         range_f("mappo.vf_coef", self.vf_coef, 0.0, 1e3, false)?;
         range_f("mappo.max_grad_norm", self.max_grad_norm, 0.0, 1e9, true)?;
         range_f("mappo.lr", self.lr, 0.0, 10.0, true)?;
@@ -407,6 +414,7 @@ pub fn mappo_loss_tape<F: Scalar>(
     let coefs = PpoCoefs {
         clip: cfg.clip,
         ent_coef: cfg.ent_coef,
+        ent_coef_move: cfg.ent_coef_move.unwrap_or(cfg.ent_coef),
         vf_coef: cfg.vf_coef,
     };
     let policy = (mu, log_std, logits, value);

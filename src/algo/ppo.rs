@@ -27,6 +27,10 @@ pub struct PpoConfig {
     pub clip: f64,
     /// Entropy bonus coefficient.
     pub ent_coef: f64,
+    /// Entropy bonus on the move Gaussian alone; `None` = `ent_coef` (SPEC: one
+    /// coefficient on the joint entropy). 0 leaves the learned log-std to the
+    /// policy gradient; the user head keeps `ent_coef`.
+    pub ent_coef_move: Option<f64>,
     /// Value-loss coefficient (on top of the ½ in the value loss).
     pub vf_coef: f64,
     /// Global grad-norm clip.
@@ -60,6 +64,7 @@ impl Default for PpoConfig {
             minibatches: 4,
             clip: 0.2,
             ent_coef: 0.01,
+            ent_coef_move: None,
             vf_coef: 0.5,
             max_grad_norm: 0.5,
             lr: 3e-4,
@@ -388,6 +393,7 @@ fn ppo_loss_and_outputs<F: Scalar>(
     let coefs = PpoCoefs {
         clip: cfg.clip,
         ent_coef: cfg.ent_coef,
+        ent_coef_move: cfg.ent_coef_move.unwrap_or(cfg.ent_coef),
         vf_coef: cfg.vf_coef,
     };
     let policy = (out.mu, out.log_std, out.logits, out.value);
@@ -397,13 +403,15 @@ fn ppo_loss_and_outputs<F: Scalar>(
     (loss, parts, out, cat_mask)
 }
 
-/// PPO's coefficients: clip ε, entropy c_e, value c_v.
+/// PPO's coefficients: clip ε, entropy c_e (c_m on the move Gaussian), value c_v.
 #[derive(Clone, Copy, Debug)]
 pub struct PpoCoefs {
     /// Ratio clip ε.
     pub clip: f64,
-    /// Entropy bonus c_e.
+    /// Entropy bonus c_e (on the user head's entropy, and on the move's when c_m = c_e).
     pub ent_coef: f64,
+    /// Entropy bonus c_m on the move Gaussian.
+    pub ent_coef_move: f64,
     /// Value-loss weight c_v.
     pub vf_coef: f64,
 }
@@ -412,8 +420,9 @@ pub struct PpoCoefs {
 /// policy's outputs `(mu [B,2], log_std [2], logits [B,U+1], value [B])` and the
 /// stored joint action (`a_move [B,2]`, `a_cat [B]`, `logp_old [B]`), with the
 /// advantages `adv [B]` and returns `ret [B]` already on the tape:
-/// L = −mean(min(r·Â, clip(r, 1−ε, 1+ε)·Â)) − c_e·H + c_v·½·mean((V − R)²),
-/// r = exp(log π(a) − log π_old(a)) (the ratio is used twice).
+/// L = −mean(min(r·Â, clip(r, 1−ε, 1+ε)·Â)) − c_m·H_move − c_e·mean(H_user) + c_v·½·mean((V − R)²),
+/// r = exp(log π(a) − log π_old(a)) (the ratio is used twice); with c_m = c_e (SPEC) the
+/// entropy term is computed as −c_e·H, H = H_move + mean(H_user).
 #[allow(clippy::too_many_arguments)]
 pub fn clipped_ppo_objective<F: Scalar>(
     tape: &mut Tape<F>,
@@ -444,7 +453,13 @@ pub fn clipped_ppo_objective<F: Scalar>(
     let vl = tape.mean_all(dv2);
     let vl = tape.mul_scalar(vl, F::from_f64(0.5));
     // total
-    let ent_term = tape.mul_scalar(ent, F::from_f64(-coefs.ent_coef));
+    let ent_term = if coefs.ent_coef_move == coefs.ent_coef {
+        tape.mul_scalar(ent, F::from_f64(-coefs.ent_coef))
+    } else {
+        let move_term = tape.mul_scalar(ent_g, F::from_f64(-coefs.ent_coef_move));
+        let user_term = tape.mul_scalar(ent_c, F::from_f64(-coefs.ent_coef));
+        tape.add(move_term, user_term)
+    };
     let v_term = tape.mul_scalar(vl, F::from_f64(coefs.vf_coef));
     let l = tape.add(pg, ent_term);
     let loss = tape.add(l, v_term);
