@@ -795,28 +795,30 @@ pub fn points_of(figs: &[Figure]) -> (Vec<TrainSpec>, Vec<EvalSpec>) {
     (t.into_values().collect(), e.into_values().collect())
 }
 
-/// Seconds per training episode on one core at M = 10: medians of the
-/// `results/full` training points (`--jobs 2 --threads 1`, sessions 4–6; GAT-EPS-PPO
-/// 0.59 over 33 runs, IPPO 0.163, MAPPO 0.124, MADDPG 0.532; EPS-/PS-PPO not measured
-/// there, from docs/PERFORMANCE.md).
+/// Seconds per training episode on one core at M = 10: medians of the points of
+/// session 9's one `reproduce --all --jobs 2 --threads 1` (Intel Xeon, AVX-512, 2 vCPUs;
+/// GAT-EPS-PPO 0.26 over 59 runs, IPPO 0.132, MAPPO 0.057, MADDPG 0.228; EPS-/PS-PPO
+/// 0.178, session 8's `--fig ablation` on the same machine). The older machine of
+/// sessions 4–7 took 0.59 / 0.163 / 0.124 / 0.532 (docs/REPRODUCTION.md "Wall time").
 pub fn train_episode_s(a: AlgoName) -> f64 {
     match a {
-        AlgoName::GatEpsPpo => 0.6,
-        AlgoName::EpsPpo | AlgoName::PsPpo => 0.4,
-        AlgoName::Ippo => 0.16,
-        AlgoName::Mappo => 0.125,
-        AlgoName::Maddpg => 0.53,
+        AlgoName::GatEpsPpo => 0.26,
+        AlgoName::EpsPpo | AlgoName::PsPpo => 0.18,
+        AlgoName::Ippo => 0.13,
+        AlgoName::Mappo => 0.057,
+        AlgoName::Maddpg => 0.23,
     }
 }
 
 /// Seconds per test episode on one core at M = 10 (deterministic policy): medians of
-/// the `results/full` evaluation points (GAT-EPS-PPO 0.058 over 175, IPPO 0.016, MADDPG
-/// 0.0056); EPS-/PS-PPO and MAPPO, which no figure evaluates, as IPPO (no GAT).
+/// session 9's `--all` evaluation points after the checkpoint load (GAT-EPS-PPO 0.022
+/// over 175, IPPO 0.012, MADDPG 0.003); EPS-/PS-PPO and MAPPO, which no figure
+/// evaluates, as IPPO (no GAT).
 pub fn eval_episode_s(a: AlgoName) -> f64 {
     match a {
-        AlgoName::GatEpsPpo => 0.06,
-        AlgoName::EpsPpo | AlgoName::PsPpo | AlgoName::Ippo | AlgoName::Mappo => 0.016,
-        AlgoName::Maddpg => 0.006,
+        AlgoName::GatEpsPpo => 0.022,
+        AlgoName::EpsPpo | AlgoName::PsPpo | AlgoName::Ippo | AlgoName::Mappo => 0.012,
+        AlgoName::Maddpg => 0.003,
     }
 }
 
