@@ -299,17 +299,23 @@ fn tiny_buffer(cfg: &ActorCriticConfig, n: usize, seed: u64) -> PpoBuffer<f64> {
     buf
 }
 
+/// The tiny actor-critic from init seed `seed`, every parameter moved by N(0, 0.2²)
+/// noise (rng `seed + 1`): non-zero biases and log-std, so every path is exercised.
+fn perturbed_tiny(seed: u64) -> (ActorCritic, ParamStore<f64>) {
+    let (net, mut s) = ActorCritic::new::<f64>(tiny(), seed);
+    let mut r = rng(seed + 1);
+    for a in s.arrays_mut() {
+        let noise = normal_array(a.shape(), 0.2, &mut r);
+        *a += &noise;
+    }
+    (net, s)
+}
+
 #[test]
 fn whole_actor_critic_ppo_loss_gradients_all_parameters_tiny() {
     for form in [GatForm::Factored, GatForm::Direct] {
         let cfg = tiny();
-        let (net, mut s) = ActorCritic::new::<f64>(cfg.clone(), 11);
-        // non-zero biases and log-std so every path is exercised
-        let mut r = rng(12);
-        for a in s.arrays_mut() {
-            let noise = normal_array(a.shape(), 0.2, &mut r);
-            *a += &noise;
-        }
+        let (net, s) = perturbed_tiny(11);
         let buf = tiny_buffer(&cfg, 6, 13);
         let idx: Vec<usize> = (0..6).collect();
         // SPEC's one entropy coefficient, and a separate one on the move Gaussian
@@ -334,12 +340,7 @@ fn whole_actor_critic_ppo_loss_gradients_all_parameters_tiny() {
 #[test]
 fn move_entropy_coefficient_shifts_only_the_log_std_gradient() {
     let cfg = tiny();
-    let (net, mut s) = ActorCritic::new::<f64>(cfg.clone(), 31);
-    let mut r = rng(32);
-    for a in s.arrays_mut() {
-        let noise = normal_array(a.shape(), 0.2, &mut r);
-        *a += &noise;
-    }
+    let (net, s) = perturbed_tiny(31);
     let buf = tiny_buffer(&cfg, 6, 33);
     let idx: Vec<usize> = (0..6).collect();
     let loss_and_grads = |ent_coef_move: Option<f64>| {
