@@ -158,6 +158,58 @@ fn maps_spread_one_hop_per_slot() {
     assert_eq!(maps.slice(ndarray::s![0, 1, .., ..]).sum(), 1.0);
 }
 
+/// `obs.map_memory_slots` = n: a mark made at map update s reads unvisited from
+/// update s + n on. A shared mark keeps its stamp and moves one hop per update
+/// (the first hop within the update that made it), so h ≥ 1 hops away it is h − 1
+/// updates old and shows only while h − 1 < n; a cell the UAV stops covering
+/// expires n updates after its last cover.
+#[test]
+fn map_memory_expires_marks_unless_refreshed() {
+    let mut c = cfg4();
+    c.obs.map_frame = MapFrame::Absolute;
+    c.mobility.model = MobilityModel::Static;
+    c.obs.map_memory_slots = Some(2);
+    let mut env = chain_env(c.clone());
+    let own0 = (1, 6); // covered by UAV 0 at (20, 100) only (as in the test above)
+    for _ in 0..4 {
+        env.step(&[Action::default(); 4]);
+    }
+    let sees = |e: &Env| (0..4).map(|m| e.visited(m, own0.0, own0.1)).collect::<Vec<_>>();
+    // Hovering refreshes the mark every update; ages 0, 0, 1 < n = 2 show, UAV 3's 2 not.
+    assert_eq!(sees(&env), [true, true, true, false]);
+    let mut forever = chain_env(EnvConfig {
+        obs: uavmec::env::ObsConfig {
+            map_memory_slots: None,
+            ..c.obs.clone()
+        },
+        ..c.clone()
+    });
+    for _ in 0..4 {
+        forever.step(&[Action::default(); 4]);
+    }
+    assert_eq!(sees(&forever), [true; 4], "without memory every hop keeps it");
+
+    // UAV 0 flies off in −y; the cell centre (23.44, 101.56) leaves its R_cov.
+    let (cx, cy) = (1.5 * 250.0 / 16.0, 6.5 * 250.0 / 16.0);
+    let mut fly = [Action::default(); 4];
+    fly[0].mv = [0.0, -1.0];
+    let mut last_cover = None;
+    for k in 0..24 {
+        env.step(&fly);
+        let (dx, dy) = (env.uav_x()[0] - cx, env.uav_y()[0] - cy);
+        if (dx * dx + dy * dy).sqrt() <= c.r_cov_m {
+            last_cover = Some(k);
+        }
+        let shown = env.visited(0, own0.0, own0.1);
+        match last_cover {
+            Some(l) if k < l + 2 => assert!(shown, "step {k}: marked at step {l}"),
+            Some(l) => assert!(!shown, "step {k}: mark of step {l} should have expired"),
+            None => unreachable!("covered at the start"),
+        }
+    }
+    assert!(last_cover.unwrap() < 20, "the UAV left the cell");
+}
+
 #[test]
 fn ego_map_marks_outside_cells() {
     let mut env = Env::new(cfg4()).unwrap();

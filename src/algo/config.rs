@@ -154,6 +154,30 @@ impl GossipMode {
     }
 }
 
+/// How a sampled move `u ~ N(μ, σ²)` becomes the action the env gets (docs/ALGORITHMS.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MoveDist {
+    /// `a = u`; the env clips it to `[−1, 1]²` (SPEC). The mean action is `μ`.
+    #[default]
+    Clipped,
+    /// `a = tanh(u)`, a bounded move. The buffer keeps `u`: `π(a) = N(u)·|det ∂a/∂u|⁻¹`
+    /// and the Jacobian does not depend on the weights, so the PPO ratio of `a`
+    /// is the Gaussian ratio of `u`. The mean action is `tanh(μ)`.
+    Tanh,
+}
+
+impl MoveDist {
+    /// The env action of one move component `u`.
+    #[inline]
+    pub fn action(self, u: f32) -> f32 {
+        match self {
+            MoveDist::Clipped => u,
+            MoveDist::Tanh => u.tanh(),
+        }
+    }
+}
+
 /// What a buffer sample holds as the network input (SPEC §4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -241,6 +265,8 @@ pub struct EpsConfig {
     pub net: NetConfig,
     /// Initial value of the move distribution's state-independent log-std (SPEC: 0).
     pub init_log_std: f64,
+    /// How the sampled move becomes the env action: `clipped` (SPEC) or `tanh`.
+    pub move_dist: MoveDist,
     /// Scheduled move log-std (docs/TUNING.md): `null` = learned (SPEC); a value v =
     /// not learned, episode e of an E-episode run (`train.episodes`) explores with
     /// log-std `init_log_std + (v − init_log_std) · min(1, e / E)`; with
@@ -274,6 +300,7 @@ impl Default for EpsConfig {
             init_seed: 0,
             net: NetConfig::default(),
             init_log_std: 0.0,
+            move_dist: MoveDist::Clipped,
             final_log_std: None,
             log_std_decay_start: 0,
             warm_start_episodes: 0,
@@ -504,6 +531,12 @@ impl RunConfig {
             check_count("algo.eps.update_every_slots", n, 1, 1_000_000)?;
         }
         check_range("algo.eps.anchor_coef", e.anchor_coef, 0.0, 1e6, false)?;
+        if e.move_dist == MoveDist::Tanh && (e.warm_start_episodes > 0 || e.anchor_coef > 0.0) {
+            return Err(err(
+                "algo.eps.move_dist",
+                "must be \"clipped\" with a warm start or an anchor (the teacher's actions are clipped moves)",
+            ));
+        }
         if let Some(v) = e.final_log_std {
             check_range("algo.eps.final_log_std", v, -10.0, 2.0, false)?;
         }
@@ -611,6 +644,9 @@ pub const NEUTRAL_FIELDS: &[&str] = &[
     "algo.eps.log_std_decay_start",
     "algo.ppo.ent_coef_move",
     "algo.mappo.ent_coef_move",
+    "algo.eps.move_dist",
+    "algo.mappo.move_dist",
+    "env.obs.map_memory_slots",
 ];
 
 /// Inserts each [`NEUTRAL_FIELDS`] entry a recorded config lacks, with its

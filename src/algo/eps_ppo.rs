@@ -30,7 +30,7 @@
 // Per-UAV state lives in parallel arrays indexed by UAV id; index loops read best.
 #![allow(clippy::needless_range_loop)]
 
-use super::config::{AlgoName, EpsConfig, StoreMode};
+use super::config::{AlgoName, EpsConfig, MoveDist, StoreMode};
 use super::gae::gae;
 use super::gossip::{Gossip, GossipWeights, NeighbourLists};
 use super::learner::{Learner, TrainError, UpdateStats};
@@ -870,8 +870,14 @@ impl Learner for EpsPpo {
                 }
                 (best, 0.0, v)
             };
+            // The buffer keeps the Gaussian sample u; the env gets a(u) (`eps.move_dist`).
+            let sq = if warm {
+                MoveDist::Clipped
+            } else {
+                self.cfg.move_dist
+            };
             actions[m] = Action {
-                mv: [mv[0], mv[1]],
+                mv: [sq.action(mv[0]), sq.action(mv[1])],
                 serve: choice,
             };
             if explore {

@@ -14,6 +14,7 @@
 //! Beyond SPEC, as for the EPS family (docs/TUNING.md): rewards are stored × 0.1
 //! (`reward_scale`) and the step size anneals linearly over the run (`anneal_lr`).
 
+use super::config::MoveDist;
 use super::ctde::{self, range_f, range_u, stream};
 use super::gae::gae;
 use super::learner::{Learner, TrainError, UpdateStats};
@@ -77,6 +78,8 @@ pub struct MappoConfig {
     pub mlp: usize,
     /// Append a one-hot of the UAV index to the critic's global state.
     pub critic_agent_id: bool,
+    /// How the sampled move becomes the env action (as `algo.eps.move_dist`).
+    pub move_dist: MoveDist,
 }
 
 impl Default for MappoConfig {
@@ -102,6 +105,7 @@ impl Default for MappoConfig {
             cnn_out: 64,
             mlp: 64,
             critic_agent_id: true,
+            move_dist: MoveDist::Clipped,
         }
     }
 }
@@ -741,8 +745,9 @@ impl Learner for Mappo {
                         best = k;
                     }
                 }
+                let sq = self.cfg.move_dist;
                 *act = Action {
-                    mv: [self.mu[0], self.mu[1]],
+                    mv: [sq.action(self.mu[0]), sq.action(self.mu[1])],
                     serve: best,
                 };
                 continue;
@@ -753,7 +758,11 @@ impl Learner for Mappo {
             dist::gaussian_sample(&self.mu, log_std, rng, &mut mv);
             let choice = dist::categorical_sample(&self.log_probs, mask, rng);
             let logp = dist::gaussian_log_prob(&mv, &self.mu, log_std) + self.log_probs[choice];
-            *act = Action { mv, serve: choice };
+            let sq = self.cfg.move_dist;
+            *act = Action {
+                mv: [sq.action(mv[0]), sq.action(mv[1])],
+                serve: choice,
+            };
             if !active[a] {
                 continue; // a grounded UAV's action is ignored; it adds no sample
             }

@@ -210,6 +210,11 @@ pub struct ObsConfig {
     pub unvisited_gain: f64,
     /// r, the half-side (cells) of the block `unvisited_gain` counts: `(2r+1)²` cells.
     pub unvisited_gain_radius: usize,
+    /// How many slots a visited mark lasts (docs/TUNING.md, session 10): a cell last
+    /// marked at map update s (own coverage, or a neighbour's mark shared with its
+    /// stamp) reads unvisited again from update s + n on, so users that walk into
+    /// searched ground get searched for again. `null` = the whole episode (SPEC).
+    pub map_memory_slots: Option<usize>,
 }
 
 impl Default for ObsConfig {
@@ -224,6 +229,7 @@ impl Default for ObsConfig {
             unvisited_target: UnvisitedTarget::Voronoi,
             unvisited_gain: 0.15,
             unvisited_gain_radius: 2,
+            map_memory_slots: None,
         }
     }
 }
@@ -440,6 +446,9 @@ impl EnvConfig {
             0,
             o.grid_size,
         )?;
+        if let Some(n) = o.map_memory_slots {
+            check_count("obs.map_memory_slots", n, 1, 1_000_000)?;
+        }
         if !o.grid_size.is_multiple_of(2) {
             return Err(err(
                 "obs.grid_size",

@@ -70,6 +70,12 @@ pub struct Env {
     ward: Vec<usize>,
     visited: Vec<u64>,
     visited_prev: Vec<u64>,
+    /// `[M, G, G]` map update (1-based) at which each UAV's mark of a cell was made,
+    /// 0 = never; kept only with `obs.map_memory_slots` (else empty).
+    seen_at: Vec<u32>,
+    seen_prev: Vec<u32>,
+    /// Map updates since reset (the stamp of the next one).
+    map_update: u32,
     /// `[M]` cells each UAV's own coverage newly marked at the last map update.
     new_cells: Vec<u32>,
     mobility_rng: SmallRng,
@@ -147,6 +153,23 @@ impl Env {
             tasks_left: 0,
             visited: vec![0; m * words],
             visited_prev: vec![0; m * words],
+            seen_at: vec![
+                0;
+                if cfg.obs.map_memory_slots.is_some() {
+                    m * g * g
+                } else {
+                    0
+                }
+            ],
+            seen_prev: vec![
+                0;
+                if cfg.obs.map_memory_slots.is_some() {
+                    m * g * g
+                } else {
+                    0
+                }
+            ],
+            map_update: 0,
             new_cells: vec![0; m],
             mobility_rng: SmallRng::seed_from_u64(0),
             fault_rng: SmallRng::seed_from_u64(0),
@@ -260,6 +283,8 @@ impl Env {
         self.fault_rng = SmallRng::seed_from_u64(ph::derive_seed(seed, stream::FAULTS));
         self.link_seed = ph::derive_seed(seed, stream::LINKS);
         self.visited.iter_mut().for_each(|w| *w = 0);
+        self.seen_at.iter_mut().for_each(|w| *w = 0);
+        self.map_update = 0;
         // Outputs and accumulators.
         self.rewards.iter_mut().for_each(|r| *r = 0.0);
         self.infos.iter_mut().for_each(|i| *i = UavInfo::default());
@@ -599,6 +624,17 @@ impl Env {
         let (g, w, rw, c) = (self.g, self.words, self.row_words, self.cell_m);
         let r = self.cfg.r_cov_m;
         self.new_cells.fill(0);
+        self.map_update += 1;
+        let stamp = self.map_update;
+        let memory = self
+            .cfg
+            .obs
+            .map_memory_slots
+            .map(|n| n.min(u32::MAX as usize) as u32);
+        if let Some(n) = memory {
+            self.expire_marks(stamp, n);
+        }
+        let gg = g * g;
         for m in 0..self.m {
             if !self.active[m] {
                 continue;
@@ -620,12 +656,18 @@ impl Env {
                         let (word, bit) = (&mut bits[iy * rw + ix / 64], 1u64 << (ix % 64));
                         fresh += u32::from(*word & bit == 0);
                         *word |= bit;
+                        if memory.is_some() {
+                            self.seen_at[m * gg + iy * g + ix] = stamp;
+                        }
                     }
                 }
             }
             self.new_cells[m] = fresh;
         }
         self.visited_prev.copy_from_slice(&self.visited);
+        if memory.is_some() {
+            self.seen_prev.copy_from_slice(&self.seen_at);
+        }
         for i in 0..self.m {
             if !self.active[i] {
                 continue;
@@ -637,6 +679,35 @@ impl Env {
                 let j = self.graph.neighbours[[i, s]];
                 for q in 0..w {
                     self.visited[i * w + q] |= self.visited_prev[j * w + q];
+                }
+                if memory.is_some() {
+                    // A shared mark keeps its stamp: the newer of the two.
+                    for c in 0..gg {
+                        let v = self.seen_prev[j * gg + c];
+                        let mine = &mut self.seen_at[i * gg + c];
+                        *mine = (*mine).max(v);
+                    }
+                }
+            }
+        }
+    }
+
+    /// `obs.map_memory_slots` = n: clears the mark of every cell an active UAV's map
+    /// last marked at update ≤ stamp − n, before this update marks and shares.
+    fn expire_marks(&mut self, stamp: u32, n: u32) {
+        let (g, w, rw) = (self.g, self.words, self.row_words);
+        let gg = g * g;
+        for m in 0..self.m {
+            if !self.active[m] {
+                continue;
+            }
+            let bits = &mut self.visited[m * w..(m + 1) * w];
+            for iy in 0..g {
+                for ix in 0..g {
+                    let s = self.seen_at[m * gg + iy * g + ix];
+                    if s > 0 && stamp - s >= n {
+                        bits[iy * rw + ix / 64] &= !(1u64 << (ix % 64));
+                    }
                 }
             }
         }
