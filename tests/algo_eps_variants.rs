@@ -6,10 +6,10 @@
 #![allow(clippy::needless_range_loop)] // index loops over UAV ids read best
 
 mod common;
-use common::tiny_ac;
+use common::{small_net, small_world, tiny_ac};
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
-use uavmec::algo::config::{AlgoConfig, AlgoName, EpsConfig, NetConfig, StoreMode};
+use uavmec::algo::config::{AlgoConfig, AlgoName, EpsConfig, StoreMode};
 use uavmec::algo::eps_ppo::{forward_variant, EpsPpo};
 use uavmec::algo::evaluate::{play_episode, Player};
 use uavmec::algo::learner::Learner;
@@ -19,25 +19,7 @@ use uavmec::nn::{ActorCritic, ParamStore};
 use uavmec::tensor::gradcheck::check_gradients;
 
 fn env_cfg() -> EnvConfig {
-    EnvConfig {
-        num_uavs: 4,
-        num_users: 10,
-        num_slots: 8,
-        area_m: 100.0,
-        ..EnvConfig::default()
-    }
-}
-
-fn small_net() -> NetConfig {
-    NetConfig {
-        conv1: 2,
-        conv2: 2,
-        cnn_out: 6,
-        mlp: 6,
-        gat_heads: 2,
-        gat_width: 6,
-        hidden: 6,
-    }
+    small_world()
 }
 
 fn learner(name: AlgoName, f: impl FnOnce(&mut EpsConfig)) -> (EpsPpo, Env) {

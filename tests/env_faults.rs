@@ -174,7 +174,11 @@ fn map_memory_expires_marks_unless_refreshed() {
     for _ in 0..4 {
         env.step(&[Action::default(); 4]);
     }
-    let sees = |e: &Env| (0..4).map(|m| e.visited(m, own0.0, own0.1)).collect::<Vec<_>>();
+    let sees = |e: &Env| {
+        (0..4)
+            .map(|m| e.visited(m, own0.0, own0.1))
+            .collect::<Vec<_>>()
+    };
     // Hovering refreshes the mark every update; ages 0, 0, 1 < n = 2 show, UAV 3's 2 not.
     assert_eq!(sees(&env), [true, true, true, false]);
     let mut forever = chain_env(EnvConfig {
@@ -187,7 +191,11 @@ fn map_memory_expires_marks_unless_refreshed() {
     for _ in 0..4 {
         forever.step(&[Action::default(); 4]);
     }
-    assert_eq!(sees(&forever), [true; 4], "without memory every hop keeps it");
+    assert_eq!(
+        sees(&forever),
+        [true; 4],
+        "without memory every hop keeps it"
+    );
 
     // UAV 0 flies off in −y; the cell centre (23.44, 101.56) leaves its R_cov.
     let (cx, cy) = (1.5 * 250.0 / 16.0, 6.5 * 250.0 / 16.0);

@@ -59,3 +59,27 @@ pub fn tiny_ac() -> uavmec::nn::actor_critic::ActorCriticConfig {
         ..Default::default()
     }
 }
+
+/// The small world of the learner-switch tests: 4 UAVs, 10 users, 8 slots, 100 m.
+pub fn small_world() -> uavmec::env::EnvConfig {
+    uavmec::env::EnvConfig {
+        num_uavs: 4,
+        num_users: 10,
+        num_slots: 8,
+        area_m: 100.0,
+        ..uavmec::env::EnvConfig::default()
+    }
+}
+
+/// A width-6 network for [`small_world`] learners.
+pub fn small_net() -> uavmec::algo::config::NetConfig {
+    uavmec::algo::config::NetConfig {
+        conv1: 2,
+        conv2: 2,
+        cnn_out: 6,
+        mlp: 6,
+        gat_heads: 2,
+        gat_width: 6,
+        hidden: 6,
+    }
+}
