@@ -122,6 +122,11 @@ impl Env {
         let f = cfg.feature_dim();
         let uav_cell = cfg.r_com_m.max(cfg.d_min_m).max(cfg.area_m / 256.0);
         let cap_tasks = n * cfg.tasks.per_user_max as usize;
+        let stamps = if cfg.obs.map_memory_slots.is_some() {
+            m * g * g
+        } else {
+            0
+        };
         let mut env = Env {
             m,
             n,
@@ -153,22 +158,8 @@ impl Env {
             tasks_left: 0,
             visited: vec![0; m * words],
             visited_prev: vec![0; m * words],
-            seen_at: vec![
-                0;
-                if cfg.obs.map_memory_slots.is_some() {
-                    m * g * g
-                } else {
-                    0
-                }
-            ],
-            seen_prev: vec![
-                0;
-                if cfg.obs.map_memory_slots.is_some() {
-                    m * g * g
-                } else {
-                    0
-                }
-            ],
+            seen_at: vec![0; stamps],
+            seen_prev: vec![0; stamps],
             map_update: 0,
             new_cells: vec![0; m],
             mobility_rng: SmallRng::seed_from_u64(0),
