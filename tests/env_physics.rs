@@ -1,6 +1,6 @@
 //! Equations of paper §II recomputed by hand against the simulator.
 
-use uavmec::env::{Action, Env, EnvConfig, MobilityModel, StateOverride};
+use uavmec::env::{Action, Env, EnvConfig, MobilityModel, MoveClip, StateOverride};
 
 /// Small world: static users, fixed 3 tasks each, Table II physics.
 fn cfg(m: usize, n: usize) -> EnvConfig {
@@ -80,6 +80,43 @@ fn flying_and_hovering_energy() {
         .sum();
     assert!((env.slot_info().e_total - total).abs() < 1e-9);
     assert!((env.battery()[0] - (100e3 - 21.0)).abs() < 1e-9);
+}
+
+/// `move_clip = "norm"` keeps the direction of an action beyond the [−1, 1]² box;
+/// SPEC's box clip flies it along the diagonal. Inside the box both are the same.
+#[test]
+fn norm_move_clip_keeps_the_direction() {
+    let flown = |clip: MoveClip, mv: [f32; 2]| {
+        let mut c = cfg(1, 1);
+        c.move_clip = clip;
+        let mut env = Env::new(c).unwrap();
+        env.reset(1);
+        place(&mut env, &[(100.0, 100.0)], &[(240.0, 240.0)]);
+        env.step(&[act(mv, 0)]);
+        (
+            env.uav_x()[0] - 100.0,
+            env.uav_y()[0] - 100.0,
+            env.infos()[0].e_fly,
+        )
+    };
+    let (bx, by, be) = flown(MoveClip::Box, [3.0, 1.0]);
+    let (nx, ny, ne) = flown(MoveClip::Norm, [3.0, 1.0]);
+    let s = 2f64.sqrt();
+    assert!(
+        (bx - s).abs() < 1e-9 && (by - s).abs() < 1e-9,
+        "box: the diagonal"
+    );
+    // Norm: (3, 1)·2 m scaled to 2 m = (6, 2)/√10.
+    let k = 2.0 / 10f64.sqrt();
+    assert!((nx - 3.0 * k).abs() < 1e-9 && (ny - k).abs() < 1e-9);
+    assert!(
+        (be - 20.0).abs() < 1e-9 && (ne - 20.0).abs() < 1e-9,
+        "both fly V_max·Δt"
+    );
+    assert_eq!(
+        flown(MoveClip::Box, [0.3, -0.4]),
+        flown(MoveClip::Norm, [0.3, -0.4])
+    );
 }
 
 #[test]

@@ -169,6 +169,19 @@ pub enum MapFrame {
     Absolute,
 }
 
+/// How an action `(ax, ay)` becomes the displacement (constraint a; docs/ENVIRONMENT.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MoveClip {
+    /// SPEC: each component clipped to [−1, 1], times V_max·Δt, the norm clipped to
+    /// V_max·Δt. An action beyond the box flies one of 8 directions.
+    #[default]
+    Box,
+    /// Only the norm clipped: `(ax, ay)·V_max·Δt` scaled down to V_max·Δt when longer, so
+    /// an action of any length keeps its direction.
+    Norm,
+}
+
 /// Which unvisited cell the navigation features (and local greedy) aim at (docs/TUNING.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -292,6 +305,8 @@ pub struct EnvConfig {
     pub kappa_j_per_cycle: f64,
     /// V_max, m/s.
     pub v_max_mps: f64,
+    /// `box` (SPEC) or `norm`: how the action is clipped to a move of at most V_max·Δt.
+    pub move_clip: MoveClip,
     /// P_h, hovering power, W.
     pub p_hover_w: f64,
     /// P_f, flying power; eq. (14) literally: E_f = P_f·‖Δq‖ (J per m).
@@ -331,6 +346,7 @@ impl Default for EnvConfig {
             p_rx_w: 0.1,
             kappa_j_per_cycle: 1e-27,
             v_max_mps: 2.0,
+            move_clip: MoveClip::Box,
             p_hover_w: 1.0,
             p_fly_w: 10.0,
             battery_j: 100e3,

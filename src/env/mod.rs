@@ -22,7 +22,7 @@ pub mod types;
 
 pub use config::{
     ConfigError, EnvConfig, FaultConfig, Grounding, MapFrame, MobilityConfig, MobilityModel,
-    ObsConfig, RewardConfig, RewardCredit, RewardScale, TaskConfig, UnvisitedTarget,
+    MoveClip, ObsConfig, RewardConfig, RewardCredit, RewardScale, TaskConfig, UnvisitedTarget,
 };
 pub use sim::{Env, StateOverride};
 pub use types::*;

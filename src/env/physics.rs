@@ -70,15 +70,14 @@ pub fn process_energy_j(kappa: f64, cycles: f64) -> f64 {
     kappa * cycles
 }
 
-/// UAV displacement for action `mv` (constraint a, SPEC §1): each component
-/// clipped to [−1, 1] (NaN → 0), times V_max·Δt, norm clipped to V_max·Δt.
-pub fn uav_displacement(mv: [f32; 2], v_max_mps: f64, dt_s: f64) -> [f64; 2] {
-    let c = |a: f32| {
-        if a.is_finite() {
-            (a as f64).clamp(-1.0, 1.0)
-        } else {
-            0.0
-        }
+/// UAV displacement for action `mv` (constraint a, SPEC §1): with `box_clip` each
+/// component clipped to [−1, 1] (NaN → 0), times V_max·Δt, norm clipped to V_max·Δt;
+/// without it (`move_clip = "norm"`) only the norm is clipped (NaN or ±∞ → 0).
+pub fn uav_displacement(mv: [f32; 2], v_max_mps: f64, dt_s: f64, box_clip: bool) -> [f64; 2] {
+    let c = |a: f32| match (a.is_finite(), box_clip) {
+        (false, _) => 0.0,
+        (true, true) => (a as f64).clamp(-1.0, 1.0),
+        (true, false) => a as f64,
     };
     let step = v_max_mps * dt_s;
     let (mut dx, mut dy) = (c(mv[0]) * step, c(mv[1]) * step);
@@ -151,12 +150,26 @@ mod tests {
 
     #[test]
     fn displacement_is_clipped() {
-        let d = uav_displacement([1.0, 1.0], 2.0, 1.0);
-        assert!(((d[0] * d[0] + d[1] * d[1]).sqrt() - 2.0).abs() < 1e-12);
-        let d = uav_displacement([5.0, f32::NAN], 2.0, 1.0);
-        assert_eq!(d, [2.0, 0.0]);
-        let d = uav_displacement([0.5, 0.0], 2.0, 1.0);
-        assert_eq!(d, [1.0, 0.0]);
+        for box_clip in [true, false] {
+            let d = uav_displacement([1.0, 1.0], 2.0, 1.0, box_clip);
+            assert!(((d[0] * d[0] + d[1] * d[1]).sqrt() - 2.0).abs() < 1e-12);
+            let d = uav_displacement([5.0, f32::NAN], 2.0, 1.0, box_clip);
+            assert_eq!(d, [2.0, 0.0]);
+            let d = uav_displacement([0.5, 0.0], 2.0, 1.0, box_clip);
+            assert_eq!(d, [1.0, 0.0]);
+            let d = uav_displacement([0.3, -0.4], 2.0, 1.0, box_clip);
+            assert!((d[0] - 0.6).abs() < 1e-7 && (d[1] + 0.8).abs() < 1e-7);
+        }
+        // Beyond the box: the box flies the diagonal, the norm clip keeps the direction.
+        let d = uav_displacement([3.0, 1.0], 2.0, 1.0, true);
+        assert!((d[0] - 2f64.sqrt()).abs() < 1e-12 && (d[1] - 2f64.sqrt()).abs() < 1e-12);
+        let d = uav_displacement([3.0, 1.0], 2.0, 1.0, false);
+        let s = 2.0 / 10f64.sqrt();
+        assert!((d[0] - 3.0 * s).abs() < 1e-12 && (d[1] - s).abs() < 1e-12);
+        assert_eq!(
+            uav_displacement([f32::INFINITY, 1.0], 2.0, 1.0, false),
+            [0.0, 2.0]
+        );
     }
 
     #[test]

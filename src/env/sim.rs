@@ -6,7 +6,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::config::{
-    EnvConfig, MapFrame, MobilityModel, RewardCredit, RewardScale, UnvisitedTarget,
+    EnvConfig, MapFrame, MobilityModel, MoveClip, RewardCredit, RewardScale, UnvisitedTarget,
 };
 use super::grid::SpatialGrid;
 use super::physics as ph;
@@ -360,12 +360,13 @@ impl Env {
         self.tasks_left -= processed;
         // 2. Moves (constraint a, f): a move leaving [0, L]² is not made.
         let l = cfg.area_m;
+        let box_clip = cfg.move_clip == MoveClip::Box;
         let mut border = 0;
         for m in 0..self.m {
             if !self.active[m] {
                 continue;
             }
-            let [dx, dy] = ph::uav_displacement(actions[m].mv, cfg.v_max_mps, cfg.dt_s);
+            let [dx, dy] = ph::uav_displacement(actions[m].mv, cfg.v_max_mps, cfg.dt_s, box_clip);
             let (nx, ny) = (self.uav_x[m] + dx, self.uav_y[m] + dy);
             let info = &mut self.infos[m];
             if !(0.0..=l).contains(&nx) || !(0.0..=l).contains(&ny) {
