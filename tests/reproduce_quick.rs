@@ -338,8 +338,8 @@ fn plans_are_consistent_at_full_size() {
         figs[15].trains.iter().map(|t| t.key.as_str()).collect();
     assert_eq!(
         ablation.len(),
-        11 * 3,
-        "ablation: defaults + 10 removals × 3 seeds"
+        12 * 3,
+        "ablation: defaults + 11 removals × 3 seeds"
     );
     for k in &literal {
         assert!(k.contains("__literal__") || ablation.contains(k), "{k}");

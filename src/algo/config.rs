@@ -647,7 +647,6 @@ pub const NEUTRAL_FIELDS: &[&str] = &[
     "algo.eps.move_dist",
     "algo.mappo.move_dist",
     "env.obs.map_memory_slots",
-    "env.move_clip",
 ];
 
 /// Inserts each [`NEUTRAL_FIELDS`] entry a recorded config lacks, with its

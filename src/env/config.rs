@@ -175,10 +175,11 @@ pub enum MapFrame {
 pub enum MoveClip {
     /// SPEC: each component clipped to [−1, 1], times V_max·Δt, the norm clipped to
     /// V_max·Δt. An action beyond the box flies one of 8 directions.
-    #[default]
     Box,
     /// Only the norm clipped: `(ax, ay)·V_max·Δt` scaled down to V_max·Δt when longer, so
-    /// an action of any length keeps its direction.
+    /// an action of any length keeps its direction (default since docs/TUNING.md,
+    /// session 10).
+    #[default]
     Norm,
 }
 
@@ -305,7 +306,8 @@ pub struct EnvConfig {
     pub kappa_j_per_cycle: f64,
     /// V_max, m/s.
     pub v_max_mps: f64,
-    /// `box` (SPEC) or `norm`: how the action is clipped to a move of at most V_max·Δt.
+    /// `norm` (default) or `box` (SPEC): how the action is clipped to a move of at most
+    /// V_max·Δt.
     pub move_clip: MoveClip,
     /// P_h, hovering power, W.
     pub p_hover_w: f64,
@@ -346,7 +348,7 @@ impl Default for EnvConfig {
             p_rx_w: 0.1,
             kappa_j_per_cycle: 1e-27,
             v_max_mps: 2.0,
-            move_clip: MoveClip::Box,
+            move_clip: MoveClip::Norm,
             p_hover_w: 1.0,
             p_fly_w: 10.0,
             battery_j: 100e3,

@@ -713,6 +713,12 @@ pub fn figure(id: &str, s: &Scale) -> Option<Figure> {
                     "noanneal",
                     json!({"algo": {"ppo": {"anneal_lr": false}}}),
                 ),
+                (
+                    "− norm move clip (box)",
+                    g,
+                    "boxclip",
+                    json!({"env": {"move_clip": "box"}}),
+                ),
             ];
             variants.extend(literal_changes().map(|(_, l, t, ov)| (l, g, t, ov)));
             variants.push(("− GAT (EPS-PPO)", AlgoName::EpsPpo, "default", json!({})));
