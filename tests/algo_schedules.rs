@@ -211,8 +211,8 @@ fn lr_falls_linearly_and_a_zero_step_leaves_the_parameters() {
     // IPPO (no gossip) and MAPPO in 1-episode runs: after episode 1 the step size is 0.
     use uavmec::algo::config::{AlgoConfig, AlgoName};
     for (algo, file) in [
-        (AlgoName::Ippo, "agent_0.params.json"),
-        (AlgoName::Mappo, "mappo_params.json"),
+        (AlgoName::Ippo, "agent_0.safetensors"),
+        (AlgoName::Mappo, "mappo_params.safetensors"),
     ] {
         cfg.algo = AlgoConfig::preset(algo);
         cfg.algo.ppo.anneal_lr = true;
@@ -223,17 +223,16 @@ fn lr_falls_linearly_and_a_zero_step_leaves_the_parameters() {
         let params = |l: &dyn uavmec::algo::learner::Learner| {
             let dir = std::env::temp_dir().join(format!("uavmec-lr-{}", std::process::id()));
             l.save(&dir).unwrap();
-            let text = std::fs::read_to_string(dir.join(file)).unwrap();
+            let bytes = std::fs::read(dir.join(file)).unwrap();
             std::fs::remove_dir_all(&dir).ok();
             // The parameters only: Adam's moments move even at lr 0.
-            let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-            let params: Vec<serde_json::Value> = v["tensors"]
-                .as_array()
-                .unwrap()
+            let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+            let mut params: Vec<(String, Vec<u8>)> = st
                 .iter()
-                .filter(|t| !t["name"].as_str().unwrap().contains("adam_"))
-                .cloned()
+                .filter(|(name, _)| !name.contains("adam_"))
+                .map(|(name, t)| (name.to_string(), t.data().to_vec()))
                 .collect();
+            params.sort();
             assert!(!params.is_empty());
             params
         };

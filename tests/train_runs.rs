@@ -137,7 +137,7 @@ fn run_directories_are_not_overwritten_and_resume_checks_the_config() {
         "{e}"
     );
     // corrupt checkpoint
-    fs::write(d.join("checkpoint/agent_1.params.json"), "{not json").unwrap();
+    fs::write(d.join("checkpoint/agent_1.safetensors"), "{not json").unwrap();
     let e = train(
         &tiny(AlgoName::GatEpsPpo, 4, 1),
         &d,
@@ -146,7 +146,7 @@ fn run_directories_are_not_overwritten_and_resume_checks_the_config() {
     )
     .unwrap_err();
     assert!(
-        matches!(&e, RunError::Train(TrainError::Checkpoint(s)) if s.contains("agent_1.params.json")),
+        matches!(&e, RunError::Train(TrainError::Checkpoint(s)) if s.contains("agent_1.safetensors")),
         "{e}"
     );
     // missing checkpoint
@@ -181,7 +181,7 @@ fn non_finite_parameters_stop_training_and_keep_the_last_good_checkpoint() {
         &mut quiet(),
     )
     .unwrap();
-    let good = fs::read_to_string(d.join("checkpoint/agent_0.params.json")).unwrap();
+    let good = fs::read(d.join("checkpoint/agent_0.safetensors")).unwrap();
     // the same run, continued with an absurd step size (config edited in both records)
     let mut bad = tiny(AlgoName::GatEpsPpo, 6, 1);
     bad.algo.ppo.lr = 1e38;
@@ -200,7 +200,7 @@ fn non_finite_parameters_stop_training_and_keep_the_last_good_checkpoint() {
     );
     assert!(s.contains("last good checkpoint: 2 episodes"), "{s}");
     assert_eq!(
-        fs::read_to_string(d.join("checkpoint/agent_0.params.json")).unwrap(),
+        fs::read(d.join("checkpoint/agent_0.safetensors")).unwrap(),
         good,
         "the good checkpoint was replaced"
     );

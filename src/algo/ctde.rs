@@ -1,10 +1,11 @@
 //! Pieces shared by the centralised-training learners ([`super::mappo`],
 //! [`super::maddpg`]): RNG streams, parameters as tape constants, soft update,
 //! Glorot init, and the checkpoint helpers (parameters + Adam moments in one
-//! parameter file, `docs/PARAMS_SCHEMA.md`).
+//! safetensors file, `docs/PARAMS_SCHEMA.md`).
 
 use super::learner::TrainError;
 use crate::env::physics::derive_seed;
+use crate::nn::tensor_file::{load_safetensors, save_safetensors};
 use crate::nn::{Adam, Linear, ParamStore};
 use crate::tensor::{Array, Scalar, Tape, Var};
 use ndarray::IxDyn;
@@ -146,28 +147,34 @@ pub fn unbundle<F: Scalar>(
     Ok(())
 }
 
-/// Writes `store` to `dir/file` (creating `dir`).
+/// Writes `store` to `dir/<stem>.safetensors` (creating `dir`).
 pub fn save_store<F: Scalar>(
     store: &ParamStore<F>,
     dir: &Path,
-    file: &str,
+    stem: &str,
 ) -> Result<(), TrainError> {
     std::fs::create_dir_all(dir)
         .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", dir.display())))?;
-    store
-        .save(&dir.join(file))
-        .map_err(|e| TrainError::Checkpoint(e.to_string()))
+    let p = dir.join(format!("{stem}.safetensors"));
+    save_safetensors(&p, &[("", store)])
+        .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", p.display())))
 }
 
-/// Loads `dir/file` into `store` (names and shapes must match).
+/// Loads `dir/<stem>.safetensors` into `store` (names and shapes must match),
+/// or `dir/<stem>.json` of a checkpoint written before safetensors.
 pub fn load_store<F: Scalar>(
     store: &mut ParamStore<F>,
     dir: &Path,
-    file: &str,
+    stem: &str,
 ) -> Result<(), TrainError> {
-    store
-        .load(&dir.join(file))
-        .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", dir.join(file).display())))
+    let p = dir.join(format!("{stem}.safetensors"));
+    let legacy = dir.join(format!("{stem}.json"));
+    let r = if p.exists() || !legacy.exists() {
+        load_safetensors(&p, &mut [("", store)]).map_err(|e| (p, e))
+    } else {
+        store.load(&legacy).map_err(|e| (legacy, e))
+    };
+    r.map_err(|(p, e)| TrainError::Checkpoint(format!("{}: {e}", p.display())))
 }
 
 /// `Err(NonFinite)` naming `what` unless `x` is finite.

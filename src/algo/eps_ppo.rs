@@ -40,6 +40,7 @@ use super::ppo::{
 use crate::env::heuristics::{GreedyPolicy, Policy};
 use crate::env::physics::derive_seed;
 use crate::env::{Action, Env, EnvConfig, StepOutcome};
+use crate::nn::tensor_file::{load_safetensors, save_safetensors, store_like};
 use crate::nn::{
     ActorCritic, ActorCriticConfig, Adam, InferPre, InferWorkspace, ParamStore, PolicyInputs,
     PolicyOutputs,
@@ -776,6 +777,47 @@ fn ckpt_err(what: &str, e: impl std::fmt::Display) -> TrainError {
     TrainError::Checkpoint(format!("{what}: {e}"))
 }
 
+/// Name prefix of Adam's first moments in an agent's tensor file.
+pub const ADAM_M: &str = "adam_m.";
+/// Name prefix of Adam's second moments in an agent's tensor file.
+pub const ADAM_V: &str = "adam_v.";
+
+/// Agent `m`'s tensor file in a checkpoint: its parameters (names as in
+/// `docs/PARAMS_SCHEMA.md`) and Adam's moments ([`ADAM_M`], [`ADAM_V`]).
+pub fn agent_file(m: usize) -> String {
+    format!("agent_{m}.safetensors")
+}
+
+/// Agent `src`'s parameters and Adam moments `[m, v]` from `dir`, in `layout`'s
+/// names: its safetensors file, or the JSON files of checkpoints written before
+/// safetensors (`agent_{src}.params.json`, `.adam_m.json`, `.adam_v.json`).
+fn load_agent(
+    dir: &Path,
+    src: usize,
+    layout: &ParamStore<f32>,
+) -> Result<(ParamStore<f32>, Vec<ParamStore<f32>>), TrainError> {
+    let (mut store, mut ms, mut vs) = (layout.clone(), layout.zeros_like(), layout.zeros_like());
+    let p = dir.join(agent_file(src));
+    let legacy = dir.join(format!("agent_{src}.params.json"));
+    if p.exists() || !legacy.exists() {
+        load_safetensors(
+            &p,
+            &mut [("", &mut store), (ADAM_M, &mut ms), (ADAM_V, &mut vs)],
+        )
+        .map_err(|e| ckpt_err(&p.display().to_string(), e))?;
+    } else {
+        for (s, name) in [
+            (&mut store, legacy),
+            (&mut ms, dir.join(format!("agent_{src}.adam_m.json"))),
+            (&mut vs, dir.join(format!("agent_{src}.adam_v.json"))),
+        ] {
+            s.load(&name)
+                .map_err(|e| ckpt_err(&name.display().to_string(), e))?;
+        }
+    }
+    Ok((store, vec![ms, vs]))
+}
+
 impl Learner for EpsPpo {
     fn name(&self) -> &'static str {
         self.name.as_str()
@@ -983,18 +1025,11 @@ impl Learner for EpsPpo {
     fn save(&self, dir: &Path) -> Result<(), TrainError> {
         std::fs::create_dir_all(dir).map_err(|e| ckpt_err(&dir.display().to_string(), e))?;
         for (m, a) in self.agents.iter().enumerate() {
-            a.store
-                .save(&dir.join(format!("agent_{m}.params.json")))
-                .map_err(|e| ckpt_err("save parameters", e))?;
             let (mm, vv, _) = a.adam.state();
-            for (tag, arrs) in [("adam_m", mm), ("adam_v", vv)] {
-                let mut s = ParamStore::<f32>::new();
-                for (name, arr) in a.store.names().iter().zip(arrs) {
-                    s.add(name, arr.clone());
-                }
-                s.save(&dir.join(format!("agent_{m}.{tag}.json")))
-                    .map_err(|e| ckpt_err("save Adam moments", e))?;
-            }
+            let (ms, vs) = (store_like(&a.store, mm), store_like(&a.store, vv));
+            let p = dir.join(agent_file(m));
+            save_safetensors(&p, &[("", &a.store), (ADAM_M, &ms), (ADAM_V, &vs)])
+                .map_err(|e| ckpt_err(&p.display().to_string(), e))?;
         }
         let file = LearnerFile {
             algo: self.name,
@@ -1035,19 +1070,7 @@ impl Learner for EpsPpo {
         let mut loaded = Vec::with_capacity(self.agents.len());
         for m in 0..self.agents.len() {
             let src = m % file.num_agents;
-            let mut store = self.agents[m].store.clone();
-            let p = dir.join(format!("agent_{src}.params.json"));
-            store
-                .load(&p)
-                .map_err(|e| ckpt_err(&p.display().to_string(), e))?;
-            let mut moments = Vec::new();
-            for tag in ["adam_m", "adam_v"] {
-                let mut s = store.zeros_like();
-                let p = dir.join(format!("agent_{src}.{tag}.json"));
-                s.load(&p)
-                    .map_err(|e| ckpt_err(&p.display().to_string(), e))?;
-                moments.push(s);
-            }
+            let (store, moments) = load_agent(dir, src, &self.agents[m].store)?;
             loaded.push((store, moments, file.adam_steps[src]));
         }
         for (a, (store, mom, t)) in self.agents.iter_mut().zip(loaded) {

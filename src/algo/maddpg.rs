@@ -1204,11 +1204,7 @@ impl Learner for Maddpg {
         let ck = |e: std::io::Error| TrainError::Checkpoint(format!("{}: {e}", dir.display()));
         std::fs::create_dir_all(dir).map_err(ck)?;
         for a in 0..self.layout.num_agents {
-            ctde::save_store(
-                &self.agent_bundle(a),
-                dir,
-                &format!("maddpg_agent_{a}.json"),
-            )?;
+            ctde::save_store(&self.agent_bundle(a), dir, &format!("maddpg_agent_{a}"))?;
         }
         let st = serde_json::to_string_pretty(&self.state_file()).expect("serialises");
         std::fs::write(dir.join("maddpg_state.json"), st).map_err(ck)?;
@@ -1231,7 +1227,7 @@ impl Learner for Maddpg {
         }
         for a in 0..self.layout.num_agents {
             let mut file = self.agent_bundle(a);
-            ctde::load_store(&mut file, dir, &format!("maddpg_agent_{a}.json"))?;
+            ctde::load_store(&mut file, dir, &format!("maddpg_agent_{a}"))?;
             let (o, t) = (&mut self.online[a], &mut self.targets[a]);
             let layout_a = o.actor.clone();
             let layout_c = o.critic.clone();

@@ -812,7 +812,7 @@ impl Learner for Mappo {
             &[("mappo", &self.store)],
             &[("mappo", &self.store, &self.adam)],
         );
-        ctde::save_store(&file, dir, "mappo_params.json")?;
+        ctde::save_store(&file, dir, "mappo_params")?;
         let st = MappoState {
             format: "uavmec-mappo-1".into(),
             adam_steps: self.adam.state().2,
@@ -834,7 +834,7 @@ impl Learner for Mappo {
             &[("mappo", &self.store)],
             &[("mappo", &self.store, &self.adam)],
         );
-        ctde::load_store(&mut file, dir, "mappo_params.json")?;
+        ctde::load_store(&mut file, dir, "mappo_params")?;
         let layout = self.store.clone();
         ctde::unbundle(
             &file,

@@ -10,6 +10,7 @@ pub mod init;
 pub mod kernels;
 pub mod layers;
 pub mod params;
+pub mod tensor_file;
 
 pub use actor_critic::{
     ActOut, ActorCritic, ActorCriticConfig, InferPre, InferWorkspace, PolicyInputs, PolicyOutputs,
