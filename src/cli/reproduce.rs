@@ -8,6 +8,7 @@ use uavmec::algo::reproduce::merge::merge_figure;
 use uavmec::algo::reproduce::plan::{
     self, estimate_eval_s, estimate_train_s, Figure, EXTRA_FIGURES, FIGURES,
 };
+use uavmec::algo::reproduce::seeds::{SeedSet, NUM_EVAL_SEEDS};
 use uavmec::algo::reproduce::Scale;
 
 /// Which figures and at which sizes (shared by `reproduce` and `merge`; a
@@ -45,6 +46,10 @@ pub struct FigArgs {
     /// Output directory (default results/, quick: results/quick).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// tuning (default: the seeds the defaults were chosen on, as every committed
+    /// figure) or evaluation (10 seeds never used for a choice; docs/REPRODUCTION.md).
+    #[arg(long, default_value = "tuning")]
+    pub seed_set: String,
 }
 
 /// Arguments of `uavmec reproduce`.
@@ -96,6 +101,14 @@ impl FigArgs {
             s.window = v;
         }
         s.sweep_train = self.sweep_train;
+        s.seed_set = SeedSet::parse(&self.seed_set).map_err(CliError::usage)?;
+        if s.seed_set == SeedSet::Evaluation
+            && s.seeds.max(s.headline_seeds) as u64 > NUM_EVAL_SEEDS
+        {
+            return Err(CliError::usage(format!(
+                "--seed-set evaluation has {NUM_EVAL_SEEDS} seeds; --seeds and --headline-seeds must be ≤ {NUM_EVAL_SEEDS}"
+            )));
+        }
         if s.seeds == 0 || s.headline_seeds == 0 || s.episodes == 0 || s.eval_episodes == 0 {
             return Err(CliError::usage(
                 "--seeds, --headline-seeds, --episodes and --eval-episodes must be ≥ 1",

@@ -128,3 +128,149 @@ pub fn moving_average(xs: &[f64], window: usize) -> Vec<f64> {
         .map(|i| mean(&xs[(i + 1).saturating_sub(w)..=i]))
         .collect()
 }
+
+/// Bootstrap resamples for every interval we report (rliable's default).
+pub const BOOTSTRAP_RESAMPLES: usize = 50_000;
+
+/// Up to this many runs an interval of the mean is Student's t, not a
+/// percentile bootstrap: with n ≤ 5 the bootstrap's "95 %" interval covers the
+/// true mean far less often (≈ 75 % at n = 3; `tests/report_stats.rs`).
+pub const T_INTERVAL_MAX_N: usize = 5;
+
+/// Which interval [`interval_of_mean`] computed, for captions and tables.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum IntervalKind {
+    /// Student's t interval of the mean (n ≤ [`T_INTERVAL_MAX_N`]).
+    StudentT,
+    /// Percentile bootstrap over runs ([`BOOTSTRAP_RESAMPLES`] resamples).
+    Bootstrap,
+}
+
+impl IntervalKind {
+    /// Short label, e.g. for a CSV column or a figure caption.
+    pub fn label(self) -> &'static str {
+        match self {
+            IntervalKind::StudentT => "t",
+            IntervalKind::Bootstrap => "bootstrap",
+        }
+    }
+}
+
+/// Two-sided Student's t interval of the mean of `xs` `[n]`:
+/// x̄ ± t_{n−1, (1+c)/2} · s / √n. NaN bounds for n < 2.
+pub fn t_interval(xs: &[f64], confidence: f64) -> ConfidenceInterval {
+    let n = xs.len();
+    let point = mean(xs);
+    if n < 2 {
+        return ConfidenceInterval {
+            point,
+            lo: f64::NAN,
+            hi: f64::NAN,
+        };
+    }
+    let t = student_t_quantile(0.5 + confidence / 2.0, (n - 1) as f64);
+    let half = t * std(xs) / (n as f64).sqrt();
+    ConfidenceInterval {
+        point,
+        lo: point - half,
+        hi: point + half,
+    }
+}
+
+/// Quantile `p` of Student's t with `dof` degrees of freedom (statrs; within
+/// 1e-7 of published tables for dof 1…1000, `tests/report_stats.rs`).
+pub fn student_t_quantile(p: f64, dof: f64) -> f64 {
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    StudentsT::new(0.0, 1.0, dof)
+        .expect("dof > 0")
+        .inverse_cdf(p)
+}
+
+/// The interval of the mean we report for runs `xs` `[n]`: Student's t for
+/// n ≤ [`T_INTERVAL_MAX_N`], else a percentile bootstrap with `reps` resamples.
+pub fn interval_of_mean(
+    xs: &[f64],
+    reps: usize,
+    confidence: f64,
+    seed: u64,
+) -> (ConfidenceInterval, IntervalKind) {
+    if xs.len() <= T_INTERVAL_MAX_N {
+        (t_interval(xs, confidence), IntervalKind::StudentT)
+    } else {
+        let ci = stratified_bootstrap_ci(&[xs.to_vec()], |b| mean(b), reps, confidence, seed);
+        (ci, IntervalKind::Bootstrap)
+    }
+}
+
+/// Probability of improvement P(X > Y) of algorithm X over Y (rliable, Agarwal
+/// et al. 2021 eq. 4), averaged over tasks: per task, the fraction of run pairs
+/// (x_i, y_j) with x_i > y_j, ties counting ½ (the Mann–Whitney U statistic
+/// divided by n·m). `x`, `y`: `[task][run]`, the same tasks in both.
+pub fn probability_of_improvement(x: &[Vec<f64>], y: &[Vec<f64>]) -> f64 {
+    assert_eq!(x.len(), y.len(), "same tasks");
+    let per_task: Vec<f64> = x
+        .iter()
+        .zip(y)
+        .map(|(xs, ys)| {
+            let mut s = 0.0;
+            for &a in xs {
+                for &b in ys {
+                    s += if a > b {
+                        1.0
+                    } else if a == b {
+                        0.5
+                    } else {
+                        0.0
+                    };
+                }
+            }
+            s / (xs.len() * ys.len()) as f64
+        })
+        .collect();
+    mean(&per_task)
+}
+
+/// Stratified percentile bootstrap CI of [`probability_of_improvement`]: each
+/// resample draws, within every task, X's runs and Y's runs independently with
+/// replacement (rliable's two-sample stratified bootstrap).
+pub fn probability_of_improvement_ci(
+    x: &[Vec<f64>],
+    y: &[Vec<f64>],
+    reps: usize,
+    confidence: f64,
+    seed: u64,
+) -> ConfidenceInterval {
+    let point = probability_of_improvement(x, y);
+    let mut rng = SmallRng::seed_from_u64(seed);
+    let resample = |v: &[f64], rng: &mut SmallRng| -> Vec<f64> {
+        (0..v.len())
+            .map(|_| v[rng.random_range(0..v.len())])
+            .collect()
+    };
+    let mut stats = Vec::with_capacity(reps);
+    for _ in 0..reps {
+        let xb: Vec<Vec<f64>> = x.iter().map(|t| resample(t, &mut rng)).collect();
+        let yb: Vec<Vec<f64>> = y.iter().map(|t| resample(t, &mut rng)).collect();
+        stats.push(probability_of_improvement(&xb, &yb));
+    }
+    stats.sort_by(f64::total_cmp);
+    let alpha = (1.0 - confidence) * 100.0;
+    ConfidenceInterval {
+        point,
+        lo: percentile_sorted(&stats, alpha / 2.0),
+        hi: percentile_sorted(&stats, 100.0 - alpha / 2.0),
+    }
+}
+
+/// Paired differences `a[i] − b[i]` `[n]` (e.g. a learner and a heuristic on the
+/// same test episodes, or their per-seed means on the same episode seeds).
+pub fn paired_differences(a: &[f64], b: &[f64]) -> Vec<f64> {
+    assert_eq!(a.len(), b.len(), "paired samples");
+    a.iter().zip(b).map(|(x, y)| x - y).collect()
+}
+
+/// Score normalised so that `zero` (e.g. local greedy) maps to 0 and `one`
+/// (e.g. the oracle) to 1: (x − zero) / (one − zero).
+pub fn normalized_score(x: f64, zero: f64, one: f64) -> f64 {
+    (x - zero) / (one - zero)
+}

@@ -17,6 +17,7 @@
 pub mod exec;
 pub mod merge;
 pub mod plan;
+pub mod seeds;
 
 use super::config::AlgoName;
 use serde::{Deserialize, Serialize};
@@ -40,6 +41,9 @@ pub struct Scale {
     pub sweep_train: bool,
     /// True for `--quick` (the tables say QUICK; the point keys differ by size anyway).
     pub quick: bool,
+    /// The seeds (`--seed-set`, [`seeds::SeedSet`]): tuning, on which every
+    /// committed figure was made, or evaluation, never used for a choice.
+    pub seed_set: seeds::SeedSet,
 }
 
 impl Scale {
@@ -53,6 +57,7 @@ impl Scale {
             window: 20,
             sweep_train: false,
             quick: false,
+            seed_set: seeds::SeedSet::Tuning,
         }
     }
 
@@ -67,6 +72,7 @@ impl Scale {
             window: 3,
             sweep_train: false,
             quick: true,
+            seed_set: seeds::SeedSet::Tuning,
         }
     }
 }

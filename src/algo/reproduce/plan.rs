@@ -159,7 +159,8 @@ pub struct Figure {
 /// stride keeps every base seed (training and test) distinct.
 pub const SEED_STRIDE: u64 = 10_000;
 
-/// The training (and heuristic test) seed of seed index `i`.
+/// The training (and heuristic test) seed of seed index `i` in the tuning set
+/// (`super::seeds::SeedSet::Tuning`; a plan uses its scale's seed set).
 pub fn seed_of(i: u64) -> u64 {
     i * SEED_STRIDE
 }
@@ -185,7 +186,7 @@ impl Points {
         } else {
             (tag, overlay)
         };
-        let seed = seed_of(seed);
+        let seed = s.seed_set.seed(seed);
         let overlay = if algo.is_eps_family() {
             merge_json(&overlay, &json!({"algo": {"eps": {"init_seed": seed}}}))
         } else {
@@ -237,7 +238,7 @@ impl Points {
                     PlayerSpec::Heuristic(h.to_string()),
                     tag,
                     overlay.clone(),
-                    seed_of(seed),
+                    s.seed_set.seed(seed),
                     s.eval_episodes,
                     EvalKind::Metrics,
                 ))
