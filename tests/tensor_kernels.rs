@@ -186,3 +186,32 @@ fn inplace_kernels_match_tape_ops() {
     kernels::log_softmax_axis_inplace(a.view_mut(), 1, Some(&mask));
     assert_eq!(&a, t.value(lsm));
 }
+
+/// The peer's FLOP count, recomputed from its formula: 331,072 multiply-adds
+/// per sample direct, 142,144 factored, ≈ 1.3646 GFLOP per factored update.
+#[test]
+fn the_update_flop_count_is_the_peers() {
+    use uavmec::algo::bench::{forward_macs, update_gflop};
+    let c = uavmec::nn::ActorCriticConfig::default();
+    // conv 9216 + 18432, fc 16384, mlp 57·64 + 64², heads 2·192·64 + 2·64² + 64·11 + 64
+    let common = 9216 + 18432 + 16384 + (57 * 64 + 4096) + (24576 + 8192 + 704 + 64);
+    let direct = common + 5 * 128 * 4 * 64 + 5 * 64 * 4 * 64;
+    let factored = common + (5 * 128 * 4 * 2 + 4 * 128 * 64) + (5 * 64 * 4 * 2 + 4 * 64 * 64);
+    assert_eq!(forward_macs(&c, false), direct as f64);
+    assert_eq!(direct, 331_072);
+    assert_eq!(forward_macs(&c, true), factored as f64);
+    let cfg = uavmec::algo::ppo::PpoConfig::default();
+    let g = update_gflop(&c, &cfg, true);
+    assert!(
+        (g - 4.0 * 400.0 * 142_144.0 * 6.0 / 1e9).abs() < 1e-12,
+        "{g}"
+    );
+}
+
+/// The peak probe runs and reports a positive rate on any CPU.
+#[test]
+fn the_fma_peak_probe_reports_a_positive_rate() {
+    let p = uavmec::tensor::fma_peak(1, 0.01);
+    assert!(p.gflops > 0.0 && p.gflops.is_finite(), "{p:?}");
+    assert!(["fma_avx512", "fma_avx2", "scalar"].contains(&p.impl_name));
+}

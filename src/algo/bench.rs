@@ -8,7 +8,7 @@ use super::ppo::{ppo_loss_tape, ppo_update as ppo_update_fn, PpoBuffer, PpoConfi
 use crate::nn::{
     init::normal, ActorCritic, ActorCriticConfig, Adam, InferPre, InferWorkspace, ParamStore,
 };
-use crate::tensor::Tape;
+use crate::tensor::{fma_peak, Tape};
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
@@ -413,6 +413,14 @@ pub struct PpoResult {
     pub ms_max: f64,
     pub us_per_sample_epoch: f64,
     pub repeats: usize,
+    /// FLOPs of one update by the peer's count ([`update_gflop`]).
+    pub update_gflop: f64,
+    /// `update_gflop` / the median time.
+    pub gflops: f64,
+    /// This machine's f32 FMA peak on `threads` threads ([`fma_peak`]).
+    pub peak_gflops: f64,
+    /// `gflops / peak_gflops`.
+    pub fraction_of_peak: f64,
 }
 
 /// `ppo_update` result for all 10 agents (torch's `stacked10` fields).
@@ -429,6 +437,47 @@ pub struct Ppo10Result {
     pub ms_per_agent_update: f64,
     pub us_per_sample_epoch: f64,
     pub repeats: usize,
+    /// FLOPs of the 10 updates by the peer's count (10 × [`update_gflop`]).
+    pub update_gflop: f64,
+    /// `update_gflop` / the median time.
+    pub gflops: f64,
+    /// This machine's f32 FMA peak on `threads` threads ([`fma_peak`]).
+    pub peak_gflops: f64,
+    /// `gflops / peak_gflops`.
+    pub fraction_of_peak: f64,
+}
+
+/// Multiply-adds of one sample's forward pass, counted as the PyTorch peer
+/// counts them (`torch_policy.py::forward_macs`: matmul and conv only, every
+/// neighbour slot present; `factored` = the GAT as a·(Wx) = x·(Wᵀa) and
+/// Σ_j α_j W x_j = W Σ_j α_j x_j).
+pub fn forward_macs(c: &ActorCriticConfig, factored: bool) -> f64 {
+    let g1 = c.grid.div_ceil(2);
+    let g2 = g1.div_ceil(2);
+    let conv1 = c.conv1 * g1 * g1 * c.map_channels * 9;
+    let conv2 = c.conv2 * g2 * g2 * c.conv1 * 9;
+    let fc = c.conv2 * g2 * g2 * c.cnn_out;
+    let mlp = c.n_feat * c.mlp + c.mlp * c.mlp;
+    let nodes = 1 + c.k_nb;
+    let (h, w) = (c.gat_heads, c.gat_width);
+    let gat = |d: usize| {
+        if factored {
+            nodes * d * h + h * nodes * d + h * d * w
+        } else {
+            nodes * d * h * w
+        }
+    };
+    let d_g = c.cnn_out + c.mlp;
+    let d_z = d_g + w;
+    let heads =
+        2 * d_z * c.hidden + 2 * c.hidden * c.hidden + c.hidden * (c.n_move + c.n_cat) + c.hidden;
+    (conv1 + conv2 + fc + mlp + gat(d_g) + gat(w) + heads) as f64
+}
+
+/// GFLOP of one agent's PPO update by the peer's count (`update_gflop`):
+/// epochs × samples × forward MACs × 2 FLOP × 3 (forward + backward ≈ 2 forwards).
+pub fn update_gflop(c: &ActorCriticConfig, cfg: &PpoConfig, factored: bool) -> f64 {
+    (cfg.epochs * BUF) as f64 * forward_macs(c, factored) * 2.0 * 3.0 / 1e9
 }
 
 /// One agent: its store, Adam state, buffer, rng and tape.
@@ -492,6 +541,8 @@ pub fn ppo_update(opts: &BenchOptions) -> PpoResult {
     let net = ActorCritic::layout(ActorCriticConfig::default());
     let mut agent = AgentLearner::synthetic(&net, &cfg, opts.seed + 7);
     let (med, lo, hi) = time_call(|| agent.update(&net, &cfg), 1, opts.ppo_repeats, 1);
+    let gflop = update_gflop(&ActorCriticConfig::default(), &cfg, true);
+    let peak = fma_peak(1, 0.2).gflops;
     PpoResult {
         bench: "ppo_update",
         impl_name: "uavmec_tape_factored",
@@ -506,6 +557,10 @@ pub fn ppo_update(opts: &BenchOptions) -> PpoResult {
         ms_max: round(hi * 1e3, 2),
         us_per_sample_epoch: round(med * 1e6 / (BUF * cfg.epochs) as f64, 2),
         repeats: opts.ppo_repeats,
+        update_gflop: round(gflop, 4),
+        gflops: round(gflop / med, 2),
+        peak_gflops: round(peak, 1),
+        fraction_of_peak: round(gflop / med / peak, 3),
     }
 }
 
@@ -523,6 +578,8 @@ pub fn ppo_update_10(opts: &BenchOptions) -> Ppo10Result {
         reps,
         1,
     );
+    let gflop = M_UAVS as f64 * update_gflop(&ActorCriticConfig::default(), &cfg, true);
+    let peak = fma_peak(opts.threads, 0.2).gflops;
     Ppo10Result {
         bench: "ppo_update",
         impl_name: "uavmec_10agents",
@@ -534,6 +591,10 @@ pub fn ppo_update_10(opts: &BenchOptions) -> Ppo10Result {
         ms_per_agent_update: round(med * 1e3 / M_UAVS as f64, 2),
         us_per_sample_epoch: round(med * 1e6 / (M_UAVS * BUF * cfg.epochs) as f64, 2),
         repeats: reps,
+        update_gflop: round(gflop, 4),
+        gflops: round(gflop / med, 2),
+        peak_gflops: round(peak, 1),
+        fraction_of_peak: round(gflop / med / peak, 3),
     }
 }
 

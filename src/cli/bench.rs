@@ -10,9 +10,13 @@ use uavmec::tensor::bench_gemm;
 /// Arguments of `uavmec bench`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Comma list of sections: params,network,rollout,ppo,episode,gemm,env
-    /// (`network` = fwd+bwd per sample at batch 10 and 100).
-    #[arg(long, default_value = "params,network,rollout,ppo,episode,gemm,env")]
+    /// Comma list of sections: peak,params,network,rollout,ppo,episode,gemm,env
+    /// (`peak` = this machine's f32 FMA peak on 1 and --threads threads;
+    /// `network` = fwd+bwd per sample at batch 10 and 100).
+    #[arg(
+        long,
+        default_value = "peak,params,network,rollout,ppo,episode,gemm,env"
+    )]
     pub sections: String,
     /// Only the simulator benchmark (same as `--sections env`).
     #[arg(long)]
@@ -28,8 +32,8 @@ pub struct Args {
     pub seed: u64,
 }
 
-const SECTIONS: [&str; 7] = [
-    "params", "network", "rollout", "ppo", "episode", "gemm", "env",
+const SECTIONS: [&str; 8] = [
+    "peak", "params", "network", "rollout", "ppo", "episode", "gemm", "env",
 ];
 
 fn emit<T: serde::Serialize>(v: &T) {
@@ -73,6 +77,12 @@ pub fn run(args: Args) -> Result<(), CliError> {
         "crate_version": env!("CARGO_PKG_VERSION"),
         "os_cpus": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
         "threads": args.threads}));
+    if has("peak") {
+        emit(&uavmec::tensor::fma_peak(1, 0.5));
+        if args.threads > 1 {
+            emit(&uavmec::tensor::fma_peak(args.threads, 0.5));
+        }
+    }
     if has("params") {
         let total = uavmec::nn::ActorCritic::new::<f32>(Default::default(), 0)
             .1

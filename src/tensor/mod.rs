@@ -7,7 +7,8 @@
 //!   `elementwise`, `unary`, `matmul`, `conv`, `reduce`, `softmax`, `shape`, `index`;
 //! - [`kernels`]: the same forward kernels without a tape (rollouts);
 //! - [`gradcheck`]: finite-difference gradient checks (used by tests);
-//! - [`bench_gemm`]: gemm throughput through the tape vs raw `matrixmultiply`.
+//! - [`bench_gemm`]: gemm throughput through the tape vs raw `matrixmultiply`;
+//! - [`fma_peak`]: the machine's own f32 FMA peak, the bound benchmarks report against.
 
 mod attention;
 mod bench;
@@ -18,6 +19,7 @@ pub mod gradcheck;
 mod index;
 pub mod kernels;
 mod matmul;
+mod peak;
 mod reduce;
 mod scalar;
 mod shape;
@@ -27,6 +29,7 @@ mod unary;
 
 pub use bench::{bench_gemm, GemmResult};
 pub use matmul::Act;
+pub use peak::{fma_peak, PeakResult};
 pub use scalar::Scalar;
 pub use softmax::MASKED_LOG_PROB;
 pub use tape::{Grads, Op, Tape, Var};

@@ -1,0 +1,115 @@
+//! The machine's own arithmetic peak: a loop of independent f32 fused
+//! multiply-adds on the widest vectors the CPU has (AVX-512F, else AVX2 + FMA,
+//! detected at run time), so a benchmark can state how far a kernel is from
+//! the physical limit. Twelve accumulators cover the FMA latency of two ports.
+
+use std::time::Instant;
+
+/// The measured peak.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct PeakResult {
+    /// Always `"peak"`.
+    pub bench: &'static str,
+    /// `fma_avx512`, `fma_avx2` or `scalar` (no vector FMA found).
+    #[serde(rename = "impl")]
+    pub impl_name: &'static str,
+    /// Threads running the loop at once.
+    pub threads: usize,
+    /// f32 GFLOP/s (an FMA counts 2), the best of the timed repeats.
+    pub gflops: f64,
+    /// Wall seconds of the best repeat.
+    pub seconds: f64,
+}
+
+const ACC: usize = 12;
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn loop_avx512(iters: u64) -> f32 {
+    use std::arch::x86_64::*;
+    let a = _mm512_set1_ps(0.999_999);
+    let b = _mm512_set1_ps(1e-7);
+    let mut acc = [_mm512_set1_ps(1.0); ACC];
+    for _ in 0..iters {
+        for x in acc.iter_mut() {
+            *x = _mm512_fmadd_ps(*x, a, b);
+        }
+    }
+    acc.iter().map(|&x| _mm512_reduce_add_ps(x)).sum()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn loop_avx2(iters: u64) -> f32 {
+    use std::arch::x86_64::*;
+    let a = _mm256_set1_ps(0.999_999);
+    let b = _mm256_set1_ps(1e-7);
+    let mut acc = [_mm256_set1_ps(1.0); ACC];
+    for _ in 0..iters {
+        for x in acc.iter_mut() {
+            *x = _mm256_fmadd_ps(*x, a, b);
+        }
+    }
+    let mut out = [0f32; 8];
+    let mut s = _mm256_setzero_ps();
+    for x in acc {
+        s = _mm256_add_ps(s, x);
+    }
+    _mm256_storeu_ps(out.as_mut_ptr(), s);
+    out.iter().sum()
+}
+
+fn loop_scalar(iters: u64) -> f32 {
+    let mut acc = [1.0f32; ACC];
+    for _ in 0..iters {
+        for x in acc.iter_mut() {
+            *x = *x * 0.999_999 + 1e-7;
+        }
+    }
+    acc.iter().sum()
+}
+
+/// The widest loop this CPU runs and its f32 lanes.
+fn kernel() -> (&'static str, usize, fn(u64) -> f32) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if is_x86_feature_detected!("avx512f") {
+            // SAFETY: the feature was detected at run time.
+            return ("fma_avx512", 16, |n| unsafe { loop_avx512(n) });
+        }
+        if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+            // SAFETY: the features were detected at run time.
+            return ("fma_avx2", 8, |n| unsafe { loop_avx2(n) });
+        }
+    }
+    ("scalar", 1, loop_scalar)
+}
+
+/// f32 FMA peak of `threads` threads at once, GFLOP/s: iterations are grown
+/// until one run takes ≥ `min_seconds` / 4, then the best of 4 runs is kept.
+pub fn fma_peak(threads: usize, min_seconds: f64) -> PeakResult {
+    let threads = threads.max(1);
+    let (name, lanes, f) = kernel();
+    let run = |iters: u64| -> f64 {
+        let t = Instant::now();
+        std::thread::scope(|sc| {
+            for _ in 0..threads {
+                sc.spawn(move || std::hint::black_box(f(std::hint::black_box(iters))));
+            }
+        });
+        t.elapsed().as_secs_f64()
+    };
+    let mut iters = 1u64 << 16;
+    while run(iters) < min_seconds / 4.0 && iters < 1 << 40 {
+        iters *= 2;
+    }
+    let best = (0..4).map(|_| run(iters)).fold(f64::INFINITY, f64::min);
+    let flops = 2.0 * (ACC * lanes) as f64 * iters as f64 * threads as f64;
+    PeakResult {
+        bench: "peak",
+        impl_name: name,
+        threads,
+        gflops: (flops / best / 1e7).round() / 100.0,
+        seconds: (best * 1e6).round() / 1e6,
+    }
+}
