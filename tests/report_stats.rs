@@ -75,7 +75,13 @@ fn with_three_runs_the_t_interval_covers_and_the_bootstrap_does_not() {
         let t = t_interval(&xs, 0.95);
         t_hits += usize::from(t.lo <= 0.0 && 0.0 <= t.hi);
         if k < 500 {
-            let b = stratified_bootstrap_ci(&[xs.clone()], |v| mean(v), 1000, 0.95, k as u64);
+            let b = stratified_bootstrap_ci(
+                std::slice::from_ref(&xs),
+                |v| mean(v),
+                1000,
+                0.95,
+                k as u64,
+            );
             boot_hits += usize::from(b.lo <= 0.0 && 0.0 <= b.hi);
         }
     }
@@ -164,9 +170,9 @@ fn probability_of_improvement_by_hand_and_by_ranks() {
         // integers, so ties happen
         let x: Vec<f64> = (0..7).map(|_| rng.random_range(0..6) as f64).collect();
         let y: Vec<f64> = (0..5).map(|_| rng.random_range(0..6) as f64).collect();
-        let p = probability_of_improvement(&[x.clone()], &[y.clone()]);
+        let p = probability_of_improvement(std::slice::from_ref(&x), std::slice::from_ref(&y));
         assert!((p - poi_by_ranks(&x, &y)).abs() < 1e-12);
-        let q = probability_of_improvement(&[y.clone()], &[x.clone()]);
+        let q = probability_of_improvement(std::slice::from_ref(&y), std::slice::from_ref(&x));
         assert!((p + q - 1.0).abs() < 1e-12, "P(X>Y) + P(Y>X) = 1");
     }
 }
