@@ -15,7 +15,7 @@
 //!
 //! Run: `cargo run --release --example tour_07_update`
 
-use uavmec::algo::config::{AlgoName, GossipMode, NetConfig, RunConfig};
+use uavmec::algo::config::{AlgoName, GossipMode, RunConfig};
 use uavmec::algo::eps_ppo::{gossip_stores, EpsPpo};
 use uavmec::algo::evaluate::{play_episode, Player};
 use uavmec::algo::gossip::{Gossip, GossipWeights, NeighbourLists};
@@ -38,14 +38,6 @@ fn mean(f: &[Vec<f32>]) -> Vec<f64> {
         .collect()
 }
 
-/// Largest |a_i − b_i|.
-fn max_diff(a: &[f64], b: &[f64]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max)
-}
-
 /// Root-mean-square distance of the agents to their mean.
 fn spread(f: &[Vec<f32>]) -> f64 {
     let mu = mean(f);
@@ -56,56 +48,46 @@ fn spread(f: &[Vec<f32>]) -> f64 {
     (ss / f.len() as f64).sqrt()
 }
 
-fn learner(cfg: &RunConfig, gossip: GossipMode) -> EpsPpo {
+/// A learner with gossip `gossip` after one exploring episode (not yet updated) and its env.
+fn after_one_episode(cfg: &RunConfig, gossip: GossipMode) -> (EpsPpo, Env) {
     let mut eps = cfg.algo.eps.clone();
     eps.gossip = gossip;
-    EpsPpo::new(AlgoName::GatEpsPpo, &cfg.env, &eps, &cfg.algo.ppo, 1).expect("valid learner")
+    let mut l = EpsPpo::new(AlgoName::GatEpsPpo, &cfg.env, &eps, &cfg.algo.ppo, 1).expect("valid");
+    let mut env = Env::new(cfg.env.clone()).expect("valid env");
+    let mut p = Player::Learner {
+        learner: &mut l,
+        explore: true,
+        record: true,
+    };
+    play_episode(&mut env, &mut p, SEED);
+    (l, env)
 }
 
 fn main() {
-    let mut cfg = RunConfig::default();
-    (
-        cfg.env.num_uavs,
-        cfg.env.num_users,
-        cfg.env.num_slots,
-        cfg.env.area_m,
-    ) = (5, 12, 8, 120.0);
-    cfg.env.obs.num_neighbours = 2;
-    cfg.algo.eps.net = NetConfig {
-        conv1: 2,
-        conv2: 2,
-        cnn_out: 6,
-        mlp: 6,
-        gat_heads: 2,
-        gat_width: 6,
-        hidden: 6,
-    };
+    // A config file's text: only what differs from configs/default.json.
+    let cfg = RunConfig::from_json_str(
+        r#"{"env": {"num_uavs": 5, "num_users": 12, "num_slots": 8, "area_m": 120,
+                    "obs": {"num_neighbours": 2}},
+            "algo": {"eps": {"net": {"conv1": 2, "conv2": 2, "cnn_out": 6, "mlp": 6,
+                                     "gat_heads": 2, "gat_width": 6, "hidden": 6}}}}"#,
+    )
+    .expect("a valid config");
     let m_all = cfg.env.num_uavs;
-    let mut env = Env::new(cfg.env.clone()).expect("valid env");
-    let mut l = learner(&cfg, GossipMode::None);
-    play_episode(
-        &mut env,
-        &mut Player::Learner {
-            learner: &mut l,
-            explore: true,
-            record: true,
-        },
-        SEED,
-    );
+    let (mut l, env) = after_one_episode(&cfg, GossipMode::None);
 
     println!("1. experience sharing: samples of sampler j that receiver m gets");
     let mut shared = vec![vec![0usize; m_all]; m_all]; // [j][m]
-    for j in 0..m_all {
+    for (j, row) in shared.iter_mut().enumerate() {
         for &(_, m) in &l.trajectory(j).receivers {
-            shared[j][m] += 1;
+            row[m] += 1;
         }
     }
     print!("   j \\ m");
     (0..m_all).for_each(|m| print!("{m:>4}"));
     println!("   own samples");
-    for j in 0..m_all {
+    for (j, row) in shared.iter().enumerate() {
         print!("   {j:5}");
-        shared[j].iter().for_each(|c| print!("{c:>4}"));
+        row.iter().for_each(|c| print!("{c:>4}"));
         println!("   {}", l.trajectory(j).len());
     }
     let received: usize = shared.iter().flatten().sum();
@@ -180,7 +162,11 @@ fn main() {
         );
         println!(
             "   {kind:?}: max |mean after - mean before| = {:.3e}",
-            max_diff(&mean(&f), &mu0)
+            mean(&f)
+                .iter()
+                .zip(&mu0)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
         );
         if kind == GossipWeights::Metropolis {
             metro = Some(stores);
@@ -189,17 +175,7 @@ fn main() {
     println!("   f32 rounding bound on the mean: {bound:.3e}");
 
     // The same episode and update with gossip inside the learner.
-    let mut env2 = Env::new(cfg.env.clone()).expect("valid env");
-    let mut l2 = learner(&cfg, GossipMode::Metropolis);
-    play_episode(
-        &mut env2,
-        &mut Player::Learner {
-            learner: &mut l2,
-            explore: true,
-            record: true,
-        },
-        SEED,
-    );
+    let (mut l2, _) = after_one_episode(&cfg, GossipMode::Metropolis);
     l2.end_episode().expect("finite update");
     let manual = metro.expect("Metropolis ran");
     let same = (0..m_all).all(|m| l2.store(m).iter_scalars().eq(manual[m].iter_scalars()));

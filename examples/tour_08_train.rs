@@ -58,7 +58,7 @@ fn main() {
         out.display()
     );
     let mut progress = |r: &uavmec::algo::train::EpisodeReport<'_>| {
-        if (r.episode + 1) % 25 == 0 {
+        if (r.episode + 1).is_multiple_of(25) {
             println!(
                 "  episode {:3}: processed {:5.1} %",
                 r.episode + 1,
