@@ -110,29 +110,30 @@ fn main() {
     let mut s = gat1.scratch::<f64>(K);
     let mask = [true, true, false];
     let mut inbox: Vec<f64> = [g[1].as_slice(), &g[2], &g[3]].concat();
-    let (mut a, mut b) = (vec![0.0; WIDTH], vec![0.0; WIDTH]);
-    gat1.infer(
-        &store,
-        Some(&pre),
-        GatForm::Factored,
-        &g[0],
-        &inbox,
-        &mask,
-        &mut s,
-        &mut a,
-    );
-    let masked: Vec<f64> = (0..HEADS).map(|k| s.alpha[3 * HEADS + k]).collect();
+    // UAV 0's h1 from `inbox`, and the masked slot's weight per head.
+    let mut h1_of_0 = |inbox: &[f64]| {
+        let mut out = vec![0.0; WIDTH];
+        let form = GatForm::Factored;
+        gat1.infer(
+            &store,
+            Some(&pre),
+            form,
+            &g[0],
+            inbox,
+            &mask,
+            &mut s,
+            &mut out,
+        );
+        (
+            out,
+            (0..HEADS)
+                .map(|k| s.alpha[3 * HEADS + k])
+                .collect::<Vec<f64>>(),
+        )
+    };
+    let (a, masked) = h1_of_0(&inbox);
     inbox[2 * D_G..].fill(1e6);
-    gat1.infer(
-        &store,
-        Some(&pre),
-        GatForm::Factored,
-        &g[0],
-        &inbox,
-        &mask,
-        &mut s,
-        &mut b,
-    );
+    let (b, _) = h1_of_0(&inbox);
     println!("masked slot's weight per head: {masked:?}");
     println!(
         "masked weight exactly 0: {}",

@@ -50,16 +50,11 @@ fn main() {
     );
     let (bits, cpb) = env.next_task(0).expect("user 0 has tasks");
     let mv = [0.6f32, 0.0];
+    // UAV 0 serves and flies; UAVs 1 and 2 hover and serve nobody (the default action).
     let actions = [
         Action { mv, serve: j },
-        Action {
-            mv: [0.0, 0.0],
-            serve: 0,
-        },
-        Action {
-            mv: [0.0, 0.0],
-            serve: 0,
-        },
+        Action::default(),
+        Action::default(),
     ];
     let (m, l_total, e_ref) = (3.0, env.tasks_total() as f64, env.e_ref_j());
     env.step(&actions);
