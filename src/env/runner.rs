@@ -3,7 +3,7 @@
 use super::heuristics::Policy;
 use super::physics::derive_seed;
 use super::sim::Env;
-use super::types::{Action, EnergySplit, EpisodeMetrics};
+use super::types::{Action, EnergySplit, EpisodeMetrics, StepOutcome};
 use serde::Serialize;
 use std::io::{self, Write};
 
@@ -30,32 +30,64 @@ pub fn run_episode(
     env.reset(seed);
     policy.reset(policy_seed(seed));
     let mut actions = vec![Action::default(); env.num_uavs()];
-    let mut snap = Snapshot::default();
+    let mut rec = TraceRecorder::default();
     loop {
         policy.act(env, &mut actions);
-        if trace.is_some() {
-            snap.take(env);
-        }
-        let out = env.step(&actions);
-        if let Some(w) = trace.as_deref_mut() {
-            write_slot(w, env, &snap, episode)?;
-        }
+        let out = match trace.as_deref_mut() {
+            Some(w) => rec.step(env, &actions, w, episode)?,
+            None => env.step(&actions),
+        };
         if out.done() {
             break;
         }
     }
     let metrics = env.metrics();
     if let Some(w) = trace {
-        let line = TraceSummary {
-            kind: "summary",
-            episode,
-            seed,
-            metrics: &metrics,
-        };
-        serde_json::to_writer(&mut *w, &line)?;
-        w.write_all(b"\n")?;
+        write_summary(w, episode, seed, &metrics)?;
     }
     Ok(metrics)
+}
+
+/// Steps an env driven from outside (e.g. the Python binding) and writes the same
+/// slot lines as [`run_episode`], so a trace does not depend on who chose the actions.
+#[derive(Default)]
+pub struct TraceRecorder {
+    snap: Snapshot,
+}
+
+impl TraceRecorder {
+    /// Plays one slot with `actions` (`[M]`, as [`Env::step`]) and writes its slot line
+    /// (state at the start of the slot, what happened, the positions after it).
+    pub fn step(
+        &mut self,
+        env: &mut Env,
+        actions: &[Action],
+        w: &mut dyn Write,
+        episode: usize,
+    ) -> io::Result<StepOutcome> {
+        self.snap.take(env);
+        let out = env.step(actions);
+        write_slot(w, env, &self.snap, episode)?;
+        Ok(out)
+    }
+}
+
+/// Writes the summary line `{"kind":"summary","episode":k,"seed":s,...metrics}` that
+/// ends episode `episode` (played from `reset(seed)`) in a trace.
+pub fn write_summary(
+    w: &mut dyn Write,
+    episode: usize,
+    seed: u64,
+    metrics: &EpisodeMetrics,
+) -> io::Result<()> {
+    let line = TraceSummary {
+        kind: "summary",
+        episode,
+        seed,
+        metrics,
+    };
+    serde_json::to_writer(&mut *w, &line)?;
+    w.write_all(b"\n")
 }
 
 /// Start-of-slot state kept for the trace.
