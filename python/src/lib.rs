@@ -10,16 +10,15 @@ use numpy::{
     PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods,
 };
 use pyo3::exceptions::{PyOSError, PyRuntimeError, PyValueError};
+use pyo3::intern;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyDict, PyList, PyString};
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::sync::atomic::{AtomicU64, Ordering};
 use uavmec::algo::config::RunConfig;
 use uavmec::env::heuristics::{self, Policy};
-use uavmec::env::runner::{
-    episode_seed, policy_seed, write_header, write_summary, TraceRecorder,
-};
+use uavmec::env::runner::{episode_seed, policy_seed, write_header, write_summary, TraceRecorder};
 use uavmec::env::{Action, Env, EnvConfig};
 
 mod render;
@@ -138,6 +137,8 @@ fn io_err(e: std::io::Error) -> PyErr {
 #[pyclass(module = "uavmec._uavmec")]
 pub struct World {
     env: Env,
+    /// The agent names `uav_i`, made once.
+    names: Vec<Py<PyString>>,
     stream: Stream,
     actions: Vec<Action>,
     trace: Option<Trace>,
@@ -150,6 +151,7 @@ impl World {
     #[new]
     #[pyo3(signature = (config_json=None, config_path=None, trace_path=None))]
     fn new(
+        py: Python<'_>,
         config_json: Option<&str>,
         config_path: Option<&str>,
         trace_path: Option<&str>,
@@ -168,6 +170,9 @@ impl World {
         };
         Ok(World {
             actions: vec![Action::default(); env.num_uavs()],
+            names: (0..env.num_uavs())
+                .map(|m| PyString::new(py, &format!("uav_{m}")).unbind())
+                .collect(),
             env,
             stream: Stream::new(0),
             trace,
@@ -207,7 +212,13 @@ impl World {
         let (mv, sv) = (moves.as_array(), serves.as_array());
         let mv: Vec<f32> = mv.iter().copied().collect();
         let sv: Vec<i64> = sv.iter().copied().collect();
-        fill_actions(&mut self.actions, &mv, &sv, self.env.config().obs.max_users, "")?;
+        fill_actions(
+            &mut self.actions,
+            &mv,
+            &sv,
+            self.env.config().obs.max_users,
+            "",
+        )?;
         let out = match self.trace.as_mut() {
             Some(t) => {
                 let episode = t.episodes.saturating_sub(1);
@@ -217,8 +228,7 @@ impl World {
                     .map_err(io_err)?;
                 if out.done() {
                     let metrics = self.env.metrics();
-                    write_summary(&mut t.w, episode, self.stream.seed, &metrics)
-                        .map_err(io_err)?;
+                    write_summary(&mut t.w, episode, self.stream.seed, &metrics).map_err(io_err)?;
                 }
                 out
             }
@@ -275,29 +285,32 @@ impl World {
         let out = PyList::empty(py);
         for (m, i) in env.infos().iter().enumerate() {
             let d = PyDict::new(py);
-            d.set_item("active", env.active()[m])?;
-            d.set_item("energy_j", i.e_hover + i.e_fly + i.e_rx + i.e_proc)?;
-            d.set_item("e_hover_j", i.e_hover)?;
-            d.set_item("e_fly_j", i.e_fly)?;
-            d.set_item("e_rx_j", i.e_rx)?;
-            d.set_item("e_proc_j", i.e_proc)?;
-            d.set_item("battery_j", env.battery()[m])?;
-            d.set_item("serve", i.serve)?;
-            d.set_item("served", i.served)?;
-            d.set_item("collision", i.collision)?;
-            d.set_item("border", i.border)?;
-            d.set_item("penalized", i.penalized)?;
-            let nbs: Vec<String> = (0..g.mask.ncols())
-                .filter(|&s| g.mask[[m, s]])
-                .map(|s| format!("uav_{}", g.neighbours[[m, s]]))
-                .collect();
-            d.set_item("neighbours", nbs)?;
-            d.set_item("t", env.t())?;
-            d.set_item("slot_processed", si.processed)?;
-            d.set_item("slot_collisions", si.collisions)?;
-            d.set_item("slot_energy_j", si.e_total)?;
-            d.set_item("processed", processed)?;
-            d.set_item("processed_pct", pct)?;
+            let nbs = PyList::empty(py);
+            for s in (0..g.mask.ncols()).filter(|&s| g.mask[[m, s]]) {
+                nbs.append(self.names[g.neighbours[[m, s]]].bind(py))?;
+            }
+            d.set_item(intern!(py, "active"), env.active()[m])?;
+            d.set_item(
+                intern!(py, "energy_j"),
+                i.e_hover + i.e_fly + i.e_rx + i.e_proc,
+            )?;
+            d.set_item(intern!(py, "e_hover_j"), i.e_hover)?;
+            d.set_item(intern!(py, "e_fly_j"), i.e_fly)?;
+            d.set_item(intern!(py, "e_rx_j"), i.e_rx)?;
+            d.set_item(intern!(py, "e_proc_j"), i.e_proc)?;
+            d.set_item(intern!(py, "battery_j"), env.battery()[m])?;
+            d.set_item(intern!(py, "serve"), i.serve)?;
+            d.set_item(intern!(py, "served"), i.served)?;
+            d.set_item(intern!(py, "collision"), i.collision)?;
+            d.set_item(intern!(py, "border"), i.border)?;
+            d.set_item(intern!(py, "penalized"), i.penalized)?;
+            d.set_item(intern!(py, "neighbours"), nbs)?;
+            d.set_item(intern!(py, "t"), env.t())?;
+            d.set_item(intern!(py, "slot_processed"), si.processed)?;
+            d.set_item(intern!(py, "slot_collisions"), si.collisions)?;
+            d.set_item(intern!(py, "slot_energy_j"), si.e_total)?;
+            d.set_item(intern!(py, "processed"), processed)?;
+            d.set_item(intern!(py, "processed_pct"), pct)?;
             out.append(d)?;
         }
         Ok(out)
@@ -426,8 +439,7 @@ impl Heuristic {
             self.policy.reset(policy_seed(world.stream.seed));
             self.episode = world.stream.uid;
         }
-        self.actions
-            .resize(world.env.num_uavs(), Action::default());
+        self.actions.resize(world.env.num_uavs(), Action::default());
         self.policy.act(&world.env, &mut self.actions);
         let mv = Array2::from_shape_fn((self.actions.len(), 2), |(m, j)| self.actions[m].mv[j]);
         let sv = Array1::from_iter(self.actions.iter().map(|a| a.serve as i64));
@@ -488,13 +500,12 @@ struct StepRows<'a> {
 }
 
 /// Episode statistics a finished world leaves in `VecWorld.episode_stats` (one row per world).
-const EPISODE_STATS: [&str; 6] = [
+const EPISODE_STATS: [&str; 5] = [
     "processed_pct",
     "return_sum",
     "energy_j",
     "collisions",
     "slots",
-    "seed",
 ];
 
 impl Slot {
@@ -513,7 +524,6 @@ impl Slot {
                 m.energy_j,
                 m.collisions as f64,
                 m.slots as f64,
-                self.stream.seed as f64,
             ];
             out.episode.copy_from_slice(&stats);
             let s = self.stream.next(None);
@@ -702,7 +712,10 @@ impl VecWorld {
         let mv = moves.as_array();
         let sv = serves.as_array();
         let (mv, sv) = (mv.as_standard_layout(), sv.as_standard_layout());
-        let (mv, sv) = (mv.as_slice().expect("standard"), sv.as_slice().expect("standard"));
+        let (mv, sv) = (
+            mv.as_slice().expect("standard"),
+            sv.as_slice().expect("standard"),
+        );
         for (i, s) in self.slots.iter_mut().enumerate() {
             fill_actions(
                 &mut s.actions,
@@ -755,7 +768,7 @@ impl VecWorld {
     fn ended(&self, py: Python<'_>) -> Py<PyArray2<bool>> {
         self.ended.clone_ref(py)
     }
-    /// float64 `[n, 6]`: the last finished episode of each world (NaN before the first);
+    /// float64 `[n, 5]`: the last finished episode of each world (NaN before the first);
     /// columns named by `EPISODE_STATS`.
     #[getter]
     fn episode_stats(&self, py: Python<'_>) -> Py<PyArray2<f64>> {

@@ -48,7 +48,12 @@ pub fn frame(env: &Env, size: usize) -> Result<Canvas, String> {
         let c = if left > 0 { "#e07b00" } else { "#c8c8c8" };
         w(
             &mut s,
-            format_args!("<circle cx=\"{:.2}\" cy=\"{:.2}\" r=\"{:.2}\" fill=\"{c}\"/>", sx(env.user_x()[u]), sy(env.user_y()[u]), (size as f64 / 160.0).max(1.5)),
+            format_args!(
+                "<circle cx=\"{:.2}\" cy=\"{:.2}\" r=\"{:.2}\" fill=\"{c}\"/>",
+                sx(env.user_x()[u]),
+                sy(env.user_y()[u]),
+                (size as f64 / 160.0).max(1.5)
+            ),
         );
     }
     for m in 0..env.num_uavs() {
@@ -60,7 +65,10 @@ pub fn frame(env: &Env, size: usize) -> Result<Canvas, String> {
         );
         w(
             &mut s,
-            format_args!("<circle cx=\"{x:.2}\" cy=\"{y:.2}\" r=\"{:.2}\" fill=\"{c}\"/>", (size as f64 / 100.0).max(2.0)),
+            format_args!(
+                "<circle cx=\"{x:.2}\" cy=\"{y:.2}\" r=\"{:.2}\" fill=\"{c}\"/>",
+                (size as f64 / 100.0).max(2.0)
+            ),
         );
     }
     let done = env.tasks_total() - env.tasks_left();

@@ -229,7 +229,7 @@ class VecEnv:
     [n, 4M + 3N], ``active`` bool [n, M], ``rewards`` float64 [n, M], ``terminated``,
     ``truncated``, ``done`` bool [n]. A world whose episode ends is reset at once to its next
     episode: its observation rows show the new episode, its rewards and flags the last slot,
-    and ``episode_stats`` [n, 6] the finished episode (columns ``EPISODE_STATS``).
+    and ``episode_stats`` [n, 5] the finished episode (columns ``EPISODE_STATS``).
     Actions go in ``moves`` float32 [n, M, 2] and ``serves`` int64 [n, M] (or pass arrays).
     World i plays ``uavmec simulate --seed (seed + i)``'s episodes in order.
     """
