@@ -39,17 +39,21 @@ def vectorised(slots: int, n: int, threads: int, seed: int) -> dict:
     rng = np.random.default_rng(seed)
     vec.reset(seed=seed)
     steps = max(1, slots // n)
+    in_step = 0.0
     start = time.perf_counter()
     for _ in range(steps):
         rng.random(out=vec.moves, dtype=np.float32)
         vec.moves *= 2
         vec.moves -= 1
         vec.serves[:] = rng.integers(0, 3, vec.serves.shape)
+        t0 = time.perf_counter()
         vec.step()
+        in_step += time.perf_counter() - t0
     s = time.perf_counter() - start
     m = vec.num_agents
     return {"path": "VecEnv", "envs": n, "threads": threads, "slots": steps * n,
-            "seconds": s, "uav_slots_per_s": steps * n * m / s}
+            "seconds": s, "uav_slots_per_s": steps * n * m / s,
+            "step_seconds": in_step, "step_uav_slots_per_s": steps * n * m / in_step}
 
 
 def main():

@@ -43,6 +43,9 @@ fn recorder_driven_from_outside_matches_run_episode_byte_for_byte() {
             write_summary(&mut got, k, s, &env.metrics()).unwrap();
         }
         assert!(want.len() > 10_000, "{} bytes", want.len());
-        assert_eq!(String::from_utf8(got).unwrap(), String::from_utf8(want).unwrap());
+        assert_eq!(
+            String::from_utf8(got).unwrap(),
+            String::from_utf8(want).unwrap()
+        );
     }
 }
