@@ -2,7 +2,7 @@
 N = 50), the workload of `uavmec bench --sections env` (its first line): moves uniform in
 [-1, 1]², serve uniform in {0, 1, 2}. Prints JSON lines; docs/PYTHON.md has the figures.
 
-    python python/bench.py [--slots 200000] [--envs 64]
+    python python/benches/bench.py [--slots 200000] [--envs 64]
 """
 
 import argparse
