@@ -29,6 +29,8 @@ enum Command {
     Eval(cli::eval::Args),
     /// Reproduce the paper's figures (Fig. 6–15, robustness, reward scale): run points, merge.
     Reproduce(cli::reproduce::Args),
+    /// Write a self-contained HTML page that plays traces (simulate/eval --trace) side by side.
+    Replay(cli::replay::Args),
     /// Merge reproduce point files (e.g. from --shard workers) into figures and tables.
     Merge(cli::reproduce::MergeArgs),
 }
@@ -44,6 +46,7 @@ fn main() -> ExitCode {
         Command::Eval(a) => cli::eval::run(a),
         Command::Reproduce(a) => cli::reproduce::run(a),
         Command::Merge(a) => cli::reproduce::run_merge(a),
+        Command::Replay(a) => cli::replay::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

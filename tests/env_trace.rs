@@ -2,25 +2,25 @@
 
 use std::process::Command;
 use uavmec::env::heuristics::Heuristic;
-use uavmec::env::runner::{episode_seed, mean_metrics, run_episode, write_header};
+use uavmec::env::runner::{episode_seed, mean_metrics, run_episode};
+use uavmec::env::trace::{TraceMeta, TraceSource, Tracer};
 use uavmec::env::{Env, EnvConfig};
 
 fn trace(policy: Heuristic, seed: u64, cfg: &EnvConfig) -> Vec<u8> {
     let mut env = Env::new(cfg.clone()).unwrap();
     let mut p = policy.build();
     let mut out = Vec::new();
-    env.reset(seed);
-    write_header(&mut out, &env).unwrap();
-    for k in 0..2 {
-        run_episode(
-            &mut env,
-            p.as_mut(),
-            episode_seed(seed, k),
-            k as usize,
-            Some(&mut out),
-        )
-        .unwrap();
+    let seeds: Vec<u64> = (0..2).map(|k| episode_seed(seed, k)).collect();
+    let meta = TraceMeta {
+        source: TraceSource::heuristic(policy.name()),
+        base_seed: Some(seed),
+        episode_seeds: seeds.clone(),
+    };
+    let mut tr = Tracer::new(&mut out, &env, &meta);
+    for (k, &s) in seeds.iter().enumerate() {
+        run_episode(&mut env, p.as_mut(), s, k, Some(&mut tr));
     }
+    tr.finish().unwrap();
     out
 }
 
@@ -66,18 +66,31 @@ fn trace_lines_carry_the_documented_fields() {
         "num_uavs",
         "num_users",
         "num_slots",
-        "tasks_total",
+        "grid_size",
+        "battery_j",
         "lambda",
         "w1",
         "w2",
         "reward_scale",
         "reward_credit",
         "e_ref_j",
+        "new_cell_bonus",
+        "abandon_penalty",
     ] {
         assert!(!c[k].is_null(), "constant {k}");
     }
+    assert!(c.get("tasks_total").is_none(), "L_total is per episode");
+    assert_eq!(h["schema"], 2);
+    assert_eq!(h["source"]["policy"], "greedy");
+    assert_eq!(h["base_seed"], "1");
+    assert_eq!(h["episodes"], 2);
+    assert_eq!(h["episode_seeds"][1], episode_seed(1, 1).to_string());
     assert!((c["g0"].as_f64().unwrap() - 1e-5).abs() < 1e-18);
     assert!((c["noise_w"].as_f64().unwrap() - 1e-12).abs() < 1e-25);
+    assert_eq!(lines[1]["kind"], "episode");
+    assert_eq!(lines[1]["seed"], episode_seed(1, 0).to_string());
+    assert_eq!(lines[1]["tasks_total"], 150);
+    let lines = &lines[1..];
     let slot = &lines[1];
     assert_eq!(slot["kind"], "slot");
     assert_eq!(slot["t"], 0);
@@ -101,6 +114,15 @@ fn trace_lines_carry_the_documented_fields() {
         "e_proc",
         "penalized",
         "reward",
+        "battery_next",
+        "mv",
+        "move_m",
+        "serve_slot",
+        "neighbours",
+        "new_cells",
+        "abandon_charge",
+        "map_add",
+        "map_del",
     ] {
         assert!(u.get(k).is_some(), "uav field {k}");
     }
@@ -157,7 +179,7 @@ fn heuristics_rank_hover_below_greedy_below_oracle() {
     for h in [Heuristic::Hover, Heuristic::Greedy, Heuristic::Oracle] {
         let mut p = h.build();
         let ms: Vec<_> = (0..8)
-            .map(|k| run_episode(&mut env, p.as_mut(), 100 + k, k as usize, None).unwrap())
+            .map(|k| run_episode(&mut env, p.as_mut(), 100 + k, k as usize, None))
             .collect();
         pct.push(mean_metrics(&ms).processed_pct);
     }
@@ -243,4 +265,176 @@ fn greedy_flies_where_the_navigation_features_point() {
             "{target:?}: only {checked} navigating UAV-slots"
         );
     }
+}
+
+/// The auditor's check: every slot's energies, rate, move, battery, neighbours and reward
+/// recomputed from the trace lines alone (eq. 10–19 and the shaping terms), with link
+/// drops, groundings and the abandonment charge on.
+#[test]
+fn trace_alone_recomputes_every_reward() {
+    let mut cfg = EnvConfig::default();
+    cfg.faults.link_drop_prob = 0.3;
+    cfg.faults.ground_rate = 0.003;
+    cfg.reward.abandon_penalty = 0.5;
+    let (mut charges, mut bonuses, mut borders, mut served, mut drops) = (0, 0, 0, 0, 0);
+    for (policy, seed) in [(Heuristic::Greedy, 3), (Heuristic::Random, 4)] {
+        let text = String::from_utf8(trace(policy, seed, &cfg)).unwrap();
+        let lines: Vec<serde_json::Value> = text
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        let c = &lines[0]["constants"];
+        let f = |k: &str| c[k].as_f64().unwrap();
+        let (m_all, k_max) = (10usize, cfg.obs.num_neighbours);
+        let mut l_total = 0.0;
+        let mut prev: Option<&serde_json::Value> = None;
+        for line in &lines[1..] {
+            match line["kind"].as_str().unwrap() {
+                "episode" => {
+                    l_total = line["tasks_total"].as_f64().unwrap();
+                    prev = None;
+                    continue;
+                }
+                "final" => {
+                    let p = prev.unwrap();
+                    for (m, u) in line["uavs"].as_array().unwrap().iter().enumerate() {
+                        assert_eq!(u["battery"], p["uavs"][m]["battery_next"]);
+                        assert_eq!(u["x"], p["uavs"][m]["x_next"]);
+                    }
+                    continue;
+                }
+                "summary" => continue,
+                _ => {}
+            }
+            let users = line["users"].as_array().unwrap();
+            let uavs = line["uavs"].as_array().unwrap();
+            let mut e_sum = 0.0;
+            let mut n_served = vec![0u64; users.len()];
+            for (m, u) in uavs.iter().enumerate() {
+                let g = |k: &str| u[k].as_f64().unwrap();
+                let active = u["active"].as_bool().unwrap();
+                let (x, y) = (g("x"), g("y"));
+                if let Some(p) = prev {
+                    assert_eq!(u["x"], p["uavs"][m]["x_next"], "positions chain");
+                    assert_eq!(u["battery"], p["uavs"][m]["battery_next"], "batteries chain");
+                }
+                if !active {
+                    assert!(u["mv"].is_null() && u["serve_slot"].is_null());
+                    assert_eq!(g("e_hover") + g("e_fly") + g("e_rx"), 0.0);
+                    assert_eq!(u["neighbours"].as_array().unwrap().len(), 0);
+                    continue;
+                }
+                // Move (constraint a): the norm of V_max·Δt·mv clipped, refused at the border.
+                let mv = u["mv"].as_array().unwrap();
+                let (ax, ay) = (
+                    mv[0].as_f64().unwrap() as f32 as f64,
+                    mv[1].as_f64().unwrap() as f32 as f64,
+                );
+                let step = f("v_max_mps") * f("dt_s");
+                let (mut dx, mut dy) = (ax * step, ay * step);
+                let n = dx.hypot(dy);
+                if n > step {
+                    (dx, dy) = (dx * step / n, dy * step / n);
+                }
+                let mm = u["move_m"].as_array().unwrap();
+                assert!((mm[0].as_f64().unwrap() - dx).abs() < 1e-9);
+                assert!((mm[1].as_f64().unwrap() - dy).abs() < 1e-9);
+                let border = u["border"].as_bool().unwrap();
+                let area = f("area_m");
+                assert_eq!(
+                    border,
+                    !(0.0..=area).contains(&(x + dx)) || !(0.0..=area).contains(&(y + dy))
+                );
+                let (fly, nx) = if border { (0.0, x) } else { (dx.hypot(dy), x + dx) };
+                borders += border as usize;
+                assert!((g("x_next") - nx).abs() < 1e-9);
+                assert!((g("e_fly") - f("p_fly_w") * fly).abs() < 1e-9, "eq. 14");
+                assert_eq!(g("e_hover"), f("p_hover_w") * f("dt_s"), "eq. 13");
+                // Service: a covered user with tasks left, its rate (eq. 10) and energies (12, 15).
+                let mut lm = 0.0;
+                if let Some(uid) = u["served"].as_u64() {
+                    let usr = &users[uid as usize];
+                    let (px, py) = (usr["x"].as_f64().unwrap(), usr["y"].as_f64().unwrap());
+                    assert!((px - x).hypot(py - y) <= f("r_cov_m") + 1e-9);
+                    assert!(usr["remaining"].as_u64().unwrap() > 0);
+                    assert_eq!(u["serve"], u["served"]);
+                    let d2 = (px - x).powi(2) + (py - y).powi(2) + f("altitude_m").powi(2);
+                    let rate = f("bandwidth_hz")
+                        * (1.0 + f("p_user_w") * f("g0") / d2 / f("noise_w")).log2();
+                    assert!((g("rate_bps") / rate - 1.0).abs() < 1e-12, "eq. 10");
+                    let e_rx = f("p_rx_w") * g("task_bits") / rate;
+                    assert!((g("e_rx") / e_rx - 1.0).abs() < 1e-12, "eq. 12");
+                    assert!((g("e_proc") / (f("kappa") * g("task_cycles")) - 1.0).abs() < 1e-12);
+                    n_served[uid as usize] += 1;
+                    lm = 1.0;
+                    served += 1;
+                } else {
+                    assert!(u["task_bits"].is_null() && u["rate_bps"].is_null());
+                    assert_eq!(g("e_rx") + g("e_proc"), 0.0);
+                }
+                let e = g("e_hover") + g("e_fly") + g("e_rx") + g("e_proc");
+                e_sum += e;
+                let b = (g("battery") - e).max(0.0);
+                assert!((g("battery_next") - b).abs() < 1e-9);
+                // Neighbours: active, within R_com, at most K, nearest first.
+                let nb = u["neighbours"].as_array().unwrap();
+                assert!(nb.len() <= k_max);
+                let mut last = 0.0;
+                for j in nb {
+                    let o = &uavs[j.as_u64().unwrap() as usize];
+                    assert!(o["active"].as_bool().unwrap());
+                    let d = (o["x"].as_f64().unwrap() - x).hypot(o["y"].as_f64().unwrap() - y);
+                    assert!(d <= f("r_com_m") + 1e-9 && d >= last);
+                    last = d;
+                }
+                let in_range = uavs
+                    .iter()
+                    .enumerate()
+                    .filter(|&(j, o)| {
+                        j != m
+                            && o["active"].as_bool().unwrap()
+                            && (o["x"].as_f64().unwrap() - x).hypot(o["y"].as_f64().unwrap() - y)
+                                <= f("r_com_m")
+                    })
+                    .count();
+                drops += in_range.min(k_max) - nb.len();
+                // Reward (eq. 18-19, normalised, own credit) plus the shaping terms.
+                let psi = f("w1") * e / f("e_ref_j")
+                    - f("w2") * lm * f("num_slots") as f64 / l_total;
+                let pen = if u["penalized"].as_bool().unwrap() {
+                    f("lambda") / f("e_ref_j")
+                } else {
+                    0.0
+                };
+                let bonus = f("new_cell_bonus") * g("new_cells");
+                let charge = u["abandon_charge"].as_f64().unwrap_or(0.0);
+                assert!(u["abandon_charge"].is_null() || charge > 0.0, "null = no charge");
+                bonuses += (bonus > 0.0) as usize;
+                charges += (charge > 0.0) as usize;
+                let r = -(m_all as f64) * psi - pen + bonus - charge;
+                assert!((g("reward") - r).abs() < 1e-9, "slot {} uav {m}", line["t"]);
+            }
+            assert!((line["e_total"].as_f64().unwrap() - e_sum).abs() < 1e-9);
+            assert_eq!(line["processed"].as_u64().unwrap(), n_served.iter().sum::<u64>());
+            if let Some(p) = prev {
+                for (u, usr) in p["users"].as_array().unwrap().iter().enumerate() {
+                    let left = usr["remaining"].as_u64().unwrap() - p_served(p, u);
+                    assert_eq!(users[u]["remaining"].as_u64().unwrap(), left);
+                }
+            }
+            prev = Some(line);
+        }
+    }
+    // The check ran over every case it names.
+    assert!(charges > 0 && bonuses > 0 && borders > 0 && served > 100 && drops > 0);
+}
+
+/// Tasks processed for user `u` in slot line `p`.
+fn p_served(p: &serde_json::Value, u: usize) -> u64 {
+    p["uavs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|v| v["served"].as_u64() == Some(u as u64))
+        .count() as u64
 }

@@ -10,6 +10,7 @@
 use super::learner::Learner;
 use crate::env::heuristics::Policy;
 use crate::env::runner::{episode_seed, mean_metrics, policy_seed, MeanMetrics};
+use crate::env::trace::Tracer;
 use crate::env::{Action, Env, EpisodeMetrics};
 use std::time::Instant;
 
@@ -44,7 +45,21 @@ pub fn play_episode(
     player: &mut Player<'_>,
     seed: u64,
 ) -> (EpisodeMetrics, EpisodeTimes) {
+    play_traced(env, player, seed, None)
+}
+
+/// [`play_episode`], writing the episode to `trace` as its next episode if given
+/// (`trace.0` = the episode's index in the trace).
+pub fn play_traced(
+    env: &mut Env,
+    player: &mut Player<'_>,
+    seed: u64,
+    mut trace: Option<(&mut Tracer<'_>, usize)>,
+) -> (EpisodeMetrics, EpisodeTimes) {
     env.reset(seed);
+    if let Some((t, k)) = trace.as_mut() {
+        t.begin_episode(env, *k, seed);
+    }
     match player {
         Player::Learner { learner, .. } => learner.begin_episode(seed),
         Player::Policy(p) => p.reset(policy_seed(seed)),
@@ -60,7 +75,13 @@ pub fn play_episode(
             Player::Policy(p) => p.act(env, &mut actions),
         }
         let t1 = Instant::now();
+        if let Some((t, _)) = trace.as_mut() {
+            t.before_step(env, &actions);
+        }
         let out = env.step(&actions);
+        if let Some((t, _)) = trace.as_mut() {
+            t.after_step(env);
+        }
         if let Player::Learner {
             learner,
             record: true,
@@ -75,7 +96,11 @@ pub fn play_episode(
             break;
         }
     }
-    (env.metrics(), times)
+    let metrics = env.metrics();
+    if let Some((t, _)) = trace {
+        t.end_episode(env, &metrics);
+    }
+    (metrics, times)
 }
 
 /// The seed of test episode 0 for a run with training seed `train_seed`.
@@ -103,17 +128,34 @@ pub fn evaluate(
     base_seed: u64,
     on_episode: &mut dyn FnMut(usize, &EpisodeMetrics),
 ) -> EvalResult {
-    let mut seeds = Vec::with_capacity(episodes);
-    let mut all = Vec::with_capacity(episodes);
-    for k in 0..episodes {
-        let seed = episode_seed(base_seed, k as u64);
-        let (m, _) = play_episode(env, player, seed);
+    let seeds = eval_seeds(base_seed, episodes);
+    evaluate_seeds(env, player, &seeds, None, on_episode)
+}
+
+/// Env seeds of `episodes` test episodes from `base_seed`: `episode_seed(base_seed, k)`.
+pub fn eval_seeds(base_seed: u64, episodes: usize) -> Vec<u64> {
+    (0..episodes as u64)
+        .map(|k| episode_seed(base_seed, k))
+        .collect()
+}
+
+/// [`evaluate`] on the given env seeds, episode k written to `trace` (if given) as episode k.
+pub fn evaluate_seeds(
+    env: &mut Env,
+    player: &mut Player<'_>,
+    seeds: &[u64],
+    mut trace: Option<&mut Tracer<'_>>,
+    on_episode: &mut dyn FnMut(usize, &EpisodeMetrics),
+) -> EvalResult {
+    let mut all = Vec::with_capacity(seeds.len());
+    for (k, &seed) in seeds.iter().enumerate() {
+        let t = trace.as_deref_mut().map(|t| (t, k));
+        let (m, _) = play_traced(env, player, seed, t);
         on_episode(k, &m);
-        seeds.push(seed);
         all.push(m);
     }
     EvalResult {
-        seeds,
+        seeds: seeds.to_vec(),
         mean: mean_metrics(&all),
         episodes: all,
     }

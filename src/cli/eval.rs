@@ -3,10 +3,11 @@
 use super::CliError;
 use std::path::PathBuf;
 use uavmec::algo::config::{diff, fields_newer_than, read_file, RunConfig};
-use uavmec::algo::evaluate::{eval_base_seed, evaluate, EvalResult, Player};
+use uavmec::algo::evaluate::{eval_base_seed, eval_seeds, evaluate_seeds, EvalResult, Player};
 use uavmec::algo::learner::UpdateStats;
 use uavmec::algo::train::{self, MetricsRow, RunError};
 use uavmec::env::heuristics::Heuristic;
+use uavmec::env::trace::{TraceMeta, TraceSource, Tracer};
 use uavmec::env::Env;
 use uavmec::report::csv::{CsvRecord, CsvWriter};
 use uavmec::report::files::{create_run_dir, Manifest};
@@ -33,10 +34,18 @@ pub struct Args {
     /// Sample actions instead of the deterministic mean / argmax.
     #[arg(long)]
     pub stochastic: bool,
+    /// Play the one episode with this env seed (as a trace's `seed` shows it) instead of
+    /// the test episodes.
+    #[arg(long, value_name = "S", conflicts_with = "episodes")]
+    pub episode_seed: Option<u64>,
+    /// Write a JSON-lines trace of the test episodes (docs/ENVIRONMENT.md "Trace");
+    /// `uavmec replay` plays it. --force overwrites an existing file.
+    #[arg(long, value_name = "FILE")]
+    pub trace: Option<PathBuf>,
     /// Write manifest.json and eval.csv (one row per episode) into this directory.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Overwrite a previous run in --out.
+    /// Overwrite a previous run in --out (and an existing --trace file).
     #[arg(long)]
     pub force: bool,
 }
@@ -61,8 +70,41 @@ fn apply_flags(cfg: &mut RunConfig, a: &Args) -> Result<(), CliError> {
     cfg.validate().map_err(|e| CliError::usage(e.to_string()))
 }
 
+/// The test seeds and the trace header's seed fields.
+fn seeds(cfg: &RunConfig, a: &Args) -> (Option<u64>, Vec<u64>) {
+    match a.episode_seed {
+        Some(s) => (None, vec![s]),
+        None => {
+            let base = eval_base_seed(cfg.train.seed, cfg.eval.seed_offset);
+            (Some(base), eval_seeds(base, cfg.eval.episodes))
+        }
+    }
+}
+
+/// Plays `player` on the test seeds, tracing to --trace if given.
+fn play(
+    cfg: &RunConfig,
+    a: &Args,
+    player: &mut Player<'_>,
+    source: TraceSource,
+) -> Result<EvalResult, CliError> {
+    let mut env = Env::new(cfg.env.clone()).map_err(|e| CliError::usage(e.to_string()))?;
+    let (base_seed, seeds) = seeds(cfg, a);
+    let meta = TraceMeta {
+        source,
+        base_seed,
+        episode_seeds: seeds.clone(),
+    };
+    let mut file = super::open_trace(a.trace.as_deref())?;
+    let mut tracer = file.as_mut().map(|w| Tracer::new(w, &env, &meta));
+    let r = evaluate_seeds(&mut env, player, &seeds, tracer.as_mut(), &mut |_, _| {});
+    super::finish_trace(tracer, a.trace.as_deref())?;
+    Ok(r)
+}
+
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<(), CliError> {
+    super::prepare_output(args.trace.as_deref(), args.force)?;
     let file = match &args.config {
         Some(p) => Some(read_file(p).map_err(|e| CliError::usage(e.to_string()))?),
         None => None,
@@ -90,20 +132,18 @@ pub fn run(args: Args) -> Result<(), CliError> {
         learner
             .load(&ckpt)
             .map_err(|e| CliError::failure(format!("{}: {e}", ckpt.display())))?;
-        let mut env = Env::new(cfg.env.clone()).map_err(|e| CliError::usage(e.to_string()))?;
+        let source = TraceSource {
+            kind: "checkpoint",
+            policy: cfg.algo.name.as_str().to_string(),
+            checkpoint: Some(path.display().to_string()),
+            deterministic: Some(cfg.eval.deterministic),
+        };
         let mut player = Player::Learner {
             learner: learner.as_mut(),
             explore: !cfg.eval.deterministic,
             record: false,
         };
-        let base = eval_base_seed(cfg.train.seed, cfg.eval.seed_offset);
-        let r = evaluate(
-            &mut env,
-            &mut player,
-            cfg.eval.episodes,
-            base,
-            &mut |_, _| {},
-        );
+        let r = play(&cfg, &args, &mut player, source)?;
         (cfg.clone(), cfg.algo.name.as_str().to_string(), r)
     } else if let Some(name) = &args.policy {
         let kind = Heuristic::parse(name).ok_or_else(|| {
@@ -114,17 +154,9 @@ pub fn run(args: Args) -> Result<(), CliError> {
         let mut cfg =
             RunConfig::resolve(file.as_ref(), None).map_err(|e| CliError::usage(e.to_string()))?;
         apply_flags(&mut cfg, &args)?;
-        let mut env = Env::new(cfg.env.clone()).map_err(|e| CliError::usage(e.to_string()))?;
         let mut policy = kind.build();
         let mut player = Player::Policy(policy.as_mut());
-        let base = eval_base_seed(cfg.train.seed, cfg.eval.seed_offset);
-        let r = evaluate(
-            &mut env,
-            &mut player,
-            cfg.eval.episodes,
-            base,
-            &mut |_, _| {},
-        );
+        let r = play(&cfg, &args, &mut player, TraceSource::heuristic(kind.name()))?;
         (cfg, kind.name().to_string(), r)
     } else {
         return Err(CliError::usage("give --checkpoint DIR or --policy NAME"));
@@ -133,6 +165,9 @@ pub fn run(args: Args) -> Result<(), CliError> {
     if let Some(out) = &args.out {
         write_out(out, args.force, &cfg, &result)?;
         println!("wrote {}", out.join("eval.csv").display());
+    }
+    if let Some(t) = &args.trace {
+        println!("wrote {}", t.display());
     }
     Ok(())
 }

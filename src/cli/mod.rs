@@ -5,8 +5,14 @@ pub mod cartpole;
 pub mod config;
 pub mod eval;
 pub mod reproduce;
+pub mod replay;
 pub mod simulate;
 pub mod train;
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+use uavmec::env::trace::Tracer;
 
 /// An error to print and exit with: code 2 for bad input (config, arguments),
 /// 1 for failures while running.
@@ -31,5 +37,34 @@ impl CliError {
             message: message.into(),
             code: 1,
         }
+    }
+}
+
+/// Before any work: refuses an existing output file unless `--force`, creates its parents.
+pub fn prepare_output(path: Option<&Path>, force: bool) -> Result<(), CliError> {
+    match path {
+        Some(p) => uavmec::report::files::prepare_output_file(p, force)
+            .map_err(|e| CliError::usage(e.to_string())),
+        None => Ok(()),
+    }
+}
+
+/// Creates the `--trace` file (after [`prepare_output`]).
+pub fn open_trace(path: Option<&Path>) -> Result<Option<BufWriter<File>>, CliError> {
+    path.map(|p| {
+        File::create(p)
+            .map(BufWriter::new)
+            .map_err(|e| CliError::failure(format!("{}: {e}", p.display())))
+    })
+    .transpose()
+}
+
+/// Flushes a trace; names the file on an I/O error.
+pub fn finish_trace(tracer: Option<Tracer<'_>>, path: Option<&Path>) -> Result<(), CliError> {
+    match (tracer, path) {
+        (Some(t), Some(p)) => t
+            .finish()
+            .map_err(|e| CliError::failure(format!("{}: {e}", p.display()))),
+        _ => Ok(()),
     }
 }

@@ -1,11 +1,10 @@
 //! `uavmec simulate`: runs a heuristic policy and prints SPEC §1 episode metrics.
 
 use super::CliError;
-use std::fs::File;
-use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 use uavmec::env::heuristics::Heuristic;
-use uavmec::env::runner::{episode_seed, mean_metrics, run_episode, write_header, MeanMetrics};
+use uavmec::env::runner::{episode_seed, mean_metrics, run_episode, MeanMetrics};
+use uavmec::env::trace::{TraceMeta, TraceSource, Tracer};
 use uavmec::env::{Env, EpisodeMetrics};
 
 /// Arguments of `uavmec simulate`.
@@ -23,9 +22,16 @@ pub struct Args {
     /// Number of episodes.
     #[arg(long, default_value_t = 1)]
     pub episodes: usize,
-    /// Write a JSON-lines trace (header, one line per slot, a summary per episode).
-    #[arg(long)]
+    /// Play the one episode with this env seed (as a trace's `seed` shows it) instead of
+    /// `--seed`/`--episodes`.
+    #[arg(long, value_name = "S", conflicts_with_all = ["seed", "episodes"])]
+    pub episode_seed: Option<u64>,
+    /// Write a JSON-lines trace (docs/ENVIRONMENT.md "Trace"); `uavmec replay` plays it.
+    #[arg(long, value_name = "FILE")]
     pub trace: Option<PathBuf>,
+    /// Overwrite an existing --trace file.
+    #[arg(long)]
+    pub force: bool,
     /// Print metrics as JSON lines instead of text.
     #[arg(long)]
     pub json: bool,
@@ -42,35 +48,33 @@ pub fn run(args: Args) -> Result<(), CliError> {
     if args.episodes == 0 {
         return Err(CliError::usage("--episodes must be at least 1"));
     }
+    super::prepare_output(args.trace.as_deref(), args.force)?;
     let run_cfg = super::config::load(args.config.as_ref())?;
     let mut env = Env::new(run_cfg.env).map_err(|e| CliError::usage(e.to_string()))?;
     let mut policy = kind.build();
-    let io_err = |e: std::io::Error| CliError::failure(format!("trace: {e}"));
-    let mut trace = match &args.trace {
-        Some(p) => {
-            let f =
-                File::create(p).map_err(|e| CliError::failure(format!("{}: {e}", p.display())))?;
-            Some(BufWriter::new(f))
-        }
-        None => None,
+    let (base_seed, seeds): (Option<u64>, Vec<u64>) = match args.episode_seed {
+        Some(s) => (None, vec![s]),
+        None => (
+            Some(args.seed),
+            (0..args.episodes as u64)
+                .map(|k| episode_seed(args.seed, k))
+                .collect(),
+        ),
     };
-    let mut all = Vec::with_capacity(args.episodes);
-    for k in 0..args.episodes {
-        let seed = episode_seed(args.seed, k as u64);
-        if k == 0 {
-            if let Some(w) = trace.as_mut() {
-                env.reset(seed);
-                write_header(w, &env).map_err(io_err)?;
-            }
-        }
-        let w = trace.as_mut().map(|w| w as &mut dyn Write);
-        let m = run_episode(&mut env, policy.as_mut(), seed, k, w).map_err(io_err)?;
+    let meta = TraceMeta {
+        source: TraceSource::heuristic(kind.name()),
+        base_seed,
+        episode_seeds: seeds.clone(),
+    };
+    let mut all = Vec::with_capacity(seeds.len());
+    let mut file = super::open_trace(args.trace.as_deref())?;
+    let mut tracer = file.as_mut().map(|w| Tracer::new(w, &env, &meta));
+    for (k, &seed) in seeds.iter().enumerate() {
+        let m = run_episode(&mut env, policy.as_mut(), seed, k, tracer.as_mut());
         print_episode(k, seed, &m, args.json);
         all.push(m);
     }
-    if let Some(mut w) = trace {
-        w.flush().map_err(io_err)?;
-    }
+    super::finish_trace(tracer, args.trace.as_deref())?;
     print_mean(kind.name(), &mean_metrics(&all), args.json);
     Ok(())
 }

@@ -6,7 +6,8 @@
 //! - [`sim`]: [`Env`], the parallel multi-agent API (`reset(seed)`, `step(&[Action])`);
 //! - [`types`]: actions, observations, graph, infos, metrics;
 //! - [`heuristics`]: random, hover, greedy and voronoi-greedy (local), oracle (global);
-//! - [`runner`]: episode loop, JSON-lines trace;
+//! - [`runner`]: episode loop, episode seeds, mean metrics;
+//! - [`trace`]: the JSON-lines trace writer ([`trace::Tracer`]);
 //! - [`bench`]: UAV-slots per second;
 //! - [`cartpole`]: CartPole-v1, the sanity bed for PPO.
 
@@ -18,6 +19,7 @@ pub mod heuristics;
 pub mod physics;
 pub mod runner;
 pub mod sim;
+pub mod trace;
 pub mod types;
 
 pub use config::{

@@ -1,11 +1,11 @@
-//! Episode loop for a [`Policy`], episode seeds, mean metrics, and the JSON-lines trace.
+//! Episode loop for a [`Policy`], episode seeds, mean metrics (the trace: [`super::trace`]).
 
 use super::heuristics::Policy;
 use super::physics::derive_seed;
 use super::sim::Env;
+pub use super::trace::Tracer;
 use super::types::{Action, EnergySplit, EpisodeMetrics};
 use serde::Serialize;
-use std::io::{self, Write};
 
 /// Seed of episode `k` of a run with base seed `seed`: a hash of (seed, k), so
 /// runs with different seeds play independent episode streams (with `seed + k`,
@@ -19,264 +19,39 @@ pub fn policy_seed(episode_seed: u64) -> u64 {
     derive_seed(episode_seed, 0x706F_6C69_6379)
 }
 
-/// Plays one episode from `reset(seed)`; writes slot lines and a summary line to `trace` if given.
+/// Plays one episode from `reset(seed)` as episode `episode` of a trace, if a
+/// [`Tracer`] is given (I/O errors surface at [`Tracer::finish`]).
 pub fn run_episode(
     env: &mut Env,
     policy: &mut dyn Policy,
     seed: u64,
     episode: usize,
-    mut trace: Option<&mut dyn Write>,
-) -> io::Result<EpisodeMetrics> {
+    mut trace: Option<&mut Tracer<'_>>,
+) -> EpisodeMetrics {
     env.reset(seed);
     policy.reset(policy_seed(seed));
+    if let Some(t) = trace.as_deref_mut() {
+        t.begin_episode(env, episode, seed);
+    }
     let mut actions = vec![Action::default(); env.num_uavs()];
-    let mut snap = Snapshot::default();
     loop {
         policy.act(env, &mut actions);
-        if trace.is_some() {
-            snap.take(env);
+        if let Some(t) = trace.as_deref_mut() {
+            t.before_step(env, &actions);
         }
         let out = env.step(&actions);
-        if let Some(w) = trace.as_deref_mut() {
-            write_slot(w, env, &snap, episode)?;
+        if let Some(t) = trace.as_deref_mut() {
+            t.after_step(env);
         }
         if out.done() {
             break;
         }
     }
     let metrics = env.metrics();
-    if let Some(w) = trace {
-        let line = TraceSummary {
-            kind: "summary",
-            episode,
-            seed,
-            metrics: &metrics,
-        };
-        serde_json::to_writer(&mut *w, &line)?;
-        w.write_all(b"\n")?;
+    if let Some(t) = trace {
+        t.end_episode(env, &metrics);
     }
-    Ok(metrics)
-}
-
-/// Start-of-slot state kept for the trace.
-#[derive(Default)]
-struct Snapshot {
-    uav_x: Vec<f64>,
-    uav_y: Vec<f64>,
-    battery: Vec<f64>,
-    active: Vec<bool>,
-    user_x: Vec<f64>,
-    user_y: Vec<f64>,
-    remaining: Vec<u32>,
-    t: usize,
-}
-
-impl Snapshot {
-    fn take(&mut self, env: &Env) {
-        let copy = |dst: &mut Vec<f64>, src: &[f64]| {
-            dst.clear();
-            dst.extend_from_slice(src);
-        };
-        copy(&mut self.uav_x, env.uav_x());
-        copy(&mut self.uav_y, env.uav_y());
-        copy(&mut self.battery, env.battery());
-        copy(&mut self.user_x, env.user_x());
-        copy(&mut self.user_y, env.user_y());
-        self.active.clear();
-        self.active.extend_from_slice(env.active());
-        self.remaining.clear();
-        self.remaining.extend_from_slice(env.remaining());
-        self.t = env.t();
-    }
-}
-
-#[derive(Serialize)]
-struct TraceUav {
-    id: usize,
-    x: f64,
-    y: f64,
-    x_next: f64,
-    y_next: f64,
-    battery: f64,
-    active: bool,
-    serve: Option<usize>,
-    served: Option<usize>,
-    task_bits: Option<f64>,
-    task_cycles: Option<f64>,
-    rate_bps: Option<f64>,
-    e_hover: f64,
-    e_fly: f64,
-    e_rx: f64,
-    e_proc: f64,
-    penalized: bool,
-    border: bool,
-    collision: bool,
-    reward: f64,
-}
-
-#[derive(Serialize)]
-struct TraceUser {
-    id: usize,
-    x: f64,
-    y: f64,
-    remaining: u32,
-}
-
-#[derive(Serialize)]
-struct TraceSlot {
-    kind: &'static str,
-    episode: usize,
-    t: usize,
-    uavs: Vec<TraceUav>,
-    users: Vec<TraceUser>,
-    e_total: f64,
-    processed: usize,
-    collisions: usize,
-    border_violations: usize,
-}
-
-#[derive(Serialize)]
-struct TraceSummary<'a> {
-    kind: &'static str,
-    episode: usize,
-    seed: u64,
-    #[serde(flatten)]
-    metrics: &'a EpisodeMetrics,
-}
-
-fn write_slot(w: &mut dyn Write, env: &Env, s: &Snapshot, episode: usize) -> io::Result<()> {
-    let uavs = env
-        .infos()
-        .iter()
-        .enumerate()
-        .map(|(m, i)| TraceUav {
-            id: m,
-            x: s.uav_x[m],
-            y: s.uav_y[m],
-            x_next: env.uav_x()[m],
-            y_next: env.uav_y()[m],
-            battery: s.battery[m],
-            active: s.active[m],
-            serve: i.serve,
-            served: i.served,
-            task_bits: i.task_bits,
-            task_cycles: i.task_cycles,
-            rate_bps: i.rate_bps,
-            e_hover: i.e_hover,
-            e_fly: i.e_fly,
-            e_rx: i.e_rx,
-            e_proc: i.e_proc,
-            penalized: i.penalized,
-            border: i.border,
-            collision: i.collision,
-            reward: i.reward,
-        })
-        .collect();
-    let users = (0..s.user_x.len())
-        .map(|u| TraceUser {
-            id: u,
-            x: s.user_x[u],
-            y: s.user_y[u],
-            remaining: s.remaining[u],
-        })
-        .collect();
-    let si = env.slot_info();
-    let line = TraceSlot {
-        kind: "slot",
-        episode,
-        t: s.t,
-        uavs,
-        users,
-        e_total: si.e_total,
-        processed: si.processed,
-        collisions: si.collisions,
-        border_violations: si.border_violations,
-    };
-    serde_json::to_writer(&mut *w, &line)?;
-    w.write_all(b"\n")
-}
-
-/// The physical constants of the trace header, linear SI units (fields named as in the config;
-/// `g0`, `noise_w` converted from dB/dBm; `kappa` in J/cycle).
-#[derive(Debug, Clone, Serialize)]
-pub struct TraceConstants {
-    pub area_m: f64,
-    pub altitude_m: f64,
-    pub r_cov_m: f64,
-    pub r_com_m: f64,
-    pub d_min_m: f64,
-    pub bandwidth_hz: f64,
-    pub g0: f64,
-    pub noise_w: f64,
-    pub p_user_w: f64,
-    pub p_rx_w: f64,
-    pub kappa: f64,
-    pub v_max_mps: f64,
-    pub p_hover_w: f64,
-    pub p_fly_w: f64,
-    pub dt_s: f64,
-    pub num_uavs: usize,
-    pub num_users: usize,
-    pub num_slots: usize,
-    /// L_total of the episode the env was last reset to.
-    pub tasks_total: usize,
-    pub lambda: f64,
-    pub w1: f64,
-    pub w2: f64,
-    pub reward_scale: super::RewardScale,
-    pub reward_credit: super::RewardCredit,
-    pub e_ref_j: f64,
-}
-
-impl TraceConstants {
-    /// Constants of `env` (its config and current episode).
-    pub fn of(env: &Env) -> Self {
-        let c = env.config();
-        TraceConstants {
-            area_m: c.area_m,
-            altitude_m: c.altitude_m,
-            r_cov_m: c.r_cov_m,
-            r_com_m: c.r_com_m,
-            d_min_m: c.d_min_m,
-            bandwidth_hz: c.bandwidth_hz,
-            g0: env.g0_linear(),
-            noise_w: env.noise_w(),
-            p_user_w: c.p_user_w,
-            p_rx_w: c.p_rx_w,
-            kappa: c.kappa_j_per_cycle,
-            v_max_mps: c.v_max_mps,
-            p_hover_w: c.p_hover_w,
-            p_fly_w: c.p_fly_w,
-            dt_s: c.dt_s,
-            num_uavs: c.num_uavs,
-            num_users: c.num_users,
-            num_slots: c.num_slots,
-            tasks_total: env.tasks_total(),
-            lambda: c.reward.lambda,
-            w1: c.reward.w1,
-            w2: c.reward.w2,
-            reward_scale: c.reward.scale,
-            reward_credit: c.reward.credit,
-            e_ref_j: env.e_ref_j(),
-        }
-    }
-}
-
-/// Writes the trace header line `{"kind":"header","config":{...},"constants":{...}}`.
-pub fn write_header(w: &mut dyn Write, env: &Env) -> io::Result<()> {
-    #[derive(Serialize)]
-    struct Header<'a> {
-        kind: &'static str,
-        config: &'a super::EnvConfig,
-        constants: TraceConstants,
-    }
-    let h = Header {
-        kind: "header",
-        config: env.config(),
-        constants: TraceConstants::of(env),
-    };
-    serde_json::to_writer(&mut *w, &h)?;
-    w.write_all(b"\n")
+    metrics
 }
 
 /// Means of episode metrics over several episodes (fields as in [`EpisodeMetrics`]).

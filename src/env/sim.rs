@@ -493,6 +493,9 @@ impl Env {
             self.cfg.reward.new_cell_bonus,
             self.cfg.reward.abandon_penalty,
         );
+        for m in 0..self.m {
+            self.infos[m].new_cells = self.new_cells[m];
+        }
         if bonus > 0.0 {
             // Exploration shaping (docs/TUNING.md): cells marked at q(t+1) by own coverage.
             for m in 0..self.m {
@@ -523,6 +526,7 @@ impl Env {
                     let p = abandon * left as f64;
                     self.rewards[m] -= p;
                     self.infos[m].reward -= p;
+                    self.infos[m].abandon_charge = Some(p);
                     self.ward[m] = NO_USER;
                 }
             }

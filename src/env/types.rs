@@ -72,8 +72,13 @@ pub struct UavInfo {
     pub task_cycles: Option<f64>,
     /// Rate of the processed task's link, bit/s (eq. 10).
     pub rate_bps: Option<f64>,
-    /// Its reward (eq. 19 under `reward.scale`, `reward.credit`).
+    /// Its reward (eq. 19 under `reward.scale`, `reward.credit`, plus the shaping
+    /// terms `reward.new_cell_bonus`·`new_cells` − `abandon_charge`).
     pub reward: f64,
+    /// Map cells its own coverage newly marked at q(t+1) (what `reward.new_cell_bonus` pays per cell).
+    pub new_cells: u32,
+    /// `reward.abandon_penalty` charged this slot (None = no charge).
+    pub abandon_charge: Option<f64>,
 }
 
 /// Swarm totals of the last slot.

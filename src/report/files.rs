@@ -85,6 +85,27 @@ pub fn create_run_dir(path: &Path, force: bool) -> io::Result<()> {
     fs::create_dir_all(path)
 }
 
+/// Prepares `path` for a new output file, before any work: refuses an existing
+/// file unless `force` (and always refuses a directory); creates missing parent directories.
+pub fn prepare_output_file(path: &Path, force: bool) -> io::Result<()> {
+    if path.is_dir() {
+        return Err(io::Error::new(
+            io::ErrorKind::AlreadyExists,
+            format!("{} is a directory, not a file", path.display()),
+        ));
+    }
+    if path.exists() && !force {
+        return Err(io::Error::new(
+            io::ErrorKind::AlreadyExists,
+            format!("{} exists; pass --force to overwrite it", path.display()),
+        ));
+    }
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => fs::create_dir_all(p),
+        _ => Ok(()),
+    }
+}
+
 /// Check that `path` is an existing run directory (holds `manifest.json`),
 /// for `--resume`.
 pub fn require_run_dir(path: &Path) -> io::Result<()> {
