@@ -316,7 +316,10 @@ fn trace_alone_recomputes_every_reward() {
                 let (x, y) = (g("x"), g("y"));
                 if let Some(p) = prev {
                     assert_eq!(u["x"], p["uavs"][m]["x_next"], "positions chain");
-                    assert_eq!(u["battery"], p["uavs"][m]["battery_next"], "batteries chain");
+                    assert_eq!(
+                        u["battery"], p["uavs"][m]["battery_next"],
+                        "batteries chain"
+                    );
                 }
                 if !active {
                     assert!(u["mv"].is_null() && u["serve_slot"].is_null());
@@ -345,7 +348,11 @@ fn trace_alone_recomputes_every_reward() {
                     border,
                     !(0.0..=area).contains(&(x + dx)) || !(0.0..=area).contains(&(y + dy))
                 );
-                let (fly, nx) = if border { (0.0, x) } else { (dx.hypot(dy), x + dx) };
+                let (fly, nx) = if border {
+                    (0.0, x)
+                } else {
+                    (dx.hypot(dy), x + dx)
+                };
                 borders += border as usize;
                 assert!((g("x_next") - nx).abs() < 1e-9);
                 assert!((g("e_fly") - f("p_fly_w") * fly).abs() < 1e-9, "eq. 14");
@@ -399,8 +406,7 @@ fn trace_alone_recomputes_every_reward() {
                     .count();
                 drops += in_range.min(k_max) - nb.len();
                 // Reward (eq. 18-19, normalised, own credit) plus the shaping terms.
-                let psi = f("w1") * e / f("e_ref_j")
-                    - f("w2") * lm * f("num_slots") as f64 / l_total;
+                let psi = f("w1") * e / f("e_ref_j") - f("w2") * lm * f("num_slots") / l_total;
                 let pen = if u["penalized"].as_bool().unwrap() {
                     f("lambda") / f("e_ref_j")
                 } else {
@@ -408,14 +414,20 @@ fn trace_alone_recomputes_every_reward() {
                 };
                 let bonus = f("new_cell_bonus") * g("new_cells");
                 let charge = u["abandon_charge"].as_f64().unwrap_or(0.0);
-                assert!(u["abandon_charge"].is_null() || charge > 0.0, "null = no charge");
+                assert!(
+                    u["abandon_charge"].is_null() || charge > 0.0,
+                    "null = no charge"
+                );
                 bonuses += (bonus > 0.0) as usize;
                 charges += (charge > 0.0) as usize;
                 let r = -(m_all as f64) * psi - pen + bonus - charge;
                 assert!((g("reward") - r).abs() < 1e-9, "slot {} uav {m}", line["t"]);
             }
             assert!((line["e_total"].as_f64().unwrap() - e_sum).abs() < 1e-9);
-            assert_eq!(line["processed"].as_u64().unwrap(), n_served.iter().sum::<u64>());
+            assert_eq!(
+                line["processed"].as_u64().unwrap(),
+                n_served.iter().sum::<u64>()
+            );
             if let Some(p) = prev {
                 for (u, usr) in p["users"].as_array().unwrap().iter().enumerate() {
                     let left = usr["remaining"].as_u64().unwrap() - p_served(p, u);

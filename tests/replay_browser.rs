@@ -66,7 +66,7 @@ fn uav_colour(m: usize, n: usize) -> [f64; 3] {
     let a = s * f64::min(l, 1.0 - l);
     let f = |k0: f64| {
         let k = (k0 + h / 30.0) % 12.0;
-        let v = l - a * f64::max(-1.0, f64::min(f64::min(k - 3.0, 9.0 - k), 1.0));
+        let v = l - a * f64::min(k - 3.0, 9.0 - k).clamp(-1.0, 1.0);
         (255.0 * v).round()
     };
     [f(0.0), f(8.0), f(4.0)]
@@ -129,7 +129,10 @@ fn page_draws_the_traced_slot_in_chromium() {
     let want = 100.0 * processed as f64 / tasks_total;
     for v in 0..2 {
         let shown: f64 = text_of(&dom, &format!("v{v}-processed")).parse().unwrap();
-        assert!((shown - want).abs() <= 0.05 + 1e-9, "view {v}: {shown} vs {want}");
+        assert!(
+            (shown - want).abs() <= 0.05 + 1e-9,
+            "view {v}: {shown} vs {want}"
+        );
         let slot = text_of(&dom, &format!("v{v}-slot"));
         assert!(slot.starts_with(&format!("{t} of ")), "{slot}");
     }
@@ -179,7 +182,11 @@ fn page_draws_the_traced_slot_in_chromium() {
                 continue;
             }
             let c = uav_colour(m, n);
-            assert!(near(pixel(p.0, p.1), c), "UAV {m} at {p:?}: {:?} vs {c:?}", pixel(p.0, p.1));
+            assert!(
+                near(pixel(p.0, p.1), c),
+                "UAV {m} at {p:?}: {:?} vs {c:?}",
+                pixel(p.0, p.1)
+            );
             let p0 = to_px(xy(&first[m]));
             if (p0.0 - p.0).hypot(p0.1 - p.1) > 30.0 {
                 assert!(!near(pixel(p0.0, p0.1), c), "UAV {m} still drawn at slot 0");

@@ -3,19 +3,9 @@
 
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-fn uavmec(args: &[&str]) -> (i32, String, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_uavmec"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        o.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
+mod common;
+use common::uavmec;
 
 fn scratch(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("uavmec-replay-{name}-{}", std::process::id()));
@@ -62,21 +52,34 @@ fn eval_traces_every_learner_and_episode_seed_replays() {
     for algo in ["gat-eps-ppo", "mappo", "maddpg"] {
         let run = dir.join(algo);
         let (c, o, e) = uavmec(&[
-            "train", "--algo", algo, "--config", s(&cfg), "--episodes", "2", "--quiet", "--out",
+            "train",
+            "--algo",
+            algo,
+            "--config",
+            s(&cfg),
+            "--episodes",
+            "2",
+            "--quiet",
+            "--out",
             s(&run),
         ]);
         assert_eq!(c, 0, "{o}{e}");
         for stochastic in [false, true] {
-            let tr = dir.join(format!("{algo}-{stochastic}.jsonl"));
-            let mut args = vec![
-                "eval", "--checkpoint", s(&run), "--episodes", "3", "--trace", s(&tr),
-            ];
-            if stochastic {
-                args.push("--stochastic");
-            }
-            let (c, o, e) = uavmec(&args);
-            assert_eq!(c, 0, "{o}{e}");
-            let ls = lines(&tr);
+            // eval of `run` with `extra` flags, traced to `tr`: its lines.
+            let eval = |extra: &[&str], tr: &Path| {
+                let mut args = vec!["eval", "--checkpoint", s(&run), "--trace", s(tr)];
+                args.extend_from_slice(extra);
+                if stochastic {
+                    args.push("--stochastic");
+                }
+                let (c, o, e) = uavmec(&args);
+                assert_eq!(c, 0, "{o}{e}");
+                lines(tr)
+            };
+            let ls = eval(
+                &["--episodes", "3"],
+                &dir.join(format!("{algo}-{stochastic}.jsonl")),
+            );
             let h = &ls[0];
             assert_eq!(h["schema"], 2);
             assert_eq!(h["source"]["kind"], "checkpoint");
@@ -90,16 +93,10 @@ fn eval_traces_every_learner_and_episode_seed_replays() {
             let seed = h["episode_seeds"][1].as_str().unwrap().to_string();
             assert_eq!(ls.iter().filter(|l| l["kind"] == "summary").count(), 3);
             // Episode 1, replayed alone from its seed, is the same episode line for line.
-            let one = dir.join(format!("{algo}-{stochastic}-one.jsonl"));
-            let mut args = vec![
-                "eval", "--checkpoint", s(&run), "--episode-seed", &seed, "--trace", s(&one),
-            ];
-            if stochastic {
-                args.push("--stochastic");
-            }
-            let (c, o, e) = uavmec(&args);
-            assert_eq!(c, 0, "{o}{e}");
-            let l1 = lines(&one);
+            let l1 = eval(
+                &["--episode-seed", &seed],
+                &dir.join(format!("{algo}-{stochastic}-one.jsonl")),
+            );
             assert!(l1[0]["base_seed"].is_null());
             assert_eq!(l1[0]["episode_seeds"][0], seed.as_str());
             assert_eq!(episode(&l1, 0), episode(&ls, 1), "{algo}");
@@ -109,16 +106,32 @@ fn eval_traces_every_learner_and_episode_seed_replays() {
     // simulate: the same rule.
     let tr = dir.join("sim.jsonl");
     let (c, _, e) = uavmec(&[
-        "simulate", "--policy", "random", "--config", s(&cfg), "--episodes", "3", "--seed",
-        "7", "--trace", s(&tr),
+        "simulate",
+        "--policy",
+        "random",
+        "--config",
+        s(&cfg),
+        "--episodes",
+        "3",
+        "--seed",
+        "7",
+        "--trace",
+        s(&tr),
     ]);
     assert_eq!(c, 0, "{e}");
     let ls = lines(&tr);
     let seed = ls[0]["episode_seeds"][2].as_str().unwrap().to_string();
     let one = dir.join("sim-one.jsonl");
     let (c, _, e) = uavmec(&[
-        "simulate", "--policy", "random", "--config", s(&cfg), "--episode-seed", &seed,
-        "--trace", s(&one),
+        "simulate",
+        "--policy",
+        "random",
+        "--config",
+        s(&cfg),
+        "--episode-seed",
+        &seed,
+        "--trace",
+        s(&one),
     ]);
     assert_eq!(c, 0, "{e}");
     assert_eq!(episode(&lines(&one), 0), episode(&ls, 2));
@@ -143,14 +156,25 @@ fn outputs_are_refused_unless_force_and_parents_are_created() {
     assert_eq!(fs::read(&tr).unwrap(), before, "nothing overwritten");
     assert_eq!(sim(&["--seed", "3", "--force"]).0, 0);
     assert_ne!(fs::read(&tr).unwrap(), before);
-    let (c, _, e) = uavmec(&["eval", "--policy", "hover", "--episodes", "1", "--trace", s(&tr)]);
+    let (c, _, e) = uavmec(&[
+        "eval",
+        "--policy",
+        "hover",
+        "--episodes",
+        "1",
+        "--trace",
+        s(&tr),
+    ]);
     assert_eq!(c, 2, "{e}");
     let page = dir.join("p/replay.html");
     assert_eq!(uavmec(&["replay", s(&tr), "--out", s(&page)]).0, 0);
     let (c, _, e) = uavmec(&["replay", s(&tr), "--out", s(&page)]);
     assert_eq!(c, 2, "{e}");
     assert!(e.contains("--force"), "{e}");
-    assert_eq!(uavmec(&["replay", s(&tr), "--out", s(&page), "--force"]).0, 0);
+    assert_eq!(
+        uavmec(&["replay", s(&tr), "--out", s(&page), "--force"]).0,
+        0
+    );
     fs::remove_dir_all(&dir).ok();
 }
 
@@ -160,22 +184,32 @@ fn replay_writes_one_self_contained_page() {
     let (a, b) = (dir.join("greedy.jsonl"), dir.join("hover.jsonl"));
     for (p, t) in [("greedy", &a), ("hover", &b)] {
         let (c, _, e) = uavmec(&[
-            "simulate", "--policy", p, "--episodes", "2", "--seed", "4", "--trace", s(t),
+            "simulate",
+            "--policy",
+            p,
+            "--episodes",
+            "2",
+            "--seed",
+            "4",
+            "--trace",
+            s(t),
         ]);
         assert_eq!(c, 0, "{e}");
     }
     let page = dir.join("r.html");
-    let (c, out, e) = uavmec(&[
-        "replay", s(&a), s(&b), "--labels", "G,H", "--out", s(&page),
-    ]);
+    let (c, out, e) = uavmec(&["replay", s(&a), s(&b), "--labels", "G,H", "--out", s(&page)]);
     assert_eq!(c, 0, "{e}");
     assert!(out.contains("2 / 2 episodes"), "{out}");
     let html = fs::read_to_string(&page).unwrap();
     // No network: nothing is fetched from anywhere.
-    for bad in ["http://", "https://", "src=\"", "<link", "@import", "fetch("] {
+    for bad in [
+        "http://", "https://", "src=\"", "<link", "@import", "fetch(",
+    ] {
         assert!(!html.contains(bad), "the page refers to `{bad}`");
     }
-    let start = html.find("<script id=\"data\" type=\"application/json\">").unwrap();
+    let start = html
+        .find("<script id=\"data\" type=\"application/json\">")
+        .unwrap();
     let body = &html[start..];
     let json = &body[body.find('>').unwrap() + 1..body.find("</script>").unwrap()];
     let data: serde_json::Value = serde_json::from_str(json).unwrap();
@@ -208,7 +242,15 @@ fn replay_writes_one_self_contained_page() {
 fn bad_traces_are_refused_naming_the_line() {
     let dir = scratch("bad");
     let good = dir.join("good.jsonl");
-    let (c, _, e) = uavmec(&["simulate", "--policy", "greedy", "--episodes", "2", "--trace", s(&good)]);
+    let (c, _, e) = uavmec(&[
+        "simulate",
+        "--policy",
+        "greedy",
+        "--episodes",
+        "2",
+        "--trace",
+        s(&good),
+    ]);
     assert_eq!(c, 0, "{e}");
     let text = fs::read_to_string(&good).unwrap();
     let n = text.lines().count();
@@ -226,17 +268,28 @@ fn bad_traces_are_refused_naming_the_line() {
     check("empty.jsonl", "", &["empty.jsonl", "empty file"]);
     // Cut in the middle of a line, and after a whole line inside episode 1.
     let cut = &text[..text.len() - 100];
-    check("cut.jsonl", cut, &[&format!("line {n}:"), "not JSON", "truncated"]);
+    check(
+        "cut.jsonl",
+        cut,
+        &[&format!("line {n}:"), "not JSON", "truncated"],
+    );
     let whole: Vec<&str> = text.lines().collect();
     let part = whole[..n - 3].join("\n");
-    check("part.jsonl", &part, &[&format!("line {}:", n - 3), "episode 1", "truncated"]);
+    check(
+        "part.jsonl",
+        &part,
+        &[&format!("line {}:", n - 3), "episode 1", "truncated"],
+    );
     let old = text.replacen("\"schema\":2,", "", 1);
     check("old.jsonl", &old, &["line 1:", "schema"]);
     let v9 = text.replacen("\"schema\":2,", "\"schema\":9,", 1);
     check("v9.jsonl", &v9, &["line 1:", "schema 9", "reads schema 2"]);
     let no_header = whole[1..].join("\n");
     check("nohead.jsonl", &no_header, &["line 1:", "header"]);
-    let two_episodes = whole.iter().filter(|l| l.contains("\"kind\":\"summary\"")).count();
+    let two_episodes = whole
+        .iter()
+        .filter(|l| l.contains("\"kind\":\"summary\""))
+        .count();
     assert_eq!(two_episodes, 2);
     // A field missing in a slot line names it.
     let bad_field = text.replacen("\"x\":", "\"X\":", 1);

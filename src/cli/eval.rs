@@ -156,7 +156,12 @@ pub fn run(args: Args) -> Result<(), CliError> {
         apply_flags(&mut cfg, &args)?;
         let mut policy = kind.build();
         let mut player = Player::Policy(policy.as_mut());
-        let r = play(&cfg, &args, &mut player, TraceSource::heuristic(kind.name()))?;
+        let r = play(
+            &cfg,
+            &args,
+            &mut player,
+            TraceSource::heuristic(kind.name()),
+        )?;
         (cfg, kind.name().to_string(), r)
     } else {
         return Err(CliError::usage("give --checkpoint DIR or --policy NAME"));

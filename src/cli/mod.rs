@@ -4,8 +4,8 @@ pub mod bench;
 pub mod cartpole;
 pub mod config;
 pub mod eval;
-pub mod reproduce;
 pub mod replay;
+pub mod reproduce;
 pub mod simulate;
 pub mod train;
 

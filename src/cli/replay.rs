@@ -50,7 +50,10 @@ pub fn run(args: Args) -> Result<(), CliError> {
     let page = render_page(&traces);
     atomic_write(&args.out, page.as_bytes())
         .map_err(|e| CliError::failure(format!("{}: {e}", args.out.display())))?;
-    let eps: Vec<String> = traces.iter().map(|t| t.episodes.len().to_string()).collect();
+    let eps: Vec<String> = traces
+        .iter()
+        .map(|t| t.episodes.len().to_string())
+        .collect();
     println!(
         "wrote {} ({:.2} MB; {} episodes per trace)",
         args.out.display(),

@@ -149,17 +149,15 @@ impl<'a> Line<'a> {
         })
     }
     fn ids(&self, v: &'a Value, path: &str, key: &str) -> Result<Vec<usize>, TraceError> {
-        let a = self.get(v, path, key)?.as_array().ok_or_else(|| {
-            err(self.no, format!("field `{path}{key}` is not a list"))
-        })?;
+        let a = self
+            .get(v, path, key)?
+            .as_array()
+            .ok_or_else(|| err(self.no, format!("field `{path}{key}` is not a list")))?;
         a.iter()
             .map(|x| {
-                x.as_u64().map(|u| u as usize).ok_or_else(|| {
-                    err(
-                        self.no,
-                        format!("field `{path}{key}` holds a non-integer"),
-                    )
-                })
+                x.as_u64()
+                    .map(|u| u as usize)
+                    .ok_or_else(|| err(self.no, format!("field `{path}{key}` holds a non-integer")))
             })
             .collect()
     }
@@ -198,15 +196,26 @@ fn push_users(ep: &mut ReplayEpisode, l: &Line<'_>, users: &[Value]) -> Result<(
     Ok(())
 }
 
+/// Appends one UAV's state (position, battery, active) from a `slot` or `final` line.
+fn push_uav(ep: &mut ReplayEpisode, l: &Line<'_>, u: &Value, p: &str) -> Result<(), TraceError> {
+    ep.ux.push(round1(l.f64(u, p, "x")?));
+    ep.uy.push(round1(l.f64(u, p, "y")?));
+    ep.bat.push(l.f64(u, p, "battery")?.round());
+    ep.act.push(l.bool(u, p, "active")? as u8);
+    Ok(())
+}
+
 /// Parses and checks a schema-2 trace (`text` = the whole file); `label` names its view.
 pub fn parse_trace(text: &str, label: &str) -> Result<ReplayTrace, TraceError> {
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
     let (i0, first) = lines
         .next()
         .ok_or_else(|| err(0, "empty file: no header line"))?;
     let no = i0 + 1;
-    let h: Value =
-        serde_json::from_str(first).map_err(|e| err(no, format!("not JSON ({e})")))?;
+    let h: Value = serde_json::from_str(first).map_err(|e| err(no, format!("not JSON ({e})")))?;
     if h.get("kind").and_then(Value::as_str) != Some("header") {
         return Err(err(
             no,
@@ -269,7 +278,10 @@ pub fn parse_trace(text: &str, label: &str) -> Result<ReplayTrace, TraceError> {
                 }
                 let seed = l.get(&v, "", "seed")?;
                 let seed = seed.as_str().map(str::to_string).ok_or_else(|| {
-                    err(no, "field `seed` is not a string (schema 2 writes seeds as strings)")
+                    err(
+                        no,
+                        "field `seed` is not a string (schema 2 writes seeds as strings)",
+                    )
                 })?;
                 State::Slots(ReplayEpisode {
                     episode: k,
@@ -313,10 +325,7 @@ pub fn parse_trace(text: &str, label: &str) -> Result<ReplayTrace, TraceError> {
                 let mut r = 0.0;
                 for (k, u) in l.list("uavs", m)?.iter().enumerate() {
                     let p = format!("uavs[{k}].");
-                    ep.ux.push(round1(l.f64(u, &p, "x")?));
-                    ep.uy.push(round1(l.f64(u, &p, "y")?));
-                    ep.bat.push(l.f64(u, &p, "battery")?.round());
-                    ep.act.push(l.bool(u, &p, "active")? as u8);
+                    push_uav(&mut ep, &l, u, &p)?;
                     ep.pick.push(l.opt_id(u, &p, "serve")?);
                     ep.srv.push(l.opt_id(u, &p, "served")?);
                     ep.col.push(l.bool(u, &p, "collision")? as u8);
@@ -328,7 +337,8 @@ pub fn parse_trace(text: &str, label: &str) -> Result<ReplayTrace, TraceError> {
                 }
                 push_users(&mut ep, &l, l.list("users", n)?)?;
                 ep.proc.push(l.u64(&v, "", "processed")?);
-                ep.energy.push((l.f64(&v, "", "e_total")? * 1000.0).round() / 1000.0);
+                ep.energy
+                    .push((l.f64(&v, "", "e_total")? * 1000.0).round() / 1000.0);
                 ep.reward.push((r * 1e4).round() / 1e4);
                 ep.coll.push(l.u64(&v, "", "collisions")?);
                 ep.bv.push(l.u64(&v, "", "border_violations")?);
@@ -340,11 +350,7 @@ pub fn parse_trace(text: &str, label: &str) -> Result<ReplayTrace, TraceError> {
                     return Err(err(no, format!("episode {} has no slot lines", ep.episode)));
                 }
                 for (k, u) in l.list("uavs", m)?.iter().enumerate() {
-                    let p = format!("uavs[{k}].");
-                    ep.ux.push(round1(l.f64(u, &p, "x")?));
-                    ep.uy.push(round1(l.f64(u, &p, "y")?));
-                    ep.bat.push(l.f64(u, &p, "battery")?.round());
-                    ep.act.push(l.bool(u, &p, "active")? as u8);
+                    push_uav(&mut ep, &l, u, &format!("uavs[{k}]."))?;
                 }
                 push_users(&mut ep, &l, l.list("users", n)?)?;
                 State::Final(ep)
@@ -356,7 +362,10 @@ pub fn parse_trace(text: &str, label: &str) -> Result<ReplayTrace, TraceError> {
                 State::Between
             }
             (State::Between, k) => {
-                return Err(err(no, format!("`{k}` line where an `episode` line was due")))
+                return Err(err(
+                    no,
+                    format!("`{k}` line where an `episode` line was due"),
+                ))
             }
             (State::Slots(ep), k) => {
                 return Err(err(
@@ -370,7 +379,10 @@ pub fn parse_trace(text: &str, label: &str) -> Result<ReplayTrace, TraceError> {
             (State::Final(ep), k) => {
                 return Err(err(
                     no,
-                    format!("`{k}` line after episode {}'s `final` (its `summary` was due)", ep.episode),
+                    format!(
+                        "`{k}` line after episode {}'s `final` (its `summary` was due)",
+                        ep.episode
+                    ),
                 ))
             }
         };
