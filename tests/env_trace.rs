@@ -9,19 +9,17 @@ use uavmec::env::{Env, EnvConfig};
 fn trace(policy: Heuristic, seed: u64, cfg: &EnvConfig) -> Vec<u8> {
     let mut env = Env::new(cfg.clone()).unwrap();
     let mut p = policy.build();
-    let mut out = Vec::new();
     let seeds: Vec<u64> = (0..2).map(|k| episode_seed(seed, k)).collect();
     let meta = TraceMeta {
         source: TraceSource::heuristic(policy.name()),
         base_seed: Some(seed),
         episode_seeds: seeds.clone(),
     };
-    let mut tr = Tracer::new(&mut out, &env, &meta);
+    let mut tr = Tracer::new(Vec::new(), &env, &meta);
     for (k, &s) in seeds.iter().enumerate() {
         run_episode(&mut env, p.as_mut(), s, k, Some(&mut tr));
     }
-    tr.finish().unwrap();
-    out
+    tr.finish().unwrap()
 }
 
 #[test]

@@ -54,7 +54,7 @@ pub fn play_traced(
     env: &mut Env,
     player: &mut Player<'_>,
     seed: u64,
-    mut trace: Option<(&mut Tracer<'_>, usize)>,
+    mut trace: Option<(&mut Tracer<dyn std::io::Write + '_>, usize)>,
 ) -> (EpisodeMetrics, EpisodeTimes) {
     env.reset(seed);
     if let Some((t, k)) = trace.as_mut() {
@@ -144,7 +144,7 @@ pub fn evaluate_seeds(
     env: &mut Env,
     player: &mut Player<'_>,
     seeds: &[u64],
-    mut trace: Option<&mut Tracer<'_>>,
+    mut trace: Option<&mut Tracer<dyn std::io::Write + '_>>,
     on_episode: &mut dyn FnMut(usize, &EpisodeMetrics),
 ) -> EvalResult {
     let mut all = Vec::with_capacity(seeds.len());

@@ -95,9 +95,15 @@ fn play(
         base_seed,
         episode_seeds: seeds.clone(),
     };
-    let mut file = super::open_trace(a.trace.as_deref())?;
-    let mut tracer = file.as_mut().map(|w| Tracer::new(w, &env, &meta));
-    let r = evaluate_seeds(&mut env, player, &seeds, tracer.as_mut(), &mut |_, _| {});
+    let file = super::open_trace(a.trace.as_deref())?;
+    let mut tracer = file.map(|w| Tracer::new(w, &env, &meta));
+    let r = evaluate_seeds(
+        &mut env,
+        player,
+        &seeds,
+        super::as_dyn(&mut tracer),
+        &mut |_, _| {},
+    );
     super::finish_trace(tracer, a.trace.as_deref())?;
     Ok(r)
 }

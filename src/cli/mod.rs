@@ -10,7 +10,7 @@ pub mod simulate;
 pub mod train;
 
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Write};
 use std::path::Path;
 use uavmec::env::trace::Tracer;
 
@@ -59,11 +59,20 @@ pub fn open_trace(path: Option<&Path>) -> Result<Option<BufWriter<File>>, CliErr
     .transpose()
 }
 
+/// The `--trace` tracer, if any, as the episode loops take it.
+pub fn as_dyn(t: &mut Option<Tracer<BufWriter<File>>>) -> Option<&mut Tracer<dyn Write>> {
+    t.as_mut().map(|t| t as &mut Tracer<dyn Write>)
+}
+
 /// Flushes a trace; names the file on an I/O error.
-pub fn finish_trace(tracer: Option<Tracer<'_>>, path: Option<&Path>) -> Result<(), CliError> {
+pub fn finish_trace(
+    tracer: Option<Tracer<BufWriter<File>>>,
+    path: Option<&Path>,
+) -> Result<(), CliError> {
     match (tracer, path) {
         (Some(t), Some(p)) => t
             .finish()
+            .map(|_| ())
             .map_err(|e| CliError::failure(format!("{}: {e}", p.display()))),
         _ => Ok(()),
     }

@@ -67,10 +67,16 @@ pub fn run(args: Args) -> Result<(), CliError> {
         episode_seeds: seeds.clone(),
     };
     let mut all = Vec::with_capacity(seeds.len());
-    let mut file = super::open_trace(args.trace.as_deref())?;
-    let mut tracer = file.as_mut().map(|w| Tracer::new(w, &env, &meta));
+    let file = super::open_trace(args.trace.as_deref())?;
+    let mut tracer = file.map(|w| Tracer::new(w, &env, &meta));
     for (k, &seed) in seeds.iter().enumerate() {
-        let m = run_episode(&mut env, policy.as_mut(), seed, k, tracer.as_mut());
+        let m = run_episode(
+            &mut env,
+            policy.as_mut(),
+            seed,
+            k,
+            super::as_dyn(&mut tracer),
+        );
         print_episode(k, seed, &m, args.json);
         all.push(m);
     }

@@ -26,7 +26,7 @@ pub fn run_episode(
     policy: &mut dyn Policy,
     seed: u64,
     episode: usize,
-    mut trace: Option<&mut Tracer<'_>>,
+    mut trace: Option<&mut Tracer<dyn std::io::Write + '_>>,
 ) -> EpisodeMetrics {
     env.reset(seed);
     policy.reset(policy_seed(seed));

@@ -233,7 +233,7 @@ fn users(x: &[f64], y: &[f64], remaining: &[u32]) -> Vec<TraceUser> {
 }
 
 /// Writes `v` and a newline unless an earlier write failed; keeps the first error.
-fn emit<T: Serialize>(w: &mut dyn Write, err: &mut Option<io::Error>, v: &T) {
+fn emit<T: Serialize, W: Write + ?Sized>(w: &mut W, err: &mut Option<io::Error>, v: &T) {
     if err.is_some() {
         return;
     }
@@ -245,22 +245,23 @@ fn emit<T: Serialize>(w: &mut dyn Write, err: &mut Option<io::Error>, v: &T) {
     }
 }
 
-/// Writes a trace of schema [`TRACE_SCHEMA`] to `w`. The first write error is kept
-/// (later writes are skipped) and returned by [`Tracer::finish`], so episode loops
-/// need not handle I/O.
-pub struct Tracer<'w> {
-    w: &'w mut dyn Write,
+/// Writes a trace of schema [`TRACE_SCHEMA`] into the writer it owns (a file, a
+/// `Vec<u8>`, ...). The first write error is kept (later writes are skipped) and returned
+/// by [`Tracer::finish`], so episode loops need not handle I/O. Episode loops take
+/// `&mut Tracer<dyn Write>`, to which `&mut Tracer<W>` coerces.
+pub struct Tracer<W: Write + ?Sized> {
     err: Option<io::Error>,
     episode: usize,
     seed: u64,
     snap: Snapshot,
     /// `[M·G·G]` each UAV's map as of the last slot written.
     map: Vec<bool>,
+    w: W,
 }
 
-impl<'w> Tracer<'w> {
-    /// Writes the header line of `env`'s config and `meta`.
-    pub fn new(w: &'w mut dyn Write, env: &Env, meta: &TraceMeta) -> Self {
+impl<W: Write> Tracer<W> {
+    /// Writes the header line of `env`'s config and `meta` into `w`.
+    pub fn new(w: W, env: &Env, meta: &TraceMeta) -> Self {
         let mut t = Tracer {
             w,
             err: None,
@@ -283,8 +284,18 @@ impl<'w> Tracer<'w> {
         t
     }
 
+    /// Flushes; the writer back, or the first error of any write.
+    pub fn finish(mut self) -> io::Result<W> {
+        match self.err.take() {
+            Some(e) => Err(e),
+            None => self.w.flush().map(|_| self.w),
+        }
+    }
+}
+
+impl<W: Write + ?Sized> Tracer<W> {
     fn line<T: Serialize>(&mut self, v: &T) {
-        emit(&mut *self.w, &mut self.err, v);
+        emit(&mut self.w, &mut self.err, v);
     }
 
     /// After `env.reset(seed)`: writes `{kind:"episode", episode, seed, tasks_total}`.
@@ -421,7 +432,7 @@ impl<'w> Tracer<'w> {
             collisions: si.collisions,
             border_violations: si.border_violations,
         };
-        emit(&mut *self.w, &mut self.err, &line);
+        emit(&mut self.w, &mut self.err, &line);
     }
 
     /// At the episode's end: writes the `final` state and the `summary` (`metrics`).
@@ -465,13 +476,5 @@ impl<'w> Tracer<'w> {
             metrics,
         };
         self.line(&sum);
-    }
-
-    /// Flushes; the first error of any write.
-    pub fn finish(self) -> io::Result<()> {
-        match self.err {
-            Some(e) => Err(e),
-            None => self.w.flush(),
-        }
     }
 }
