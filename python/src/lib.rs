@@ -18,7 +18,8 @@ use std::io::{BufWriter, Write};
 use std::sync::atomic::{AtomicU64, Ordering};
 use uavmec::algo::config::RunConfig;
 use uavmec::env::heuristics::{self, Policy};
-use uavmec::env::runner::{episode_seed, policy_seed, write_header, write_summary, TraceRecorder};
+use uavmec::env::runner::{episode_seed, policy_seed};
+use uavmec::env::trace::{TraceMeta, TraceSource, Tracer};
 use uavmec::env::{Action, Env, EnvConfig};
 
 mod render;
@@ -121,12 +122,58 @@ fn check_shape(name: &str, got: &[usize], want: &[usize]) -> PyResult<()> {
     Ok(())
 }
 
-/// An open trace: the library's header, slot and summary lines, as `uavmec simulate --trace`.
+/// An open trace, written by the library's [`Tracer`]. The header names every episode's
+/// seed, which a Python caller only fixes as it goes, so the episodes are traced into
+/// memory and the file gets the header and the episodes on close.
 struct Trace {
-    w: BufWriter<File>,
-    rec: TraceRecorder,
-    /// Episodes started since the trace was opened; the current one is `episodes - 1`.
-    episodes: usize,
+    path: String,
+    /// The header's `source` (`trace_policy`: a heuristic's name, or `external`).
+    source: TraceSource,
+    /// Episodes so far (their header line is replaced on close).
+    body: Option<Tracer<Vec<u8>>>,
+    seeds: Vec<u64>,
+    /// The base seed when every episode came from one stream (`reset(seed)` once).
+    base: Option<u64>,
+    /// An episode has begun and not yet ended.
+    open: bool,
+}
+
+impl Trace {
+    fn meta(&self) -> TraceMeta {
+        TraceMeta {
+            source: self.source.clone(),
+            base_seed: self.base,
+            episode_seeds: self.seeds.clone(),
+        }
+    }
+
+    /// Writes header + episodes to the file (once; later calls do nothing).
+    fn write(&mut self, env: &Env) -> PyResult<()> {
+        let Some(body) = self.body.take() else {
+            return Ok(());
+        };
+        if self.open {
+            let mut body = body;
+            body.end_episode(env, &env.metrics());
+            self.open = false;
+            return self.write_all(env, body);
+        }
+        self.write_all(env, body)
+    }
+
+    fn write_all(&mut self, env: &Env, body: Tracer<Vec<u8>>) -> PyResult<()> {
+        let header = Tracer::new(Vec::new(), env, &self.meta())
+            .finish()
+            .map_err(io_err)?;
+        let body = body.finish().map_err(io_err)?;
+        let skip = body.iter().position(|&b| b == b'\n').map_or(body.len(), |i| i + 1);
+        let mut f = BufWriter::new(
+            File::create(&self.path).map_err(|e| PyOSError::new_err(format!("{}: {e}", self.path)))?,
+        );
+        f.write_all(&header).map_err(io_err)?;
+        f.write_all(&body[skip..]).map_err(io_err)?;
+        f.flush().map_err(io_err)
+    }
 }
 
 fn io_err(e: std::io::Error) -> PyErr {
@@ -144,26 +191,54 @@ pub struct World {
     trace: Option<Trace>,
 }
 
+impl Drop for World {
+    fn drop(&mut self) {
+        if let Some(t) = self.trace.as_mut() {
+            let _ = t.write(&self.env);
+        }
+    }
+}
+
 #[pymethods]
 impl World {
-    /// `World(config_json=None, config_path=None, trace_path=None)`; a bad config field raises
-    /// `ValueError` naming the field and its range; `trace_path` is created (truncated) now.
+    /// `World(config_json=None, config_path=None, trace_path=None, trace_policy=None)`; a bad
+    /// config field raises `ValueError` naming the field and its range; `trace_path` is
+    /// created (truncated) now and written on `close`; `trace_policy` names who acts in the
+    /// trace header (a heuristic's name, as `uavmec simulate --policy`; default `external`).
     #[new]
-    #[pyo3(signature = (config_json=None, config_path=None, trace_path=None))]
+    #[pyo3(signature = (config_json=None, config_path=None, trace_path=None, trace_policy=None))]
     fn new(
         py: Python<'_>,
         config_json: Option<&str>,
         config_path: Option<&str>,
         trace_path: Option<&str>,
+        trace_policy: Option<&str>,
     ) -> PyResult<Self> {
         let env = new_env(load_config(config_json, config_path)?)?;
         let trace = match trace_path {
             Some(p) => {
-                let f = File::create(p).map_err(|e| PyOSError::new_err(format!("{p}: {e}")))?;
+                File::create(p).map_err(|e| PyOSError::new_err(format!("{p}: {e}")))?;
+                let source = match trace_policy {
+                    Some(name) => TraceSource::heuristic(name),
+                    None => TraceSource {
+                        kind: "external",
+                        policy: "python".into(),
+                        checkpoint: None,
+                        deterministic: None,
+                    },
+                };
+                let dummy = TraceMeta {
+                    source: source.clone(),
+                    base_seed: None,
+                    episode_seeds: Vec::new(),
+                };
                 Some(Trace {
-                    w: BufWriter::new(f),
-                    rec: TraceRecorder::default(),
-                    episodes: 0,
+                    path: p.to_string(),
+                    source,
+                    body: Some(Tracer::new(Vec::new(), &env, &dummy)),
+                    seeds: Vec::new(),
+                    base: None,
+                    open: false,
                 })
             }
             None => None,
@@ -183,13 +258,28 @@ impl World {
     /// episode (episode k of base seed s is `uavmec simulate --seed s`'s episode k).
     #[pyo3(signature = (seed=None))]
     fn reset(&mut self, seed: Option<u64>) -> PyResult<()> {
+        if let Some(t) = self.trace.as_mut() {
+            if let (true, Some(b)) = (t.open, t.body.as_mut()) {
+                // reset before the episode's end: trace what it reached
+                b.end_episode(&self.env, &self.env.metrics());
+                t.open = false;
+            }
+        }
         let s = self.stream.next(seed);
         self.env.reset(s);
         if let Some(t) = self.trace.as_mut() {
-            if t.episodes == 0 {
-                write_header(&mut t.w, &self.env).map_err(io_err)?;
+            if let Some(b) = t.body.as_mut() {
+                let k = t.seeds.len();
+                b.begin_episode(&self.env, k, s);
+                // one stream from one base seed, as `uavmec simulate --seed`
+                t.base = match (k, seed) {
+                    (0, _) => Some(self.stream.base),
+                    (_, Some(_)) => None,
+                    (_, None) => t.base,
+                };
+                t.seeds.push(s);
+                t.open = true;
             }
-            t.episodes += 1;
         }
         Ok(())
     }
@@ -219,16 +309,15 @@ impl World {
             self.env.config().obs.max_users,
             "",
         )?;
-        let out = match self.trace.as_mut() {
+        let out = match self.trace.as_mut().filter(|t| t.open) {
             Some(t) => {
-                let episode = t.episodes.saturating_sub(1);
-                let out = t
-                    .rec
-                    .step(&mut self.env, &self.actions, &mut t.w, episode)
-                    .map_err(io_err)?;
+                let b = t.body.as_mut().expect("an open trace has its episodes");
+                b.before_step(&self.env, &self.actions);
+                let out = self.env.step(&self.actions);
+                b.after_step(&self.env);
                 if out.done() {
-                    let metrics = self.env.metrics();
-                    write_summary(&mut t.w, episode, self.stream.seed, &metrics).map_err(io_err)?;
+                    b.end_episode(&self.env, &self.env.metrics());
+                    t.open = false;
                 }
                 out
             }
@@ -340,12 +429,13 @@ impl World {
         Ok(PyArray3::from_owned_array(py, a))
     }
 
-    /// Flushes the trace file (also done when the world is dropped).
+    /// Writes the trace file: the header (every episode's seed) and the episodes; an episode
+    /// still running ends there. Also done when the world is dropped; later calls do nothing.
     fn close(&mut self) -> PyResult<()> {
-        if let Some(t) = self.trace.as_mut() {
-            t.w.flush().map_err(io_err)?;
+        match self.trace.as_mut() {
+            Some(t) => t.write(&self.env),
+            None => Ok(()),
         }
-        Ok(())
     }
 
     /// M.

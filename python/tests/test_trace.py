@@ -9,7 +9,7 @@ import uavmec
 
 
 def python_trace(path, policy, seed, episodes, config):
-    env = uavmec.parallel_env(config, trace=path)
+    env = uavmec.parallel_env(config, trace=path, trace_policy=policy)
     h = uavmec.Heuristic(policy)
     for k in range(episodes):
         env.reset(seed=seed if k == 0 else None)

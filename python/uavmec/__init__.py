@@ -80,11 +80,12 @@ class UavMecEnv(ParallelEnv):
 
     metadata = {"name": "uavmec_v0", "render_modes": ["rgb_array"], "is_parallelizable": True}
 
-    def __init__(self, config=None, render_mode: str | None = None, trace=None, render_size: int = 512):
+    def __init__(self, config=None, render_mode: str | None = None, trace=None, render_size: int = 512,
+                 trace_policy: str | None = None):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         cj, cp = _config_args(config)
-        self._world = _uavmec.World(cj, cp, None if trace is None else os.fspath(trace))
+        self._world = _uavmec.World(cj, cp, None if trace is None else os.fspath(trace), trace_policy)
         w = self._world
         self.render_mode = render_mode
         self.render_size = render_size
@@ -194,7 +195,9 @@ def parallel_env(config=None, render_mode: str | None = None, **kwargs) -> UavMe
     """A ``UavMecEnv``: ``config`` None (Table II and the repository's defaults), a dict shaped
     like a config file (``{"env": {"num_uavs": 5}}``) or a config file's path; a bad field
     raises ``ValueError`` naming it and its range. ``trace=path`` writes the JSON-lines trace
-    of ``uavmec simulate --trace``; ``render_size`` sets the rgb_array frame's side."""
+    of ``uavmec simulate --trace`` (schema 2) on ``close()``, its header naming
+    ``trace_policy`` (a heuristic's name; default ``external``) as the actor;
+    ``render_size`` sets the rgb_array frame's side."""
     return UavMecEnv(config, render_mode=render_mode, **kwargs)
 
 

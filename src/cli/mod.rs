@@ -4,9 +4,15 @@ pub mod bench;
 pub mod cartpole;
 pub mod config;
 pub mod eval;
+pub mod replay;
 pub mod reproduce;
 pub mod simulate;
 pub mod train;
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+use uavmec::env::trace::Tracer;
 
 /// An error to print and exit with: code 2 for bad input (config, arguments),
 /// 1 for failures while running.
@@ -31,5 +37,43 @@ impl CliError {
             message: message.into(),
             code: 1,
         }
+    }
+}
+
+/// Before any work: refuses an existing output file unless `--force`, creates its parents.
+pub fn prepare_output(path: Option<&Path>, force: bool) -> Result<(), CliError> {
+    match path {
+        Some(p) => uavmec::report::files::prepare_output_file(p, force)
+            .map_err(|e| CliError::usage(e.to_string())),
+        None => Ok(()),
+    }
+}
+
+/// Creates the `--trace` file (after [`prepare_output`]).
+pub fn open_trace(path: Option<&Path>) -> Result<Option<BufWriter<File>>, CliError> {
+    path.map(|p| {
+        File::create(p)
+            .map(BufWriter::new)
+            .map_err(|e| CliError::failure(format!("{}: {e}", p.display())))
+    })
+    .transpose()
+}
+
+/// The `--trace` tracer, if any, as the episode loops take it.
+pub fn as_dyn(t: &mut Option<Tracer<BufWriter<File>>>) -> Option<&mut Tracer<dyn Write>> {
+    t.as_mut().map(|t| t as &mut Tracer<dyn Write>)
+}
+
+/// Flushes a trace; names the file on an I/O error.
+pub fn finish_trace(
+    tracer: Option<Tracer<BufWriter<File>>>,
+    path: Option<&Path>,
+) -> Result<(), CliError> {
+    match (tracer, path) {
+        (Some(t), Some(p)) => t
+            .finish()
+            .map(|_| ())
+            .map_err(|e| CliError::failure(format!("{}: {e}", p.display()))),
+        _ => Ok(()),
     }
 }
