@@ -166,9 +166,13 @@ impl Trace {
             .finish()
             .map_err(io_err)?;
         let body = body.finish().map_err(io_err)?;
-        let skip = body.iter().position(|&b| b == b'\n').map_or(body.len(), |i| i + 1);
+        let skip = body
+            .iter()
+            .position(|&b| b == b'\n')
+            .map_or(body.len(), |i| i + 1);
         let mut f = BufWriter::new(
-            File::create(&self.path).map_err(|e| PyOSError::new_err(format!("{}: {e}", self.path)))?,
+            File::create(&self.path)
+                .map_err(|e| PyOSError::new_err(format!("{}: {e}", self.path)))?,
         );
         f.write_all(&header).map_err(io_err)?;
         f.write_all(&body[skip..]).map_err(io_err)?;
