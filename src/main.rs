@@ -21,7 +21,7 @@ enum Command {
     Simulate(cli::simulate::Args),
     /// PPO on CartPole-v1 (CleanRL settings): the sanity bed of our PPO.
     Cartpole(cli::cartpole::Args),
-    /// Micro-benchmarks, reported under the names of ../shared/bench.
+    /// Micro-benchmarks, reported under the names of the PyTorch peer in bench/.
     Bench(cli::bench::Args),
     /// Train a learner (GAT-EPS-PPO and baselines) and write a run directory.
     Train(cli::train::Args),
@@ -33,9 +33,18 @@ enum Command {
     Merge(cli::reproduce::MergeArgs),
 }
 
-fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let result = match cli.command {
+/// True for the panic `println!` raises when stdout is a closed pipe (`| head`).
+fn is_closed_pipe(payload: &(dyn std::any::Any + Send)) -> bool {
+    let text = payload
+        .downcast_ref::<String>()
+        .map(String::as_str)
+        .or_else(|| payload.downcast_ref::<&str>().copied())
+        .unwrap_or("");
+    text.starts_with("failed printing to std") && text.contains("Broken pipe")
+}
+
+fn dispatch(command: Command) -> Result<(), cli::CliError> {
+    match command {
         Command::Config(a) => cli::config::run(a),
         Command::Simulate(a) => cli::simulate::run(a),
         Command::Bench(a) => cli::bench::run(a),
@@ -44,12 +53,28 @@ fn main() -> ExitCode {
         Command::Eval(a) => cli::eval::run(a),
         Command::Reproduce(a) => cli::reproduce::run(a),
         Command::Merge(a) => cli::reproduce::run_merge(a),
-    };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
+    }
+}
+
+/// Exit codes (docs/RUNS.md): 0 ok (also when the reader closes stdout early),
+/// 1 a failure while running, 2 bad input.
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    // A closed stdout ends the command quietly: the panic of `println!` is not
+    // printed, unwinding flushes and closes the files being written, exit 0.
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        if !is_closed_pipe(info.payload()) {
+            hook(info);
+        }
+    }));
+    match std::panic::catch_unwind(move || dispatch(cli.command)) {
+        Ok(Ok(())) => ExitCode::SUCCESS,
+        Ok(Err(e)) => {
             eprintln!("error: {}", e.message);
             ExitCode::from(e.code)
         }
+        Err(p) if is_closed_pipe(p.as_ref()) => ExitCode::SUCCESS,
+        Err(p) => std::panic::resume_unwind(p),
     }
 }

@@ -21,7 +21,9 @@
 use super::maddpg::MaddpgConfig;
 use super::mappo::MappoConfig;
 use super::ppo::PpoConfig;
-use crate::env::config::merge_named;
+use crate::env::config::{
+    check_f64, check_usize, echo, merge_named, MemoryError, MemoryEstimate,
+};
 use crate::env::{ConfigError, EnvConfig};
 use crate::nn::ActorCriticConfig;
 use serde::{Deserialize, Serialize};
@@ -35,24 +37,11 @@ fn err(field: &str, message: impl Into<String>) -> ConfigError {
 }
 
 fn check_count(field: &str, v: usize, lo: usize, hi: usize) -> Result<(), ConfigError> {
-    if (lo..=hi).contains(&v) {
-        Ok(())
-    } else {
-        Err(err(
-            field,
-            format!("must be an integer in {lo}..={hi}, got {v}"),
-        ))
-    }
+    check_usize(field, v, lo, hi)
 }
 
 fn check_range(field: &str, v: f64, lo: f64, hi: f64, lo_open: bool) -> Result<(), ConfigError> {
-    let ok = v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && v <= hi;
-    if ok {
-        Ok(())
-    } else {
-        let l = if lo_open { "(" } else { "[" };
-        Err(err(field, format!("must be in {l}{lo}, {hi}], got {v}")))
-    }
+    check_f64(field, v, lo, hi, lo_open)
 }
 
 /// The `--algo` names.
@@ -456,7 +445,12 @@ impl RunConfig {
         let file_name = match file.and_then(|f| f.get("algo")).and_then(|a| a.get("name")) {
             None => None,
             Some(Value::String(s)) => Some(AlgoName::parse(s)?),
-            Some(other) => return Err(err("algo.name", format!("must be a string, got {other}"))),
+            Some(other) => {
+                return Err(err(
+                    "algo.name",
+                    format!("must be a string, got {}", echo(other)),
+                ))
+            }
         };
         let name = algo.or(file_name).unwrap_or(AlgoName::GatEpsPpo);
         let base = RunConfig {
@@ -537,6 +531,7 @@ impl RunConfig {
                 "must be \"clipped\" with a warm start or an anchor (the teacher's actions are clipped moves)",
             ));
         }
+        check_range("algo.eps.init_log_std", e.init_log_std, -10.0, 2.0, false)?;
         if let Some(v) = e.final_log_std {
             check_range("algo.eps.final_log_std", v, -10.0, 2.0, false)?;
         }
@@ -573,14 +568,8 @@ impl RunConfig {
             check_range("algo.ppo.ent_coef_move", c, 0.0, 1e6, false)?;
         }
         check_range("algo.ppo.vf_coef", p.vf_coef, 0.0, 1e6, false)?;
-        check_range(
-            "algo.ppo.max_grad_norm",
-            p.max_grad_norm,
-            0.0,
-            f64::MAX,
-            true,
-        )?;
-        check_range("algo.ppo.lr", p.lr, 0.0, f64::MAX, true)?;
+        check_range("algo.ppo.max_grad_norm", p.max_grad_norm, 0.0, 1e6, true)?;
+        check_range("algo.ppo.lr", p.lr, 0.0, 1.0, true)?;
         check_range("algo.ppo.adam_eps", p.adam_eps, 0.0, 1.0, true)?;
         check_range("algo.ppo.reward_scale", p.reward_scale, 0.0, 1e6, true)?;
         check_range("algo.ppo.gamma", p.gamma, 0.0, 1.0, false)?;
@@ -592,6 +581,106 @@ impl RunConfig {
         check_count("train.log_every", t.log_every, 1, 100_000_000)?;
         check_count("eval.episodes", self.eval.episodes, 1, 100_000_000)?;
         Ok(())
+    }
+
+    /// Estimated memory of this config (docs/RUNS.md, "Resource check"): the
+    /// world, the learner's networks with their Adam state, and when `training`
+    /// its rollout buffer, one update's tape per thread and MADDPG's replay.
+    /// An estimate from the shapes, allocating nothing.
+    pub fn memory_estimate(&self, training: bool) -> MemoryEstimate {
+        let env = &self.env;
+        let (m, t) = (env.num_uavs as f64, env.num_slots as f64);
+        let (g, f) = (env.obs.grid_size as f64, env.feature_dim() as f64);
+        let k = env.obs.num_neighbours as f64;
+        let n_cat = (env.obs.max_users + 1) as f64;
+        let obs = 2.0 * g * g + f;
+        let threads = self.train.resolved_threads() as f64;
+        let train = if training { 1.0 } else { 0.0 };
+        let a = &self.algo;
+        // weights, gradients, Adam's two moments; f32
+        let copies = 4.0 * 4.0;
+        let (buffers, replay) = match a.name {
+            AlgoName::Mappo => {
+                let c = &a.mappo;
+                let ac = ActorCriticConfig {
+                    conv1: c.conv1,
+                    conv2: c.conv2,
+                    cnn_out: c.cnn_out,
+                    mlp: c.mlp,
+                    gat_heads: 0,
+                    gat_width: 0,
+                    hidden: c.hidden,
+                    ..a.eps.net.actor_critic(env)
+                };
+                let state = env.global_state_dim() as f64 + m;
+                let h = c.hidden as f64;
+                let params = ac.num_params() as f64 + state * h + h * h + 2.0 * h + 1.0;
+                let samples = m * t * (4.0 * obs + n_cat + 64.0) + t * 4.0 * state;
+                let batch = m * t / c.minibatches as f64;
+                let tape = batch * 8.0 * (conv_act(&ac) + f + state + 8.0 * h);
+                (params * copies + train * (samples + tape), 0.0)
+            }
+            AlgoName::Maddpg => {
+                let c = &a.maddpg;
+                let u = c.num_units as f64;
+                let act = 2.0 + n_cat;
+                let state = env.global_state_dim() as f64;
+                let actor = obs * u + u * u + u * act + 2.0 * u + act;
+                let critic = (state + m * act) * u + u * u + 2.0 * u + 1.0;
+                // online and target networks, gradients, Adam's two moments
+                let nets = m * (actor + critic) * 5.0 * 4.0;
+                let batch = c.batch_size as f64;
+                let tape = threads * batch * 16.0 * (state + m * (act + obs) + 4.0 * u);
+                let layout = super::replay::ReplayLayout {
+                    num_agents: env.num_uavs,
+                    n_feat: env.feature_dim(),
+                    map_len: 2 * env.obs.grid_size * env.obs.grid_size,
+                    n_cat: env.obs.max_users + 1,
+                    n_move: 2,
+                    state_dim: env.global_state_dim(),
+                };
+                let slots = (c.buffer_capacity as f64).min(self.train.episodes as f64 * t);
+                (
+                    nets + train * tape,
+                    train * slots * layout.bytes_per_slot() as f64,
+                )
+            }
+            _ => {
+                let e = &a.eps;
+                let ac = e.net.actor_critic(env);
+                let params = ac.num_params() as f64;
+                let (d_g, d_z) = (ac.d_g() as f64, ac.d_z() as f64);
+                let width = (ac.gat_heads * ac.gat_width) as f64;
+                let share = if e.share_experience { k } else { 0.0 };
+                let z = if e.store == StoreMode::Z { d_z } else { 0.0 };
+                let seg = e.update_every_slots.map_or(t, |s| t.min(s as f64));
+                let sample = 4.0 * (obs + k * (d_g + ac.gat_width as f64) + z) + k + 64.0;
+                // each UAV's trajectory, and its update buffer of own + received samples
+                let samples = m * seg * (sample + 16.0 * share) + m * (1.0 + share) * seg * sample;
+                let batch = (1.0 + share) * seg / a.ppo.minibatches as f64;
+                let act = conv_act(&ac)
+                    + f
+                    + 4.0 * ac.mlp as f64
+                    + (1.0 + k) * 2.0 * (d_g + width)
+                    + 8.0 * ac.hidden as f64
+                    + 2.0 * d_z;
+                // every UAV keeps its own tape arena (f32 values and gradients)
+                let tape = m * batch * 8.0 * act;
+                (m * params * copies + train * (samples + tape), 0.0)
+            }
+        };
+        MemoryEstimate {
+            world: env.world_bytes(),
+            buffers,
+            replay,
+        }
+    }
+
+    /// [`RunConfig::memory_estimate`] of training against the machine's
+    /// available memory; refuses with both numbers before anything is allocated.
+    pub fn check_memory(&self) -> Result<(), MemoryError> {
+        self.memory_estimate(true)
+            .check(crate::env::config::available_memory_bytes())
     }
 
     /// The config as a JSON value (what the manifest records).
@@ -606,6 +695,17 @@ impl RunConfig {
         cfg.validate()?;
         Ok(cfg)
     }
+}
+
+/// Activations of the map encoder per sample: the map, both convolutions'
+/// patch matrices (3×3 im2col) and outputs before and after the ReLU.
+fn conv_act(ac: &ActorCriticConfig) -> f64 {
+    let (s1, s2) = ac.conv_sides();
+    let (s1, s2) = ((s1 * s1) as f64, (s2 * s2) as f64);
+    let (c1, c2) = (ac.conv1 as f64, ac.conv2 as f64);
+    let g = ac.grid as f64;
+    let ch = ac.map_channels as f64;
+    ch * g * g + s1 * ch * 9.0 + 2.0 * c1 * s1 + s2 * c1 * 9.0 + 2.0 * c2 * s2 + 2.0 * ac.cnn_out as f64
 }
 
 /// Reads a config file as JSON (not yet merged).

@@ -4,6 +4,7 @@
 //! parameter file, `docs/PARAMS_SCHEMA.md`).
 
 use super::learner::TrainError;
+use crate::env::config::{check_f64, check_usize};
 use crate::env::physics::derive_seed;
 use crate::nn::{Adam, Linear, ParamStore};
 use crate::tensor::{Array, Scalar, Tape, Var};
@@ -13,26 +14,14 @@ use rand::{Rng, SeedableRng};
 use std::path::Path;
 
 /// `Ok` iff `v` is finite and in `(lo, hi]` (`lo_open`) or `[lo, hi]`; the error
-/// names `field` (e.g. `maddpg.tau`) and the range.
+/// names `field` (e.g. `maddpg.tau`) and the range, numbers in short form.
 pub fn range_f(field: &str, v: f64, lo: f64, hi: f64, lo_open: bool) -> Result<(), String> {
-    let ok = v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && v <= hi;
-    if ok {
-        Ok(())
-    } else {
-        let l = if lo_open { "(" } else { "[" };
-        Err(format!("{field} must be in {l}{lo}, {hi}], got {v}"))
-    }
+    check_f64(field, v, lo, hi, lo_open).map_err(|e| format!("{} {}", e.field, e.message))
 }
 
 /// `Ok` iff `lo <= v <= hi`; the error names `field` and the range.
 pub fn range_u(field: &str, v: usize, lo: usize, hi: usize) -> Result<(), String> {
-    if (lo..=hi).contains(&v) {
-        Ok(())
-    } else {
-        Err(format!(
-            "{field} must be an integer in {lo}..={hi}, got {v}"
-        ))
-    }
+    check_usize(field, v, lo, hi).map_err(|e| format!("{} {}", e.field, e.message))
 }
 
 /// RNG stream tags (mixed into seeds with [`derive_seed`]).

@@ -104,7 +104,7 @@ impl Default for MaddpgConfig {
 impl MaddpgConfig {
     /// Checks every field; the error names the field and its allowed range.
     pub fn validate(&self) -> Result<(), String> {
-        range_f("maddpg.lr", self.lr, 0.0, 10.0, true)?;
+        range_f("maddpg.lr", self.lr, 0.0, 1.0, true)?;
         range_f("maddpg.adam_eps", self.adam_eps, 0.0, 1.0, true)?;
         range_f("maddpg.reward_scale", self.reward_scale, 0.0, 1e6, true)?;
         range_f("maddpg.gamma", self.gamma, 0.0, 1.0, false)?;

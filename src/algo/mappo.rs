@@ -122,7 +122,7 @@ impl MappoConfig {
         }
         range_f("mappo.vf_coef", self.vf_coef, 0.0, 1e3, false)?;
         range_f("mappo.max_grad_norm", self.max_grad_norm, 0.0, 1e9, true)?;
-        range_f("mappo.lr", self.lr, 0.0, 10.0, true)?;
+        range_f("mappo.lr", self.lr, 0.0, 1.0, true)?;
         range_f("mappo.adam_eps", self.adam_eps, 0.0, 1.0, true)?;
         range_f("mappo.reward_scale", self.reward_scale, 0.0, 1e6, true)?;
         range_f("mappo.gamma", self.gamma, 0.0, 1.0, false)?;

@@ -21,7 +21,9 @@ use crate::env::physics::derive_seed;
 use crate::env::runner::episode_seed;
 use crate::env::{Env, EpisodeMetrics};
 use crate::report::csv::{CsvRecord, CsvTable, CsvWriter};
-use crate::report::files::{atomic_write, create_run_dir, require_run_dir, Manifest};
+use crate::report::files::{
+    atomic_write, prepare_output, require_run_dir, Manifest, Output, OutputError, MANIFEST_FILE,
+};
 use crate::report::stats::moving_average;
 use crate::report::svg::{line_chart, Chart, Series};
 use serde::{Deserialize, Serialize};
@@ -128,8 +130,17 @@ impl From<TrainError> for RunError {
     }
 }
 
-fn io(what: impl fmt::Display, e: impl fmt::Display) -> RunError {
-    RunError::Io(format!("{what}: {e}"))
+/// An I/O failure naming its operation and path: `cannot <op> <path>: <e>`.
+fn io(op: &str, path: &Path, e: impl fmt::Display) -> RunError {
+    RunError::Io(format!("cannot {op} {}: {e}", path.display()))
+}
+
+/// The output rule's refusal is bad input; a file-system failure is not.
+fn out_err(e: OutputError) -> RunError {
+    match e {
+        OutputError::Refused(s) => RunError::Config(s),
+        OutputError::Io(s) => RunError::Io(s),
+    }
 }
 
 /// The learner of `cfg.algo.name` for `cfg.env`, updating on `threads` threads.
@@ -238,7 +249,7 @@ pub fn find_checkpoint(path: &Path) -> Result<PathBuf, RunError> {
 /// Reads a checkpoint's training state and config.
 pub fn read_checkpoint_state(ckpt: &Path) -> Result<(TrainState, RunConfig), RunError> {
     let p = ckpt.join(TRAIN_STATE_FILE);
-    let text = fs::read_to_string(&p).map_err(|e| io(p.display(), e))?;
+    let text = fs::read_to_string(&p).map_err(|e| io("read", &p, e))?;
     let st: TrainState = serde_json::from_str(&text).map_err(|e| {
         RunError::Train(TrainError::Checkpoint(format!(
             "{} is corrupt: {e}",
@@ -275,7 +286,7 @@ pub fn check_resume_config(run: &RunConfig, requested: &RunConfig) -> Result<(),
 /// The config recorded in `dir/manifest.json`.
 pub fn run_config(dir: &Path) -> Result<RunConfig, RunError> {
     require_run_dir(dir).map_err(|e| RunError::Config(e.to_string()))?;
-    let m = Manifest::read(dir).map_err(|e| io(dir.join("manifest.json").display(), e))?;
+    let m = Manifest::read(dir).map_err(|e| io("read", &dir.join(MANIFEST_FILE), e))?;
     RunConfig::from_value(&m.config).map_err(|e| RunError::Config(format!("manifest.json: {e}")))
 }
 
@@ -284,24 +295,24 @@ fn write_checkpoint(dir: &Path, learner: &dyn Learner, st: &TrainState) -> Resul
     let cur = dir.join(CHECKPOINT_DIR);
     let old = dir.join(format!("{CHECKPOINT_DIR}.old"));
     if tmp.exists() {
-        fs::remove_dir_all(&tmp).map_err(|e| io(tmp.display(), e))?;
+        fs::remove_dir_all(&tmp).map_err(|e| io("remove", &tmp, e))?;
     }
-    fs::create_dir_all(&tmp).map_err(|e| io(tmp.display(), e))?;
+    fs::create_dir_all(&tmp).map_err(|e| io("create directory", &tmp, e))?;
     learner.save(&tmp)?;
     fs::copy(dir.join(METRICS_FILE), tmp.join(METRICS_FILE))
-        .map_err(|e| io("copy metrics.csv into the checkpoint", e))?;
+        .map_err(|e| io("copy metrics.csv into", &tmp, e))?;
     let text = serde_json::to_string_pretty(st).expect("plain data");
     atomic_write(&tmp.join(TRAIN_STATE_FILE), text.as_bytes())
-        .map_err(|e| io(TRAIN_STATE_FILE, e))?;
+        .map_err(|e| io("write", &tmp.join(TRAIN_STATE_FILE), e))?;
     if old.exists() {
-        fs::remove_dir_all(&old).map_err(|e| io(old.display(), e))?;
+        fs::remove_dir_all(&old).map_err(|e| io("remove", &old, e))?;
     }
     if cur.exists() {
-        fs::rename(&cur, &old).map_err(|e| io(cur.display(), e))?;
+        fs::rename(&cur, &old).map_err(|e| io("rename", &cur, e))?;
     }
-    fs::rename(&tmp, &cur).map_err(|e| io(tmp.display(), e))?;
+    fs::rename(&tmp, &cur).map_err(|e| io("rename", &tmp, e))?;
     if old.exists() {
-        fs::remove_dir_all(&old).map_err(|e| io(old.display(), e))?;
+        fs::remove_dir_all(&old).map_err(|e| io("remove", &old, e))?;
     }
     Ok(())
 }
@@ -323,23 +334,25 @@ pub fn train(
 ) -> Result<TrainSummary, RunError> {
     cfg.validate()
         .map_err(|e| RunError::Config(e.to_string()))?;
+    cfg.check_memory()
+        .map_err(|e| RunError::Config(e.to_string()))?;
     let threads = cfg.train.resolved_threads();
     let mut learner = build_learner(cfg, threads)?;
     let mut env = Env::new(cfg.env.clone()).map_err(|e| RunError::Config(e.to_string()))?;
     let metrics_path = dir.join(METRICS_FILE);
     let (first, wall0, mut csv) = match start {
         Start::Fresh { force } => {
-            create_run_dir(dir, force).map_err(|e| RunError::Config(e.to_string()))?;
+            prepare_output(dir, Output::Dir, force).map_err(out_err)?;
             Manifest::new(cfg.to_value(), cfg.train.seed, threads)
                 .write(dir)
-                .map_err(|e| io("manifest.json", e))?;
+                .map_err(|e| io("write", &dir.join(MANIFEST_FILE), e))?;
             let w = CsvWriter::create(&metrics_path, MetricsRow::FIELDS)
-                .map_err(|e| io(metrics_path.display(), e))?;
+                .map_err(|e| io("create", &metrics_path, e))?;
             (0, 0.0, w)
         }
         Start::Resume => {
             let run = run_config(dir)?;
-            let recorded = Manifest::read(dir).map_err(|e| io("manifest.json", e))?;
+            let recorded = Manifest::read(dir).map_err(|e| io("read", &dir.join(MANIFEST_FILE), e))?;
             let newer = fields_newer_than(&recorded.config, &run);
             if !newer.is_empty() {
                 return Err(RunError::Config(format!(
@@ -352,9 +365,19 @@ pub fn train(
             let ckpt = find_checkpoint(dir)?;
             let (st, ck_cfg) = read_checkpoint_state(&ckpt)?;
             check_resume_config(&ck_cfg, cfg)?;
+            if cfg.train.episodes < st.episodes_done {
+                return Err(RunError::Config(format!(
+                    "--resume: train.episodes = {} is fewer than the {} episodes the run in {} \
+                     has done; give --episodes N with N > {} to extend it",
+                    cfg.train.episodes,
+                    st.episodes_done,
+                    dir.display(),
+                    st.episodes_done
+                )));
+            }
             learner.load(&ckpt)?;
             let rows =
-                fs::read(ckpt.join(METRICS_FILE)).map_err(|e| io("checkpoint's metrics.csv", e))?;
+                fs::read(ckpt.join(METRICS_FILE)).map_err(|e| io("read", &ckpt.join(METRICS_FILE), e))?;
             let table = CsvTable::parse(&String::from_utf8_lossy(&rows)).map_err(|e| {
                 RunError::Train(TrainError::Checkpoint(format!(
                     "checkpoint's metrics.csv: {e}"
@@ -377,14 +400,14 @@ pub fn train(
                     )))
                 })?;
             atomic_write(&metrics_path, text.as_bytes())
-                .map_err(|e| io(metrics_path.display(), e))?;
+                .map_err(|e| io("write", &metrics_path, e))?;
             if run.train.episodes != cfg.train.episodes || run.train.threads != cfg.train.threads {
-                let mut m = Manifest::read(dir).map_err(|e| io("manifest.json", e))?;
+                let mut m = Manifest::read(dir).map_err(|e| io("read", &dir.join(MANIFEST_FILE), e))?;
                 m.config = cfg.to_value();
-                m.write(dir).map_err(|e| io("manifest.json", e))?;
+                m.write(dir).map_err(|e| io("write", &dir.join(MANIFEST_FILE), e))?;
             }
             let w = CsvWriter::append(&metrics_path, MetricsRow::FIELDS)
-                .map_err(|e| io(metrics_path.display(), e))?;
+                .map_err(|e| io("append to", &metrics_path, e))?;
             (st.episodes_done, st.wall_s, w)
         }
     };
@@ -408,11 +431,20 @@ pub fn train(
             play_episode(&mut env, &mut player, seed);
         let t_up = Instant::now();
         let stats = learner.end_episode().map_err(|e| match e {
-            TrainError::NonFinite(s) => RunError::Train(TrainError::NonFinite(format!(
-                "{s} (episode {k}); training stopped, last good checkpoint: {} episodes in {}",
-                last_ckpt,
-                dir.join(CHECKPOINT_DIR).display()
-            ))),
+            TrainError::NonFinite(s) => RunError::Train(TrainError::NonFinite(if last_ckpt > 0 {
+                format!(
+                    "{s} (episode {k}); training stopped, last good checkpoint: {last_ckpt} \
+                     episodes in {}",
+                    dir.join(CHECKPOINT_DIR).display()
+                )
+            } else {
+                format!(
+                    "{s} (episode {k}); training stopped before its first checkpoint \
+                     (train.checkpoint_every = {}), so there is nothing to resume; \
+                     metrics.csv holds the {k} episodes played",
+                    cfg.train.checkpoint_every
+                )
+            })),
             other => RunError::Train(other),
         })?;
         sum.update_s += t_up.elapsed().as_secs_f64();
@@ -420,7 +452,7 @@ pub fn train(
         sum.env_s += times.env_s;
         let wall = wall0 + t_start.elapsed().as_secs_f64();
         csv.write_record(&MetricsRow::new(k, &metrics, &stats, wall))
-            .map_err(|e| io(metrics_path.display(), e))?;
+            .map_err(|e| io("write", &metrics_path, e))?;
         sum.episodes_done = k + 1;
         let done_here = (k + 1 - first) as f64;
         let eta = t_start.elapsed().as_secs_f64() / done_here * (total - k - 1) as f64;
@@ -451,8 +483,8 @@ pub fn train(
         .into_iter()
         .map(|(n, s)| (n.to_string(), s))
         .collect();
-    let table = CsvTable::read(&metrics_path).map_err(|e| io(metrics_path.display(), e))?;
-    let col = |n: &str| table.column_f64(n).map_err(|e| io(METRICS_FILE, e));
+    let table = CsvTable::read(&metrics_path).map_err(|e| io("read", &metrics_path, e))?;
+    let col = |n: &str| table.column_f64(n).map_err(|e| io("read", &metrics_path, e));
     let (pp, co, rs) = (
         col("processed_pct")?,
         col("collisions")?,
@@ -491,7 +523,7 @@ fn write_curves(
                 x.clone(),
                 moving_average(y, 20),
             ));
-        line_chart(&dir.join(file), &chart).map_err(|e| io(file, e))?;
+        line_chart(&dir.join(file), &chart).map_err(|e| io("write", &dir.join(file), e))?;
     }
     Ok(())
 }

@@ -3,6 +3,7 @@
 use super::CliError;
 use std::path::PathBuf;
 use uavmec::algo::cartpole_ppo::{cartpole_experiment, CartPoleConfig};
+use uavmec::report::files::{prepare_output, Manifest, Output, MANIFEST_FILE};
 use uavmec::report::stats::{mean, std};
 
 /// Arguments of `uavmec cartpole`.
@@ -14,9 +15,13 @@ pub struct Args {
     /// Environment steps per seed (CleanRL: 500000).
     #[arg(long)]
     pub steps: Option<usize>,
-    /// Output directory (curves.csv, summary.json, learning_curve.svg).
-    #[arg(long, default_value = "results/cartpole")]
+    /// Output directory (manifest.json, curves.csv, summary.json, learning_curve.svg);
+    /// an existing one is refused unless --force. The committed results are in results/cartpole.
+    #[arg(long, default_value = "runs/cartpole")]
     pub out: PathBuf,
+    /// Replace a previous `cartpole` output in --out.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs the subcommand.
@@ -45,6 +50,11 @@ pub fn run(args: Args) -> Result<(), CliError> {
         }
         cfg.total_timesteps = s;
     }
+    prepare_output(&args.out, Output::Dir, args.force)?;
+    let record = serde_json::json!({"cartpole": &cfg, "seeds": &seeds});
+    Manifest::new(record, seeds[0], 1)
+        .write(&args.out)
+        .map_err(|e| CliError::io("write", &args.out.join(MANIFEST_FILE), &e))?;
     println!("| seed | final mean of last 20 | steps to first reach 475 | greedy eval (10 ep) | wall s |");
     println!("|---|---|---|---|---|");
     let summary = cartpole_experiment(&cfg, &seeds, &args.out, |s| {
@@ -56,7 +66,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
             s.seed, s.final_mean_return_last20, s.greedy_eval_mean_10, s.wall_seconds
         );
     })
-    .map_err(|e| CliError::failure(format!("writing {}: {e}", args.out.display())))?;
+    .map_err(|e| CliError::io("write into", &args.out, &e))?;
     let finals: Vec<f64> = summary.iter().map(|s| s.final_mean_return_last20).collect();
     println!(
         "mean ± std over seeds of final mean-of-last-20: {:.1} ± {:.1}",

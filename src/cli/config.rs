@@ -3,6 +3,7 @@
 use super::CliError;
 use std::path::PathBuf;
 use uavmec::algo::config::RunConfig;
+use uavmec::env::config::{available_memory_bytes, fmt_bytes};
 
 /// Arguments of `uavmec config`.
 #[derive(clap::Args)]
@@ -32,6 +33,16 @@ pub fn run(args: Args) -> Result<(), CliError> {
         println!("{text}");
     } else {
         println!("config ok (use --print to show it)");
+    }
+    let est = cfg.memory_estimate(true);
+    let avail = available_memory_bytes();
+    let have = avail.map_or("unknown".to_string(), |a| fmt_bytes(a as f64));
+    eprintln!(
+        "training it needs an estimated {} of memory ({have} available)",
+        fmt_bytes(est.total())
+    );
+    if let Err(e) = est.check(avail) {
+        eprintln!("warning: train would refuse it: {e}");
     }
     Ok(())
 }

@@ -9,7 +9,8 @@ use uavmec::algo::train::{self, MetricsRow, RunError};
 use uavmec::env::heuristics::Heuristic;
 use uavmec::env::Env;
 use uavmec::report::csv::{CsvRecord, CsvWriter};
-use uavmec::report::files::{create_run_dir, Manifest};
+use uavmec::env::config::available_memory_bytes;
+use uavmec::report::files::{check_output, prepare_output, Manifest, Output};
 
 /// Arguments of `uavmec eval`.
 #[derive(clap::Args)]
@@ -33,10 +34,11 @@ pub struct Args {
     /// Sample actions instead of the deterministic mean / argmax.
     #[arg(long)]
     pub stochastic: bool,
-    /// Write manifest.json and eval.csv (one row per episode) into this directory.
+    /// Write manifest.json and eval.csv (one row per episode) into this directory
+    /// (checked before the evaluation starts; an existing one is refused unless --force).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Overwrite a previous run in --out.
+    /// Replace a previous evaluation or run in --out.
     #[arg(long)]
     pub force: bool,
 }
@@ -63,6 +65,9 @@ fn apply_flags(cfg: &mut RunConfig, a: &Args) -> Result<(), CliError> {
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<(), CliError> {
+    if let Some(out) = &args.out {
+        check_output(out, Output::Dir, args.force)?;
+    }
     let file = match &args.config {
         Some(p) => Some(read_file(p).map_err(|e| CliError::usage(e.to_string()))?),
         None => None,
@@ -86,6 +91,8 @@ pub fn run(args: Args) -> Result<(), CliError> {
         for line in diff(&run_cfg, &cfg) {
             println!("override: {line}");
         }
+        cfg.memory_estimate(false)
+            .check(available_memory_bytes())?;
         let mut learner = train::build_learner(&cfg, 1).map_err(run_err)?;
         learner
             .load(&ckpt)
@@ -114,6 +121,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
         let mut cfg =
             RunConfig::resolve(file.as_ref(), None).map_err(|e| CliError::usage(e.to_string()))?;
         apply_flags(&mut cfg, &args)?;
+        cfg.env.memory_estimate().check(available_memory_bytes())?;
         let mut env = Env::new(cfg.env.clone()).map_err(|e| CliError::usage(e.to_string()))?;
         let mut policy = kind.build();
         let mut player = Player::Policy(policy.as_mut());
@@ -143,12 +151,13 @@ fn write_out(
     cfg: &RunConfig,
     r: &EvalResult,
 ) -> Result<(), CliError> {
-    create_run_dir(out, force).map_err(|e| CliError::usage(e.to_string()))?;
+    prepare_output(out, Output::Dir, force)?;
+    let manifest = out.join(uavmec::report::files::MANIFEST_FILE);
     Manifest::new(cfg.to_value(), cfg.train.seed, 1)
         .write(out)
-        .map_err(|e| CliError::failure(format!("manifest.json: {e}")))?;
+        .map_err(|e| CliError::io("write", &manifest, &e))?;
     let path = out.join("eval.csv");
-    let io = |e: std::io::Error| CliError::failure(format!("{}: {e}", path.display()));
+    let io = |e: std::io::Error| CliError::io("write", &path, &e);
     let mut w = CsvWriter::create(&path, MetricsRow::FIELDS).map_err(io)?;
     let none = UpdateStats {
         policy_loss: f64::NAN,

@@ -8,8 +8,12 @@ pub mod reproduce;
 pub mod simulate;
 pub mod train;
 
-/// An error to print and exit with: code 2 for bad input (config, arguments),
-/// 1 for failures while running.
+use uavmec::env::config::MemoryError;
+use uavmec::report::files::OutputError;
+
+/// An error to print and exit with: code 2 for bad input (config, arguments,
+/// an output the rule refuses, a config too big for the machine), 1 for
+/// failures while running (docs/RUNS.md, "Exit codes").
 #[derive(Debug)]
 pub struct CliError {
     pub message: String,
@@ -18,7 +22,6 @@ pub struct CliError {
 
 impl CliError {
     /// Bad input from the user (exit code 2).
-    #[allow(dead_code)] // used by subcommands as they land
     pub fn usage(message: impl Into<String>) -> Self {
         CliError {
             message: message.into(),
@@ -31,5 +34,24 @@ impl CliError {
             message: message.into(),
             code: 1,
         }
+    }
+    /// An I/O failure naming its operation and path (exit code 1).
+    pub fn io(op: &str, path: &std::path::Path, e: &std::io::Error) -> Self {
+        Self::failure(uavmec::report::files::io_message(op, path, e))
+    }
+}
+
+impl From<OutputError> for CliError {
+    fn from(e: OutputError) -> Self {
+        match e {
+            OutputError::Refused(s) => CliError::usage(s),
+            OutputError::Io(s) => CliError::failure(s),
+        }
+    }
+}
+
+impl From<MemoryError> for CliError {
+    fn from(e: MemoryError) -> Self {
+        CliError::usage(e.to_string())
     }
 }

@@ -4,9 +4,11 @@ use super::CliError;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
+use uavmec::env::config::available_memory_bytes;
 use uavmec::env::heuristics::Heuristic;
 use uavmec::env::runner::{episode_seed, mean_metrics, run_episode, write_header, MeanMetrics};
 use uavmec::env::{Env, EpisodeMetrics};
+use uavmec::report::files::{prepare_output, Output};
 
 /// Arguments of `uavmec simulate`.
 #[derive(clap::Args)]
@@ -23,9 +25,13 @@ pub struct Args {
     /// Number of episodes.
     #[arg(long, default_value_t = 1)]
     pub episodes: usize,
-    /// Write a JSON-lines trace (header, one line per slot, a summary per episode).
+    /// Write a JSON-lines trace (header, one line per slot, a summary per episode);
+    /// an existing file is refused unless --force.
     #[arg(long)]
     pub trace: Option<PathBuf>,
+    /// Replace an existing --trace file.
+    #[arg(long)]
+    pub force: bool,
     /// Print metrics as JSON lines instead of text.
     #[arg(long)]
     pub json: bool,
@@ -43,13 +49,20 @@ pub fn run(args: Args) -> Result<(), CliError> {
         return Err(CliError::usage("--episodes must be at least 1"));
     }
     let run_cfg = super::config::load(args.config.as_ref())?;
+    run_cfg
+        .env
+        .memory_estimate()
+        .check(available_memory_bytes())?;
+    if let Some(p) = &args.trace {
+        prepare_output(p, Output::File, args.force)?;
+    }
     let mut env = Env::new(run_cfg.env).map_err(|e| CliError::usage(e.to_string()))?;
     let mut policy = kind.build();
-    let io_err = |e: std::io::Error| CliError::failure(format!("trace: {e}"));
+    let trace_path = args.trace.clone().unwrap_or_default();
+    let io_err = |e: std::io::Error| CliError::io("write", &trace_path, &e);
     let mut trace = match &args.trace {
         Some(p) => {
-            let f =
-                File::create(p).map_err(|e| CliError::failure(format!("{}: {e}", p.display())))?;
+            let f = File::create(p).map_err(|e| CliError::io("create", p, &e))?;
             Some(BufWriter::new(f))
         }
         None => None,

@@ -147,6 +147,15 @@ pub fn run(args: Args) -> Result<(), CliError> {
     if let Some(b) = &bar {
         b.finish();
     }
+    if sum.start_episode == sum.episodes_done {
+        eprintln!(
+            "nothing to do: the run in {} already has {} episodes; give --episodes N with N > {} \
+             to extend it",
+            dir.display(),
+            sum.episodes_done,
+            sum.episodes_done
+        );
+    }
     print_summary(&dir, &sum);
     Ok(())
 }

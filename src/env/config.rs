@@ -362,91 +362,239 @@ impl Default for EnvConfig {
     }
 }
 
-fn check_range(field: &str, v: f64, lo: f64, hi: f64, lo_open: bool) -> Result<(), ConfigError> {
+/// A number in short form for messages: at most 9 significant digits, and
+/// scientific notation outside [1e-4, 1e6) (`1e308`, not 309 digits).
+pub fn short(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let r: f64 = format!("{v:.8e}").parse().unwrap_or(v);
+    if (1e-4..1e6).contains(&r.abs()) {
+        format!("{r}")
+    } else {
+        format!("{r:e}")
+    }
+}
+
+/// `text` with every number longer than 12 characters (as serde echoes a
+/// value, e.g. `100000000000000000000.0`) rewritten by [`short`].
+pub fn shorten_numbers(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    let mut num = String::new();
+    let flush = |num: &mut String, out: &mut String| {
+        match num.parse::<f64>() {
+            Ok(v) if num.len() > 12 => out.push_str(&short(v)),
+            _ => out.push_str(num),
+        }
+        num.clear();
+    };
+    for c in text.chars() {
+        let continues = c.is_ascii_digit()
+            || (!num.is_empty() && (c == '.' || c == 'e' || c == 'E'))
+            || ((c == '-' || c == '+') && (num.is_empty() || num.ends_with(['e', 'E'])));
+        if continues {
+            num.push(c);
+        } else {
+            flush(&mut num, &mut out);
+            out.push(c);
+        }
+    }
+    flush(&mut num, &mut out);
+    out
+}
+
+/// A user's JSON value as messages echo it: numbers short, at most 60 characters.
+pub fn echo(v: &Value) -> String {
+    let s = shorten_numbers(&v.to_string());
+    match s.char_indices().nth(60) {
+        Some((i, _)) => format!("{}…", &s[..i]),
+        None => s,
+    }
+}
+
+/// Checks that `v` is finite and in `[lo, hi]` (`(lo, hi]` with `lo_open`);
+/// the error names `field` (a full dotted path) and the range, in short form.
+pub fn check_f64(field: &str, v: f64, lo: f64, hi: f64, lo_open: bool) -> Result<(), ConfigError> {
     let ok = v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && v <= hi;
     if ok {
         Ok(())
     } else {
         let l = if lo_open { "(" } else { "[" };
-        Err(err(field, format!("must be in {l}{lo}, {hi}], got {v}")))
+        Err(ConfigError {
+            field: field.into(),
+            message: format!(
+                "must be in {l}{}, {}], got {}",
+                short(lo),
+                short(hi),
+                short(v)
+            ),
+        })
     }
 }
 
-fn check_count(field: &str, v: usize, lo: usize, hi: usize) -> Result<(), ConfigError> {
+/// Checks that the count `v` is in `lo..=hi`; the error names `field` (a full dotted path).
+pub fn check_usize(field: &str, v: usize, lo: usize, hi: usize) -> Result<(), ConfigError> {
     if (lo..=hi).contains(&v) {
         Ok(())
     } else {
-        Err(err(
-            field,
-            format!("must be an integer in {lo}..={hi}, got {v}"),
-        ))
+        Err(ConfigError {
+            field: field.into(),
+            message: format!("must be an integer in {lo}..={hi}, got {v}"),
+        })
     }
 }
 
+fn check_range(field: &str, v: f64, lo: f64, hi: f64, lo_open: bool) -> Result<(), ConfigError> {
+    check_f64(&format!("env.{field}"), v, lo, hi, lo_open)
+}
+
+fn check_count(field: &str, v: usize, lo: usize, hi: usize) -> Result<(), ConfigError> {
+    check_usize(&format!("env.{field}"), v, lo, hi)
+}
+
+/// Bytes in short form: `7.7 GB`, `512.0 MB`, `900 B` (powers of 1000).
+pub fn fmt_bytes(b: f64) -> String {
+    for (unit, scale) in [("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)] {
+        if b >= scale {
+            return format!("{:.1} {unit}", b / scale);
+        }
+    }
+    format!("{b:.0} B")
+}
+
+/// Estimated memory of a run, bytes: the simulator's world, the learners'
+/// networks and rollout buffers, MADDPG's replay (docs/RUNS.md, "Resource check").
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MemoryEstimate {
+    /// [`EnvConfig::world_bytes`].
+    pub world: f64,
+    /// Networks, optimiser state, rollout buffers and one update's tape.
+    pub buffers: f64,
+    /// MADDPG's replay at its largest (capacity or every slot of the run).
+    pub replay: f64,
+}
+
+/// A config whose [`MemoryEstimate`] exceeds the memory the machine has.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MemoryError {
+    /// The estimate.
+    pub estimate: MemoryEstimate,
+    /// Bytes available (`MemAvailable`).
+    pub available: f64,
+}
+
+impl fmt::Display for MemoryError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let e = &self.estimate;
+        write!(
+            f,
+            "this config needs an estimated {} of memory (world {}, networks and buffers {}, \
+             replay {}) but the machine has {} available; make env.num_uavs, env.num_users, \
+             env.obs.grid_size, the network widths or algo.maddpg.buffer_capacity smaller",
+            fmt_bytes(e.total()),
+            fmt_bytes(e.world),
+            fmt_bytes(e.buffers),
+            fmt_bytes(e.replay),
+            fmt_bytes(self.available)
+        )
+    }
+}
+
+impl std::error::Error for MemoryError {}
+
+impl MemoryEstimate {
+    /// Sum of the parts.
+    pub fn total(&self) -> f64 {
+        self.world + self.buffers + self.replay
+    }
+
+    /// Refuses (before anything is allocated) when the total exceeds `available`
+    /// bytes; `None` (unknown) passes.
+    pub fn check(&self, available: Option<u64>) -> Result<(), MemoryError> {
+        match available {
+            Some(a) if self.total() > a as f64 => Err(MemoryError {
+                estimate: *self,
+                available: a as f64,
+            }),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Memory a new allocation can get, bytes: `MemAvailable` of `/proc/meminfo`
+/// (Linux); `None` where it cannot be read.
+pub fn available_memory_bytes() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
 impl EnvConfig {
-    /// Checks every field against its allowed range; the error names the field.
+    /// Checks every field against its physically meaningful range (docs/MODEL.md,
+    /// "Bounds"); the error names the field and the range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let big = f64::MAX;
-        check_count("num_uavs", self.num_uavs, 1, 100_000)?;
-        check_count("num_users", self.num_users, 1, 1_000_000)?;
-        check_count("num_slots", self.num_slots, 1, 1_000_000)?;
-        check_range("dt_s", self.dt_s, 0.0, 1e6, true)?;
-        check_range("area_m", self.area_m, 0.0, 1e7, true)?;
-        check_range("altitude_m", self.altitude_m, 0.0, 1e6, false)?;
-        check_range("d_min_m", self.d_min_m, 0.0, 1e7, false)?;
-        check_range("r_cov_m", self.r_cov_m, 0.0, 1e7, true)?;
-        check_range("r_com_m", self.r_com_m, 0.0, 1e7, false)?;
-        check_range("bandwidth_hz", self.bandwidth_hz, 0.0, 1e15, true)?;
-        check_range("g0_db", self.g0_db, -300.0, 300.0, false)?;
-        check_range("noise_dbm", self.noise_dbm, -300.0, 300.0, false)?;
-        check_range("p_user_w", self.p_user_w, 0.0, 1e9, true)?;
-        check_range("p_rx_w", self.p_rx_w, 0.0, 1e9, false)?;
-        check_range("kappa_j_per_cycle", self.kappa_j_per_cycle, 0.0, 1.0, false)?;
-        check_range("v_max_mps", self.v_max_mps, 0.0, 1e6, false)?;
-        check_range("p_hover_w", self.p_hover_w, 0.0, 1e9, false)?;
-        check_range("p_fly_w", self.p_fly_w, 0.0, 1e9, false)?;
-        check_range("battery_j", self.battery_j, 0.0, big, true)?;
+        check_count("num_uavs", self.num_uavs, 1, 1000)?;
+        check_count("num_users", self.num_users, 1, 100_000)?;
+        check_count("num_slots", self.num_slots, 1, 100_000)?;
+        check_range("dt_s", self.dt_s, 1e-3, 3600.0, false)?;
+        check_range("area_m", self.area_m, 1.0, 1e5, false)?;
+        // G0 is the gain at 1 m, so the model holds from 1 m above the users.
+        check_range("altitude_m", self.altitude_m, 1.0, 1e4, false)?;
+        check_range("d_min_m", self.d_min_m, 0.0, 1e5, false)?;
+        check_range("r_cov_m", self.r_cov_m, 0.0, 1e5, true)?;
+        check_range("r_com_m", self.r_com_m, 0.0, 1e5, false)?;
+        check_range("bandwidth_hz", self.bandwidth_hz, 1e3, 1e12, false)?;
+        check_range("g0_db", self.g0_db, -200.0, 30.0, false)?;
+        check_range("noise_dbm", self.noise_dbm, -200.0, 30.0, false)?;
+        check_range("p_user_w", self.p_user_w, 0.0, 100.0, true)?;
+        check_range("p_rx_w", self.p_rx_w, 0.0, 1e3, false)?;
+        check_range("kappa_j_per_cycle", self.kappa_j_per_cycle, 0.0, 1e-6, false)?;
+        check_range("v_max_mps", self.v_max_mps, 0.0, 100.0, false)?;
+        check_range("p_hover_w", self.p_hover_w, 0.0, 1e5, false)?;
+        check_range("p_fly_w", self.p_fly_w, 0.0, 1e5, false)?;
+        check_range("battery_j", self.battery_j, 0.0, 1e12, true)?;
         check_range("gamma", self.gamma, 0.0, 1.0, false)?;
         let t = &self.tasks;
-        check_count("tasks.per_user_min", t.per_user_min as usize, 1, 1_000_000)?;
+        check_count("tasks.per_user_min", t.per_user_min as usize, 1, 1000)?;
         check_count(
             "tasks.per_user_max",
             t.per_user_max as usize,
             t.per_user_min as usize,
-            1_000_000,
+            1000,
         )?;
-        check_range("tasks.bits_min", t.bits_min, 0.0, 1e15, true)?;
-        check_range("tasks.bits_max", t.bits_max, t.bits_min, 1e15, false)?;
+        check_range("tasks.bits_min", t.bits_min, 1.0, 1e12, false)?;
+        check_range("tasks.bits_max", t.bits_max, t.bits_min, 1e12, false)?;
         check_range(
             "tasks.cycles_per_bit_min",
             t.cycles_per_bit_min,
             0.0,
-            1e15,
+            1e6,
             true,
         )?;
         check_range(
             "tasks.cycles_per_bit_max",
             t.cycles_per_bit_max,
             t.cycles_per_bit_min,
-            1e15,
+            1e6,
             false,
         )?;
         let mo = &self.mobility;
         check_range("mobility.turn_prob", mo.turn_prob, 0.0, 1.0, false)?;
-        check_range("mobility.speed_min_mps", mo.speed_min_mps, 0.0, 1e6, false)?;
+        check_range("mobility.speed_min_mps", mo.speed_min_mps, 0.0, 100.0, false)?;
         check_range(
             "mobility.speed_max_mps",
             mo.speed_max_mps,
             mo.speed_min_mps,
-            1e6,
+            100.0,
             false,
         )?;
         let r = &self.reward;
-        check_range("reward.w1", r.w1, 0.0, big, false)?;
-        check_range("reward.w2", r.w2, 0.0, big, false)?;
-        check_range("reward.lambda", r.lambda, 0.0, big, false)?;
-        check_range("reward.new_cell_bonus", r.new_cell_bonus, 0.0, big, false)?;
-        check_range("reward.abandon_penalty", r.abandon_penalty, 0.0, big, false)?;
+        check_range("reward.w1", r.w1, 0.0, 1e3, false)?;
+        check_range("reward.w2", r.w2, 0.0, 1e3, false)?;
+        check_range("reward.lambda", r.lambda, 0.0, 1e9, false)?;
+        check_range("reward.new_cell_bonus", r.new_cell_bonus, 0.0, 1e3, false)?;
+        check_range("reward.abandon_penalty", r.abandon_penalty, 0.0, 1e3, false)?;
         if r.scale == RewardScale::Normalized && self.e_ref_j() <= 0.0 {
             return Err(err(
                 "reward.scale",
@@ -454,9 +602,9 @@ impl EnvConfig {
             ));
         }
         let o = &self.obs;
-        check_count("obs.num_neighbours", o.num_neighbours, 0, 1024)?;
-        check_count("obs.max_users", o.max_users, 1, 1024)?;
-        check_count("obs.grid_size", o.grid_size, 2, 512)?;
+        check_count("obs.num_neighbours", o.num_neighbours, 0, 256)?;
+        check_count("obs.max_users", o.max_users, 1, 256)?;
+        check_count("obs.grid_size", o.grid_size, 2, 256)?;
         check_range("obs.unvisited_gain", o.unvisited_gain, 0.0, 1e3, false)?;
         check_count(
             "obs.unvisited_gain_radius",
@@ -465,7 +613,7 @@ impl EnvConfig {
             o.grid_size,
         )?;
         if let Some(n) = o.map_memory_slots {
-            check_count("obs.map_memory_slots", n, 1, 1_000_000)?;
+            check_count("obs.map_memory_slots", n, 1, 100_000)?;
         }
         if !o.grid_size.is_multiple_of(2) {
             return Err(err(
@@ -495,15 +643,49 @@ impl EnvConfig {
         let limit = 0.3 * self.area_m * self.area_m;
         if self.num_uavs as f64 * disk > limit {
             let dmax = 2.0 * (limit / (self.num_uavs as f64 * std::f64::consts::PI)).sqrt();
+            let l = short(self.area_m);
             return Err(err(
                 "d_min_m",
                 format!(
-                    "cannot place {} UAVs at ≥ {} m apart in {} m²; must be in [0, {dmax:.3}]",
-                    self.num_uavs, self.d_min_m, self.area_m
+                    "cannot place {} UAVs at ≥ {} m apart in an area of {l} m × {l} m; \
+                     must be in [0, {}] for this num_uavs and area_m",
+                    self.num_uavs,
+                    short(self.d_min_m),
+                    short((dmax * 1e3).floor() / 1e3)
                 ),
             ));
         }
         Ok(())
+    }
+
+    /// Estimated bytes [`super::Env::new`] allocates for this config: the
+    /// observations (`[M, 2, G, G]` maps, `[M, F]` features), the bit maps and
+    /// stamps, per-UAV and per-user state, tasks and the spatial grids.
+    pub fn world_bytes(&self) -> f64 {
+        let (m, n) = (self.num_uavs as f64, self.num_users as f64);
+        let o = &self.obs;
+        let g = o.grid_size as f64;
+        let (k, u) = (o.num_neighbours as f64, o.max_users as f64);
+        let maps = m * 2.0 * g * g * 4.0;
+        let bits = 2.0 * m * g * (o.grid_size.div_ceil(64) as f64) * 8.0;
+        let stamps = if o.map_memory_slots.is_some() {
+            2.0 * m * g * g * 4.0
+        } else {
+            0.0
+        };
+        let per_uav = m * (self.feature_dim() as f64 * 4.0 + (u + 1.0) + 9.0 * k + 8.0 * u + 400.0);
+        let per_user = n * 80.0 + n * self.tasks.per_user_max as f64 * 16.0;
+        let state = self.global_state_dim() as f64 * 4.0;
+        let grids = 2.0 * 65_536.0 * 16.0;
+        maps + bits + stamps + per_uav + per_user + state + grids
+    }
+
+    /// The simulator's memory alone (`simulate`, a heuristic's `eval`).
+    pub fn memory_estimate(&self) -> MemoryEstimate {
+        MemoryEstimate {
+            world: self.world_bytes(),
+            ..MemoryEstimate::default()
+        }
     }
 
     /// E_ref = M·(P_h + P_f·V_max)·Δt, J: the swarm's per-slot energy budget (SPEC §1).
@@ -555,7 +737,7 @@ pub fn merge_named<T: serde::de::DeserializeOwned>(
         }
         *slot = value;
         if let Err(e) = serde_json::from_value::<T>(base.clone()) {
-            let msg = e.to_string();
+            let msg = shorten_numbers(&e.to_string());
             return Err(ConfigError {
                 field: format!("{root}.{}", path.join(".")),
                 message: msg,
@@ -584,7 +766,7 @@ fn collect_leaves(
     let Some(uobj) = user.as_object() else {
         return Err(ConfigError {
             field: here.clone(),
-            message: format!("must be a JSON object, got {user}"),
+            message: format!("must be a JSON object, got {}", echo(user)),
         });
     };
     for (k, v) in uobj {

@@ -69,6 +69,30 @@ impl Default for ActorCriticConfig {
 }
 
 impl ActorCriticConfig {
+    /// Scalars [`ActorCritic::new`] allocates for this config, counted from the
+    /// layer shapes without building it (the resource check of `algo::config`).
+    pub fn num_params(&self) -> usize {
+        let lin = |i: usize, o: usize| i * o + o;
+        let (c1, c2) = (self.conv1, self.conv2);
+        let (h, hw) = (self.hidden, self.gat_heads * self.gat_width);
+        self.map_channels * c1 * 9
+            + c1
+            + c1 * c2 * 9
+            + c2
+            + lin(self.cnn_flat(), self.cnn_out)
+            + lin(self.n_feat, self.mlp)
+            + lin(self.mlp, self.mlp)
+            + self.d_g() * hw
+            + hw
+            + self.gat_width * hw
+            + hw
+            + 2 * (lin(self.d_z(), h) + lin(h, h))
+            + lin(h, self.n_move)
+            + lin(h, self.n_cat)
+            + self.n_move
+            + lin(h, 1)
+    }
+
     /// `g = [cnn ‖ mlp]` width (128).
     pub fn d_g(&self) -> usize {
         self.cnn_out + self.mlp

@@ -42,47 +42,139 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> io::Result<()> {
     Ok(())
 }
 
-/// Create the run directory `path` (and its parents).
-///
-/// - missing or empty: created / used as is;
-/// - non-empty and `force == false`: error asking for `--force`;
-/// - non-empty and `force == true`: cleared, but only if it holds a
-///   `manifest.json` (i.e. it is a previous run); any other non-empty
-///   directory is refused even with `force`, so a typo cannot delete data.
-pub fn create_run_dir(path: &Path, force: bool) -> io::Result<()> {
-    if path.exists() {
-        if !path.is_dir() {
-            return Err(io::Error::new(
-                io::ErrorKind::AlreadyExists,
-                format!("{} exists and is not a directory", path.display()),
-            ));
-        }
-        let non_empty = fs::read_dir(path)?.next().is_some();
-        if non_empty {
-            if !force {
-                return Err(io::Error::new(
-                    io::ErrorKind::AlreadyExists,
-                    format!(
-                        "run directory {} exists and is not empty; pass --force to overwrite it \
-                         (or --resume to continue it)",
-                        path.display()
-                    ),
-                ));
-            }
-            if !path.join(MANIFEST_FILE).is_file() {
-                return Err(io::Error::new(
-                    io::ErrorKind::AlreadyExists,
-                    format!(
-                        "{} is not empty and holds no {MANIFEST_FILE}, so it is not a run \
-                         directory; refusing to clear it even with --force",
-                        path.display()
-                    ),
-                ));
-            }
-            fs::remove_dir_all(path)?;
+/// What a command writes to an output path (docs/RUNS.md, "The output rule").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Output {
+    /// A directory of files (a run, an evaluation, CartPole curves).
+    Dir,
+    /// One file (a `simulate --trace`).
+    File,
+}
+
+/// Why an output cannot be written.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum OutputError {
+    /// The output rule refuses it (bad input, exit code 2): it exists and
+    /// `--force` was not given, or it is not ours to replace.
+    Refused(String),
+    /// The file system failed (exit code 1); the message names the operation and the path.
+    Io(String),
+}
+
+impl std::fmt::Display for OutputError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            OutputError::Refused(s) | OutputError::Io(s) => f.write_str(s),
         }
     }
-    fs::create_dir_all(path)
+}
+
+impl std::error::Error for OutputError {}
+
+impl From<OutputError> for io::Error {
+    fn from(e: OutputError) -> io::Error {
+        match e {
+            OutputError::Refused(s) => io::Error::new(io::ErrorKind::AlreadyExists, s),
+            OutputError::Io(s) => io::Error::other(s),
+        }
+    }
+}
+
+/// `cannot <op> <path>: <error>`: an I/O error that names its operation and path.
+pub fn io_message(op: &str, path: &Path, e: &io::Error) -> String {
+    format!("cannot {op} {}: {e}", path.display())
+}
+
+fn io_err(op: &str, path: &Path, e: io::Error) -> OutputError {
+    OutputError::Io(io_message(op, path, &e))
+}
+
+/// Checks the output rule for `path` without touching the disk, so a command
+/// can refuse before any work:
+///
+/// - missing (or, for [`Output::Dir`], an empty directory): allowed;
+/// - [`Output::Dir`], non-empty: refused without `force`; with `force` allowed
+///   only if it holds a `manifest.json` (a previous run), so a typo cannot
+///   delete other data;
+/// - [`Output::File`], an existing file: refused without `force`; a directory
+///   is always refused.
+pub fn check_output(path: &Path, kind: Output, force: bool) -> Result<(), OutputError> {
+    let meta = match fs::metadata(path) {
+        Ok(m) => m,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(io_err("inspect", path, e)),
+    };
+    let p = path.display();
+    match kind {
+        Output::File => {
+            if meta.is_dir() {
+                return Err(OutputError::Refused(format!(
+                    "{p} is a directory; give a file name"
+                )));
+            }
+            if !force {
+                return Err(OutputError::Refused(format!(
+                    "{p} exists; pass --force to replace it"
+                )));
+            }
+            Ok(())
+        }
+        Output::Dir => {
+            if !meta.is_dir() {
+                return Err(OutputError::Refused(format!(
+                    "{p} exists and is not a directory"
+                )));
+            }
+            let non_empty = fs::read_dir(path)
+                .map_err(|e| io_err("list", path, e))?
+                .next()
+                .is_some();
+            if !non_empty {
+                return Ok(());
+            }
+            if !force {
+                return Err(OutputError::Refused(format!(
+                    "output directory {p} exists and is not empty; pass --force to replace it \
+                     (a training run can also be continued with `train --resume {p}`)"
+                )));
+            }
+            if !path.join(MANIFEST_FILE).is_file() {
+                return Err(OutputError::Refused(format!(
+                    "{p} is not empty and holds no {MANIFEST_FILE}, so it is not a run \
+                     directory; refusing to clear it even with --force"
+                )));
+            }
+            Ok(())
+        }
+    }
+}
+
+/// Makes room for an output after [`check_output`]: creates the missing parent
+/// directories; a [`Output::Dir`] is cleared (when `force` allowed it) and
+/// created; a [`Output::File`] is left for its writer, which replaces it.
+/// Every command that writes goes through this (docs/RUNS.md).
+pub fn prepare_output(path: &Path, kind: Output, force: bool) -> Result<(), OutputError> {
+    check_output(path, kind, force)?;
+    match kind {
+        Output::File => match path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => {
+                fs::create_dir_all(d).map_err(|e| io_err("create directory", d, e))
+            }
+            _ => Ok(()),
+        },
+        Output::Dir => {
+            if path.is_dir() && force {
+                fs::remove_dir_all(path).map_err(|e| io_err("clear", path, e))?;
+            }
+            fs::create_dir_all(path).map_err(|e| io_err("create directory", path, e))
+        }
+    }
+}
+
+/// Create the run directory `path` (and its parents): [`prepare_output`] with
+/// [`Output::Dir`], as an `io::Error` (a refusal has kind `AlreadyExists`).
+pub fn create_run_dir(path: &Path, force: bool) -> io::Result<()> {
+    prepare_output(path, Output::Dir, force).map_err(io::Error::from)
 }
 
 /// Check that `path` is an existing run directory (holds `manifest.json`),
