@@ -124,7 +124,10 @@ fn check_message(text: &str, msg: &str) {
         .map(str::len)
         .max()
         .unwrap_or(0);
-    assert!(longest_digits <= 20, "a number in long form for {text}:\n{msg}");
+    assert!(
+        longest_digits <= 20,
+        "a number in long form for {text}:\n{msg}"
+    );
 }
 
 /// What `uavmec config` + a 1-slot `uavmec simulate` do with `text`, in this
@@ -223,7 +226,10 @@ fn mutated_configs_through_the_binary_exit_0_or_2() {
         fs::write(&file, &text).unwrap();
         let t0 = Instant::now();
         let (c, err) = run_binary(&["config", "--config", file.to_str().unwrap()]);
-        assert!(c == Some(0) || c == Some(2), "config: {c:?} for {text}\n{err}");
+        assert!(
+            c == Some(0) || c == Some(2),
+            "config: {c:?} for {text}\n{err}"
+        );
         assert!(!err.contains("panicked"), "{text}\n{err}");
         if c == Some(2) {
             assert!(err.starts_with("error: "), "{err}");

@@ -90,7 +90,15 @@ fn eval_and_cartpole_refuse_an_existing_output_before_any_work() {
     assert!(help.contains("[default: runs/cartpole]"), "{help}");
     // an evaluation output is a run directory: --force replaces it
     let ev = d.join("ev");
-    let args = ["eval", "--policy", "hover", "--episodes", "1", "--out", s(&ev)];
+    let args = [
+        "eval",
+        "--policy",
+        "hover",
+        "--episodes",
+        "1",
+        "--out",
+        s(&ev),
+    ];
     assert_eq!(uavmec(&args).0, 0);
     assert_eq!(uavmec(&args).0, 2);
     let mut forced = args.to_vec();
@@ -105,7 +113,10 @@ fn io_errors_name_the_path_and_exit_1() {
     // /proc takes no new entries, not even from root
     let (c, _, err) = uavmec(&["simulate", "--trace", "/proc/uavmec-no/t.jsonl"]);
     assert_eq!(c, 1, "{err}");
-    assert!(err.contains("cannot create directory /proc/uavmec-no"), "{err}");
+    assert!(
+        err.contains("cannot create directory /proc/uavmec-no"),
+        "{err}"
+    );
     let d = tmp("io");
     let cfg = d.join("tiny.json");
     fs::write(&cfg, TINY).unwrap();
@@ -147,7 +158,10 @@ fn resume_with_fewer_episodes_is_refused_and_an_equal_count_says_so() {
     let (c, _, err) = uavmec(&["train", "--resume", s(&run), "--quiet"]);
     assert_eq!(c, 0, "{err}");
     assert!(err.contains("nothing to do"), "{err}");
-    assert_eq!(fs::read_to_string(run.join("metrics.csv")).unwrap(), metrics);
+    assert_eq!(
+        fs::read_to_string(run.join("metrics.csv")).unwrap(),
+        metrics
+    );
     let _ = fs::remove_dir_all(&d);
 }
 

@@ -87,17 +87,57 @@ fn bad_values_name_the_field_and_range() {
 #[test]
 fn physically_meaningless_values_are_refused() {
     for (text, field, range) in [
-        (r#"{"env": {"num_uavs": 100000, "d_min_m": 0}}"#, "env.num_uavs", "1..=1000"),
+        (
+            r#"{"env": {"num_uavs": 100000, "d_min_m": 0}}"#,
+            "env.num_uavs",
+            "1..=1000",
+        ),
         (r#"{"env": {"dt_s": 1e-300}}"#, "env.dt_s", "[0.001, 3600]"),
-        (r#"{"env": {"altitude_m": 0}}"#, "env.altitude_m", "[1, 10000]"),
-        (r#"{"env": {"v_max_mps": 1e9}}"#, "env.v_max_mps", "[0, 100]"),
-        (r#"{"env": {"battery_j": 1e300}}"#, "env.battery_j", "(0, 1e12]"),
-        (r#"{"env": {"reward": {"w1": 1e300}}}"#, "env.reward.w1", "[0, 1000]"),
-        (r#"{"algo": {"ppo": {"lr": 1e308}}}"#, "algo.ppo.lr", "(0, 1]"),
-        (r#"{"algo": {"ppo": {"max_grad_norm": 1e300}}}"#, "algo.ppo.max_grad_norm", "(0, 1e6]"),
-        (r#"{"algo": {"eps": {"init_log_std": 1e308}}}"#, "algo.eps.init_log_std", "[-10, 2]"),
-        (r#"{"algo": {"mappo": {"lr": 5}}}"#, "algo.mappo.lr", "(0, 1]"),
-        (r#"{"algo": {"maddpg": {"lr": 5}}}"#, "algo.maddpg.lr", "(0, 1]"),
+        (
+            r#"{"env": {"altitude_m": 0}}"#,
+            "env.altitude_m",
+            "[1, 10000]",
+        ),
+        (
+            r#"{"env": {"v_max_mps": 1e9}}"#,
+            "env.v_max_mps",
+            "[0, 100]",
+        ),
+        (
+            r#"{"env": {"battery_j": 1e300}}"#,
+            "env.battery_j",
+            "(0, 1e12]",
+        ),
+        (
+            r#"{"env": {"reward": {"w1": 1e300}}}"#,
+            "env.reward.w1",
+            "[0, 1000]",
+        ),
+        (
+            r#"{"algo": {"ppo": {"lr": 1e308}}}"#,
+            "algo.ppo.lr",
+            "(0, 1]",
+        ),
+        (
+            r#"{"algo": {"ppo": {"max_grad_norm": 1e300}}}"#,
+            "algo.ppo.max_grad_norm",
+            "(0, 1e6]",
+        ),
+        (
+            r#"{"algo": {"eps": {"init_log_std": 1e308}}}"#,
+            "algo.eps.init_log_std",
+            "[-10, 2]",
+        ),
+        (
+            r#"{"algo": {"mappo": {"lr": 5}}}"#,
+            "algo.mappo.lr",
+            "(0, 1]",
+        ),
+        (
+            r#"{"algo": {"maddpg": {"lr": 5}}}"#,
+            "algo.maddpg.lr",
+            "(0, 1]",
+        ),
     ] {
         let e = RunConfig::from_json_str(text).unwrap_err();
         assert_eq!(e.field, field, "{text}");
@@ -119,7 +159,10 @@ fn numbers_in_messages_are_short() {
         "invalid value `1e20`, expected u32 in 1..=1000"
     );
     let e = RunConfig::from_json_str(r#"{"env": {"area_m": 1e308}}"#).unwrap_err();
-    assert_eq!(e.to_string(), "config field `env.area_m`: must be in [1, 100000], got 1e308");
+    assert_eq!(
+        e.to_string(),
+        "config field `env.area_m`: must be in [1, 100000], got 1e308"
+    );
 }
 
 #[test]

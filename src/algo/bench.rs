@@ -1,4 +1,4 @@
-//! Network benchmarks reported under the names of `../shared/bench/torch_policy.py`
+//! Network benchmarks reported under the names of `bench/torch_policy.py`
 //! (`rollout_step`, `ppo_update`, `episode_estimate`) plus `network_fwd_bwd`.
 //! Library functions returning serialisable results; `uavmec bench` prints them.
 //!

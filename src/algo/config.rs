@@ -21,9 +21,7 @@
 use super::maddpg::MaddpgConfig;
 use super::mappo::MappoConfig;
 use super::ppo::PpoConfig;
-use crate::env::config::{
-    check_f64, check_usize, echo, merge_named, MemoryError, MemoryEstimate,
-};
+use crate::env::config::{check_f64, check_usize, echo, merge_named, MemoryError, MemoryEstimate};
 use crate::env::{ConfigError, EnvConfig};
 use crate::nn::ActorCriticConfig;
 use serde::{Deserialize, Serialize};
@@ -705,7 +703,12 @@ fn conv_act(ac: &ActorCriticConfig) -> f64 {
     let (c1, c2) = (ac.conv1 as f64, ac.conv2 as f64);
     let g = ac.grid as f64;
     let ch = ac.map_channels as f64;
-    ch * g * g + s1 * ch * 9.0 + 2.0 * c1 * s1 + s2 * c1 * 9.0 + 2.0 * c2 * s2 + 2.0 * ac.cnn_out as f64
+    ch * g * g
+        + s1 * ch * 9.0
+        + 2.0 * c1 * s1
+        + s2 * c1 * 9.0
+        + 2.0 * c2 * s2
+        + 2.0 * ac.cnn_out as f64
 }
 
 /// Reads a config file as JSON (not yet merged).

@@ -352,7 +352,8 @@ pub fn train(
         }
         Start::Resume => {
             let run = run_config(dir)?;
-            let recorded = Manifest::read(dir).map_err(|e| io("read", &dir.join(MANIFEST_FILE), e))?;
+            let recorded =
+                Manifest::read(dir).map_err(|e| io("read", &dir.join(MANIFEST_FILE), e))?;
             let newer = fields_newer_than(&recorded.config, &run);
             if !newer.is_empty() {
                 return Err(RunError::Config(format!(
@@ -376,8 +377,8 @@ pub fn train(
                 )));
             }
             learner.load(&ckpt)?;
-            let rows =
-                fs::read(ckpt.join(METRICS_FILE)).map_err(|e| io("read", &ckpt.join(METRICS_FILE), e))?;
+            let rows = fs::read(ckpt.join(METRICS_FILE))
+                .map_err(|e| io("read", &ckpt.join(METRICS_FILE), e))?;
             let table = CsvTable::parse(&String::from_utf8_lossy(&rows)).map_err(|e| {
                 RunError::Train(TrainError::Checkpoint(format!(
                     "checkpoint's metrics.csv: {e}"
@@ -402,9 +403,11 @@ pub fn train(
             atomic_write(&metrics_path, text.as_bytes())
                 .map_err(|e| io("write", &metrics_path, e))?;
             if run.train.episodes != cfg.train.episodes || run.train.threads != cfg.train.threads {
-                let mut m = Manifest::read(dir).map_err(|e| io("read", &dir.join(MANIFEST_FILE), e))?;
+                let mut m =
+                    Manifest::read(dir).map_err(|e| io("read", &dir.join(MANIFEST_FILE), e))?;
                 m.config = cfg.to_value();
-                m.write(dir).map_err(|e| io("write", &dir.join(MANIFEST_FILE), e))?;
+                m.write(dir)
+                    .map_err(|e| io("write", &dir.join(MANIFEST_FILE), e))?;
             }
             let w = CsvWriter::append(&metrics_path, MetricsRow::FIELDS)
                 .map_err(|e| io("append to", &metrics_path, e))?;
@@ -484,7 +487,11 @@ pub fn train(
         .map(|(n, s)| (n.to_string(), s))
         .collect();
     let table = CsvTable::read(&metrics_path).map_err(|e| io("read", &metrics_path, e))?;
-    let col = |n: &str| table.column_f64(n).map_err(|e| io("read", &metrics_path, e));
+    let col = |n: &str| {
+        table
+            .column_f64(n)
+            .map_err(|e| io("read", &metrics_path, e))
+    };
     let (pp, co, rs) = (
         col("processed_pct")?,
         col("collisions")?,

@@ -1,5 +1,5 @@
-//! `uavmec bench`: prints one JSON object per line, named as `../shared/bench`'s
-//! PyTorch peer names its figures (`rollout_step`, `ppo_update`, `episode_estimate`,
+//! `uavmec bench`: prints one JSON object per line, named as the PyTorch peer
+//! `bench/torch_policy.py` names its figures (`rollout_step`, `ppo_update`, `episode_estimate`,
 //! `gemm`), plus the simulator's throughput (`env`).
 
 use super::CliError;

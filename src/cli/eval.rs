@@ -6,10 +6,10 @@ use uavmec::algo::config::{diff, fields_newer_than, read_file, RunConfig};
 use uavmec::algo::evaluate::{eval_base_seed, evaluate, EvalResult, Player};
 use uavmec::algo::learner::UpdateStats;
 use uavmec::algo::train::{self, MetricsRow, RunError};
+use uavmec::env::config::available_memory_bytes;
 use uavmec::env::heuristics::Heuristic;
 use uavmec::env::Env;
 use uavmec::report::csv::{CsvRecord, CsvWriter};
-use uavmec::env::config::available_memory_bytes;
 use uavmec::report::files::{check_output, prepare_output, Manifest, Output};
 
 /// Arguments of `uavmec eval`.
@@ -91,8 +91,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
         for line in diff(&run_cfg, &cfg) {
             println!("override: {line}");
         }
-        cfg.memory_estimate(false)
-            .check(available_memory_bytes())?;
+        cfg.memory_estimate(false).check(available_memory_bytes())?;
         let mut learner = train::build_learner(&cfg, 1).map_err(run_err)?;
         learner
             .load(&ckpt)

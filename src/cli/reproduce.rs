@@ -280,8 +280,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
         None => (0, 1),
     };
     let out = args.figs.out_dir();
-    std::fs::create_dir_all(&out)
-        .map_err(|e| CliError::io("create directory", &out, &e))?;
+    std::fs::create_dir_all(&out).map_err(|e| CliError::io("create directory", &out, &e))?;
     let (ts, es) = plan::points_of(&figs);
     let opts = ExecOptions {
         jobs: args.jobs.max(1),

@@ -549,7 +549,13 @@ impl EnvConfig {
         check_range("noise_dbm", self.noise_dbm, -200.0, 30.0, false)?;
         check_range("p_user_w", self.p_user_w, 0.0, 100.0, true)?;
         check_range("p_rx_w", self.p_rx_w, 0.0, 1e3, false)?;
-        check_range("kappa_j_per_cycle", self.kappa_j_per_cycle, 0.0, 1e-6, false)?;
+        check_range(
+            "kappa_j_per_cycle",
+            self.kappa_j_per_cycle,
+            0.0,
+            1e-6,
+            false,
+        )?;
         check_range("v_max_mps", self.v_max_mps, 0.0, 100.0, false)?;
         check_range("p_hover_w", self.p_hover_w, 0.0, 1e5, false)?;
         check_range("p_fly_w", self.p_fly_w, 0.0, 1e5, false)?;
@@ -581,7 +587,13 @@ impl EnvConfig {
         )?;
         let mo = &self.mobility;
         check_range("mobility.turn_prob", mo.turn_prob, 0.0, 1.0, false)?;
-        check_range("mobility.speed_min_mps", mo.speed_min_mps, 0.0, 100.0, false)?;
+        check_range(
+            "mobility.speed_min_mps",
+            mo.speed_min_mps,
+            0.0,
+            100.0,
+            false,
+        )?;
         check_range(
             "mobility.speed_max_mps",
             mo.speed_max_mps,

@@ -1,4 +1,4 @@
-//! The UAV-MEC simulator of paper §II as `../shared/SPEC.md` §1–2 resolves it,
+//! The UAV-MEC simulator of paper §II as docs/MODEL.md §1–2 resolves it,
 //! plus the heuristic reference policies of SPEC §4 (plain numbers: no autodiff).
 //!
 //! - [`config`]: [`EnvConfig`] (every Table II value and SPEC choice);
