@@ -4,23 +4,13 @@
 
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use uavmec::algo::reproduce::merge::{CURVE_COLUMNS, TABLE_COLUMNS};
 use uavmec::algo::reproduce::plan::{self, EXTRA_FIGURES, FIGURES};
 use uavmec::algo::reproduce::{exec, Scale};
 use uavmec::report::csv::CsvTable;
 
-fn uavmec(args: &[&str]) -> (i32, String, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_uavmec"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        o.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
+mod common;
+use common::uavmec;
 
 /// Tiny sizes: 1 training episode, 2 seeds, 1 test episode per point and seed.
 const TINY: [&str; 9] = [

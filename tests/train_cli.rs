@@ -2,19 +2,9 @@
 //! overrides printed, a heuristic through the same evaluation path.
 
 use std::fs;
-use std::process::Command;
 
-fn uavmec(args: &[&str]) -> (i32, String, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_uavmec"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        o.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
+mod common;
+use common::uavmec;
 
 #[test]
 fn train_then_eval_with_overrides() {

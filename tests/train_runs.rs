@@ -181,17 +181,27 @@ fn non_finite_parameters_stop_training_and_keep_the_last_good_checkpoint() {
         &mut quiet(),
     )
     .unwrap();
-    let good = fs::read_to_string(d.join("checkpoint/agent_0.params.json")).unwrap();
-    // the same run, continued with an absurd step size (config edited in both records)
-    let mut bad = tiny(AlgoName::GatEpsPpo, 6, 1);
-    bad.algo.ppo.lr = 1e38;
-    for f in ["manifest.json", "checkpoint/train_state.json"] {
-        let p = d.join(f);
+    // the run's checkpoint with a blown-up value head (finite, so it loads; its
+    // square overflows f32 in the first update), continued for 4 more episodes
+    // (a step size large enough to blow up by itself is refused by the config bounds)
+    for entry in fs::read_dir(d.join("checkpoint")).unwrap() {
+        let p = entry.unwrap().path();
+        if !p.to_string_lossy().ends_with(".params.json") {
+            continue;
+        }
         let mut v: serde_json::Value =
             serde_json::from_str(&fs::read_to_string(&p).unwrap()).unwrap();
-        v["config"] = bad.to_value();
+        for t in v["tensors"].as_array_mut().unwrap() {
+            if t["name"] == "critic.v.W" {
+                for x in t["data"].as_array_mut().unwrap() {
+                    *x = serde_json::json!(1e30);
+                }
+            }
+        }
         fs::write(&p, serde_json::to_string(&v).unwrap()).unwrap();
     }
+    let good = fs::read_to_string(d.join("checkpoint/agent_0.params.json")).unwrap();
+    let bad = tiny(AlgoName::GatEpsPpo, 6, 1);
     let e = train(&bad, &d, Start::Resume, &mut quiet()).unwrap_err();
     let s = e.to_string();
     assert!(

@@ -4,7 +4,7 @@ use super::CliError;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
-use uavmec::env::config::available_memory_bytes;
+use uavmec::env::config::{available_memory_bytes, short};
 use uavmec::env::heuristics::Heuristic;
 use uavmec::env::runner::{episode_seed, mean_metrics, run_episode, write_header, MeanMetrics};
 use uavmec::env::{Env, EpisodeMetrics};
@@ -55,6 +55,20 @@ pub fn run(args: Args) -> Result<(), CliError> {
         .check(available_memory_bytes())?;
     if let Some(p) = &args.trace {
         prepare_output(p, Output::File, args.force)?;
+    }
+    let e = &run_cfg.env;
+    let uav_slots = args.episodes as f64 * e.num_slots as f64 * e.num_uavs as f64;
+    if uav_slots > 5e6 {
+        // docs/PERFORMANCE.md: ≈ 0.86 M UAV-slots/s at Table II size on one core
+        eprintln!(
+            "note: {} episodes × {} slots × {} UAVs = {} UAV-slots: at ≈ 0.86 M UAV-slots/s \
+             (Table II size, one core) that is at least {:.0} s",
+            args.episodes,
+            e.num_slots,
+            e.num_uavs,
+            short(uav_slots),
+            uav_slots / 0.86e6
+        );
     }
     let mut env = Env::new(run_cfg.env).map_err(|e| CliError::usage(e.to_string()))?;
     let mut policy = kind.build();

@@ -83,3 +83,16 @@ pub fn small_net() -> uavmec::algo::config::NetConfig {
         hidden: 6,
     }
 }
+
+/// Runs the `uavmec` binary: (exit code, stdout, stderr).
+pub fn uavmec(args: &[&str]) -> (i32, String, String) {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_uavmec"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
