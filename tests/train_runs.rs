@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use uavmec::algo::config::{AlgoName, RunConfig};
 use uavmec::algo::learner::TrainError;
 use uavmec::algo::train::{train, RunError, Start};
+use uavmec::nn::tensor_file::{read_safetensors, save_safetensors};
 
 fn tmp(name: &str) -> PathBuf {
     let p = std::env::temp_dir().join(format!("uavmec-train-{}-{name}", std::process::id()));
@@ -137,7 +138,7 @@ fn run_directories_are_not_overwritten_and_resume_checks_the_config() {
         "{e}"
     );
     // corrupt checkpoint
-    fs::write(d.join("checkpoint/agent_1.params.json"), "{not json").unwrap();
+    fs::write(d.join("checkpoint/agent_1.safetensors"), "{not json").unwrap();
     let e = train(
         &tiny(AlgoName::GatEpsPpo, 4, 1),
         &d,
@@ -146,7 +147,7 @@ fn run_directories_are_not_overwritten_and_resume_checks_the_config() {
     )
     .unwrap_err();
     assert!(
-        matches!(&e, RunError::Train(TrainError::Checkpoint(s)) if s.contains("agent_1.params.json")),
+        matches!(&e, RunError::Train(TrainError::Checkpoint(s)) if s.contains("agent_1.safetensors")),
         "{e}"
     );
     // missing checkpoint
@@ -186,21 +187,15 @@ fn non_finite_parameters_stop_training_and_keep_the_last_good_checkpoint() {
     // (a step size large enough to blow up by itself is refused by the config bounds)
     for entry in fs::read_dir(d.join("checkpoint")).unwrap() {
         let p = entry.unwrap().path();
-        if !p.to_string_lossy().ends_with(".params.json") {
+        if !p.to_string_lossy().ends_with(".safetensors") {
             continue;
         }
-        let mut v: serde_json::Value =
-            serde_json::from_str(&fs::read_to_string(&p).unwrap()).unwrap();
-        for t in v["tensors"].as_array_mut().unwrap() {
-            if t["name"] == "critic.v.W" {
-                for x in t["data"].as_array_mut().unwrap() {
-                    *x = serde_json::json!(1e30);
-                }
-            }
-        }
-        fs::write(&p, serde_json::to_string(&v).unwrap()).unwrap();
+        let mut store = read_safetensors::<f32>(&p).unwrap();
+        let id = store.id("critic.v.W").expect("the value head's weights");
+        store.get_mut(id).fill(1e30);
+        save_safetensors(&p, &[("", &store)]).unwrap();
     }
-    let good = fs::read_to_string(d.join("checkpoint/agent_0.params.json")).unwrap();
+    let good = fs::read(d.join("checkpoint/agent_0.safetensors")).unwrap();
     let bad = tiny(AlgoName::GatEpsPpo, 6, 1);
     let e = train(&bad, &d, Start::Resume, &mut quiet()).unwrap_err();
     let s = e.to_string();
@@ -210,7 +205,7 @@ fn non_finite_parameters_stop_training_and_keep_the_last_good_checkpoint() {
     );
     assert!(s.contains("last good checkpoint: 2 episodes"), "{s}");
     assert_eq!(
-        fs::read_to_string(d.join("checkpoint/agent_0.params.json")).unwrap(),
+        fs::read(d.join("checkpoint/agent_0.safetensors")).unwrap(),
         good,
         "the good checkpoint was replaced"
     );
