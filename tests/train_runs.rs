@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use uavmec::algo::config::{AlgoName, RunConfig};
 use uavmec::algo::learner::TrainError;
 use uavmec::algo::train::{train, RunError, Start};
+use uavmec::nn::tensor_file::{read_safetensors, save_safetensors};
 
 fn tmp(name: &str) -> PathBuf {
     let p = std::env::temp_dir().join(format!("uavmec-train-{}-{name}", std::process::id()));
@@ -181,17 +182,21 @@ fn non_finite_parameters_stop_training_and_keep_the_last_good_checkpoint() {
         &mut quiet(),
     )
     .unwrap();
-    let good = fs::read(d.join("checkpoint/agent_0.safetensors")).unwrap();
-    // the same run, continued with an absurd step size (config edited in both records)
-    let mut bad = tiny(AlgoName::GatEpsPpo, 6, 1);
-    bad.algo.ppo.lr = 1e38;
-    for f in ["manifest.json", "checkpoint/train_state.json"] {
-        let p = d.join(f);
-        let mut v: serde_json::Value =
-            serde_json::from_str(&fs::read_to_string(&p).unwrap()).unwrap();
-        v["config"] = bad.to_value();
-        fs::write(&p, serde_json::to_string(&v).unwrap()).unwrap();
+    // the run's checkpoint with a blown-up value head (finite, so it loads; its
+    // square overflows f32 in the first update), continued for 4 more episodes
+    // (a step size large enough to blow up by itself is refused by the config bounds)
+    for entry in fs::read_dir(d.join("checkpoint")).unwrap() {
+        let p = entry.unwrap().path();
+        if !p.to_string_lossy().ends_with(".safetensors") {
+            continue;
+        }
+        let mut store = read_safetensors::<f32>(&p).unwrap();
+        let id = store.id("critic.v.W").expect("the value head's weights");
+        store.get_mut(id).fill(1e30);
+        save_safetensors(&p, &[("", &store)]).unwrap();
     }
+    let good = fs::read(d.join("checkpoint/agent_0.safetensors")).unwrap();
+    let bad = tiny(AlgoName::GatEpsPpo, 6, 1);
     let e = train(&bad, &d, Start::Resume, &mut quiet()).unwrap_err();
     let s = e.to_string();
     assert!(

@@ -6,11 +6,12 @@ use uavmec::algo::config::{diff, fields_newer_than, read_file, RunConfig};
 use uavmec::algo::evaluate::{eval_base_seed, eval_seeds, evaluate_seeds, EvalResult, Player};
 use uavmec::algo::learner::UpdateStats;
 use uavmec::algo::train::{self, MetricsRow, RunError};
+use uavmec::env::config::available_memory_bytes;
 use uavmec::env::heuristics::Heuristic;
 use uavmec::env::trace::{TraceMeta, TraceSource, Tracer};
 use uavmec::env::Env;
 use uavmec::report::csv::{CsvRecord, CsvWriter};
-use uavmec::report::files::{create_run_dir, Manifest};
+use uavmec::report::files::{check_output, prepare_output, Manifest, Output};
 
 /// Arguments of `uavmec eval`.
 #[derive(clap::Args)]
@@ -42,10 +43,11 @@ pub struct Args {
     /// `uavmec replay` plays it. --force overwrites an existing file.
     #[arg(long, value_name = "FILE")]
     pub trace: Option<PathBuf>,
-    /// Write manifest.json and eval.csv (one row per episode) into this directory.
+    /// Write manifest.json and eval.csv (one row per episode) into this directory
+    /// (checked before the evaluation starts; an existing one is refused unless --force).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Overwrite a previous run in --out (and an existing --trace file).
+    /// Replace a previous evaluation or run in --out (and an existing --trace file).
     #[arg(long)]
     pub force: bool,
 }
@@ -110,6 +112,9 @@ fn play(
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<(), CliError> {
+    if let Some(out) = &args.out {
+        check_output(out, Output::Dir, args.force)?;
+    }
     super::prepare_output(args.trace.as_deref(), args.force)?;
     let file = match &args.config {
         Some(p) => Some(read_file(p).map_err(|e| CliError::usage(e.to_string()))?),
@@ -134,6 +139,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
         for line in diff(&run_cfg, &cfg) {
             println!("override: {line}");
         }
+        cfg.memory_estimate(false).check(available_memory_bytes())?;
         let mut learner = train::build_learner(&cfg, 1).map_err(run_err)?;
         learner
             .load(&ckpt)
@@ -160,6 +166,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
         let mut cfg =
             RunConfig::resolve(file.as_ref(), None).map_err(|e| CliError::usage(e.to_string()))?;
         apply_flags(&mut cfg, &args)?;
+        cfg.env.memory_estimate().check(available_memory_bytes())?;
         let mut policy = kind.build();
         let mut player = Player::Policy(policy.as_mut());
         let r = play(
@@ -189,12 +196,13 @@ fn write_out(
     cfg: &RunConfig,
     r: &EvalResult,
 ) -> Result<(), CliError> {
-    create_run_dir(out, force).map_err(|e| CliError::usage(e.to_string()))?;
+    prepare_output(out, Output::Dir, force)?;
+    let manifest = out.join(uavmec::report::files::MANIFEST_FILE);
     Manifest::new(cfg.to_value(), cfg.train.seed, 1)
         .write(out)
-        .map_err(|e| CliError::failure(format!("manifest.json: {e}")))?;
+        .map_err(|e| CliError::io("write", &manifest, &e))?;
     let path = out.join("eval.csv");
-    let io = |e: std::io::Error| CliError::failure(format!("{}: {e}", path.display()));
+    let io = |e: std::io::Error| CliError::io("write", &path, &e);
     let mut w = CsvWriter::create(&path, MetricsRow::FIELDS).map_err(io)?;
     let none = UpdateStats {
         policy_loss: f64::NAN,

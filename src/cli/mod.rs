@@ -12,10 +12,13 @@ pub mod train;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::Path;
+use uavmec::env::config::MemoryError;
 use uavmec::env::trace::Tracer;
+use uavmec::report::files::OutputError;
 
-/// An error to print and exit with: code 2 for bad input (config, arguments),
-/// 1 for failures while running.
+/// An error to print and exit with: code 2 for bad input (config, arguments,
+/// an output the rule refuses, a config too big for the machine), 1 for
+/// failures while running (docs/RUNS.md, "Exit codes").
 #[derive(Debug)]
 pub struct CliError {
     pub message: String,
@@ -24,7 +27,6 @@ pub struct CliError {
 
 impl CliError {
     /// Bad input from the user (exit code 2).
-    #[allow(dead_code)] // used by subcommands as they land
     pub fn usage(message: impl Into<String>) -> Self {
         CliError {
             message: message.into(),
@@ -38,13 +40,35 @@ impl CliError {
             code: 1,
         }
     }
+    /// An I/O failure naming its operation and path (exit code 1).
+    pub fn io(op: &str, path: &std::path::Path, e: &std::io::Error) -> Self {
+        Self::failure(uavmec::report::files::io_message(op, path, e))
+    }
 }
 
-/// Before any work: refuses an existing output file unless `--force`, creates its parents.
+impl From<OutputError> for CliError {
+    fn from(e: OutputError) -> Self {
+        match e {
+            OutputError::Refused(s) => CliError::usage(s),
+            OutputError::Io(s) => CliError::failure(s),
+        }
+    }
+}
+
+impl From<MemoryError> for CliError {
+    fn from(e: MemoryError) -> Self {
+        CliError::usage(e.to_string())
+    }
+}
+
+/// Before any work: the output rule for a file (`report::files::prepare_output`):
+/// an existing one is refused unless `--force`; missing parents are created.
 pub fn prepare_output(path: Option<&Path>, force: bool) -> Result<(), CliError> {
     match path {
-        Some(p) => uavmec::report::files::prepare_output_file(p, force)
-            .map_err(|e| CliError::usage(e.to_string())),
+        Some(p) => {
+            uavmec::report::files::prepare_output(p, uavmec::report::files::Output::File, force)
+                .map_err(CliError::from)
+        }
         None => Ok(()),
     }
 }
@@ -54,7 +78,7 @@ pub fn open_trace(path: Option<&Path>) -> Result<Option<BufWriter<File>>, CliErr
     path.map(|p| {
         File::create(p)
             .map(BufWriter::new)
-            .map_err(|e| CliError::failure(format!("{}: {e}", p.display())))
+            .map_err(|e| CliError::io("create", p, &e))
     })
     .transpose()
 }
@@ -73,7 +97,7 @@ pub fn finish_trace(
         (Some(t), Some(p)) => t
             .finish()
             .map(|_| ())
-            .map_err(|e| CliError::failure(format!("{}: {e}", p.display()))),
+            .map_err(|e| CliError::io("write", p, &e)),
         _ => Ok(()),
     }
 }

@@ -2,6 +2,7 @@
 
 use super::CliError;
 use std::path::PathBuf;
+use uavmec::env::config::{available_memory_bytes, short};
 use uavmec::env::heuristics::Heuristic;
 use uavmec::env::runner::{episode_seed, mean_metrics, run_episode, MeanMetrics};
 use uavmec::env::trace::{TraceMeta, TraceSource, Tracer};
@@ -29,7 +30,7 @@ pub struct Args {
     /// Write a JSON-lines trace (docs/ENVIRONMENT.md "Trace"); `uavmec replay` plays it.
     #[arg(long, value_name = "FILE")]
     pub trace: Option<PathBuf>,
-    /// Overwrite an existing --trace file.
+    /// Replace an existing --trace file (refused without it, before any work).
     #[arg(long)]
     pub force: bool,
     /// Print metrics as JSON lines instead of text.
@@ -50,6 +51,24 @@ pub fn run(args: Args) -> Result<(), CliError> {
     }
     super::prepare_output(args.trace.as_deref(), args.force)?;
     let run_cfg = super::config::load(args.config.as_ref())?;
+    run_cfg
+        .env
+        .memory_estimate()
+        .check(available_memory_bytes())?;
+    let e = &run_cfg.env;
+    let uav_slots = args.episodes as f64 * e.num_slots as f64 * e.num_uavs as f64;
+    if uav_slots > 5e6 {
+        // docs/PERFORMANCE.md: ≈ 0.86 M UAV-slots/s at Table II size on one core
+        eprintln!(
+            "note: {} episodes × {} slots × {} UAVs = {} UAV-slots: at ≈ 0.86 M UAV-slots/s \
+             (Table II size, one core) that is at least {:.0} s",
+            args.episodes,
+            e.num_slots,
+            e.num_uavs,
+            short(uav_slots),
+            uav_slots / 0.86e6
+        );
+    }
     let mut env = Env::new(run_cfg.env).map_err(|e| CliError::usage(e.to_string()))?;
     let mut policy = kind.build();
     let (base_seed, seeds): (Option<u64>, Vec<u64>) = match args.episode_seed {
