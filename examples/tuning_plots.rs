@@ -5,8 +5,9 @@
 //! `<name>_<column>.svg` for every further metric): per series the mean over its runs of
 //! the 20-episode trailing mean of the column (default `processed_pct`; band: ± one std
 //! across runs). With names as arguments (`… tuning_plots -- session7_gain`) it draws only
-//! those figures: a run some older figure reads may since have been replaced (session 6's
-//! MADDPG "defaults" series read `results/full`, rerun with new defaults later).
+//! those figures. A figure one of whose runs is not in `results/tuning/runs` is left as it
+//! is (session 6's MADDPG "defaults" series read `results/full`, rerun with new defaults
+//! later and not committed).
 
 use std::path::Path;
 use uavmec::report::csv::CsvTable;
@@ -19,6 +20,15 @@ fn axis(column: &str) -> String {
         "processed_pct" => "processed tasks, % (20-episode mean)".into(),
         "collisions" => "collisions per episode (20-episode mean)".into(),
         c => format!("{c} (20-episode mean)"),
+    }
+}
+
+/// Values a column can take (the band and axis stay inside).
+fn bounds(column: &str) -> (f64, f64) {
+    match column {
+        "processed_pct" => (0.0, 100.0),
+        "collisions" => (0.0, f64::INFINITY),
+        _ => (f64::NEG_INFINITY, f64::INFINITY),
     }
 }
 
@@ -36,23 +46,38 @@ fn main() {
             .as_array()
             .map(|m| m.iter().map(|c| c.as_str().unwrap()).collect())
             .unwrap_or_else(|| vec!["processed_pct"]);
+        let runs = |s: &serde_json::Value| -> Vec<std::path::PathBuf> {
+            s["runs"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|r| root.join("runs").join(r.as_str().unwrap()).join("metrics.csv"))
+                .collect()
+        };
+        let missing: Vec<_> = fig["series"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(runs)
+            .filter(|p| !p.exists())
+            .collect();
+        if !missing.is_empty() {
+            // Drawing without them would silently drop or change series.
+            eprintln!("{name}: not redrawn, missing {missing:?}");
+            continue;
+        }
         for (k, column) in metrics.iter().enumerate() {
-            let mut chart = Chart::new(fig["title"].as_str().unwrap(), "episode", axis(column));
+            let mut chart = Chart::new(fig["title"].as_str().unwrap(), "episode", axis(column))
+                .with_bounds(bounds(column).0, bounds(column).1)
+                .with_caption(
+                    "lines: mean over runs of the 20-episode trailing mean; band: ± 1 sd across runs \
+                     (n in the legend; none for n=1), clipped to the axis range",
+                );
             for s in fig["series"].as_array().unwrap() {
                 let mut curves = Vec::new();
-                for r in s["runs"].as_array().unwrap() {
-                    let p = root
-                        .join("runs")
-                        .join(r.as_str().unwrap())
-                        .join("metrics.csv");
-                    let Ok(t) = CsvTable::read(&p) else {
-                        eprintln!("skip {}", p.display());
-                        continue;
-                    };
+                for p in runs(s) {
+                    let t = CsvTable::read(&p).unwrap();
                     curves.push(moving_average(&t.column_f64(column).unwrap(), 20));
-                }
-                if curves.is_empty() {
-                    continue;
                 }
                 let (mean, std) = mean_std_across(&curves);
                 let x = (0..mean.len()).map(|i| i as f64).collect();

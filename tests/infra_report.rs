@@ -430,16 +430,18 @@ fn scatter_and_heat_map_are_well_formed() {
         let pts: Vec<[f64; 2]> = (0..20)
             .map(|t| [20.0 + 10.0 * t as f64, 40.0 * m as f64 + t as f64])
             .collect();
+        let colour = Some(uavmec::report::style::FALLBACK[m].to_string());
         sc.points.push(PointSet {
             name: format!("UAV {m} start"),
             points: vec![pts[0]],
             radius: Some(25.0),
-            colour: Some(m),
+            colour: colour.clone(),
+            labels: vec![format!("start {m}")],
         });
         sc.lines.push(Polyline {
             name: String::new(),
             points: pts,
-            colour: Some(m),
+            colour,
         });
     }
     sc.points.push(PointSet {
@@ -447,10 +449,11 @@ fn scatter_and_heat_map_are_well_formed() {
         points: vec![[1.0, f64::NAN], [5.0, 5.0]],
         radius: None,
         colour: None,
+        labels: Vec::new(),
     });
     let svg = render_scatter_chart(&sc);
     assert_well_formed(&svg);
-    assert!(svg.contains("UAV 2 start") && svg.contains("users"));
+    assert!(svg.contains("UAV 2 start") && svg.contains("users") && svg.contains(">start 2<"));
     assert_eq!(svg.matches("<polyline").count(), 3);
 
     let mut v = Array2::from_shape_fn((16, 16), |(r, c)| (r * 16 + c) as f64);

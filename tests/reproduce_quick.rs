@@ -188,6 +188,35 @@ fn quick_figures_write_documented_files_and_shards_merge_to_the_same_table() {
     );
     svg(&d11.join("processed_pct.svg"));
 
+    // `merge --redraw` draws every figure from its CSVs alone, byte for byte
+    // as the merge did, and touches no CSV.
+    let files = [
+        "fig7/processed_pct.svg",
+        "fig7/processed_pct.png",
+        "fig9/start.svg",
+        "fig9/trajectories.png",
+        "fig10/coverage.svg",
+        "fig11/processed_pct.svg",
+        "fig11/processed_pct.png",
+    ];
+    let before: Vec<Vec<u8>> = files.iter().map(|f| fs::read(out.join(f)).unwrap()).collect();
+    let csv_before = fs::read(d11.join("table.csv")).unwrap();
+    for f in files {
+        fs::remove_file(out.join(f)).unwrap();
+    }
+    fs::rename(out.join("points"), out.join("points.away")).unwrap();
+    let mut r = vec!["merge", "--redraw", "--fig", "7,9,10,11", "--out", o];
+    r.extend(TINY);
+    let redraw = run(&r);
+    assert!(redraw.contains("fig 11: redrew 2 figure files"), "{redraw}");
+    fs::rename(out.join("points.away"), out.join("points")).unwrap();
+    for (f, b) in files.iter().zip(&before) {
+        assert!(&fs::read(out.join(f)).unwrap() == b, "{f} redrawn differently");
+    }
+    assert_eq!(fs::read(d11.join("table.csv")).unwrap(), csv_before);
+    let s7 = fs::read_to_string(d7.join("processed_pct.svg")).unwrap();
+    assert!(s7.contains("quick (not trained to size)") && s7.contains("band: ± 1 sd"));
+
     // A re-run finds every point done.
     let again = run(&args);
     assert!(again.starts_with("ran 0 points"), "{again}");

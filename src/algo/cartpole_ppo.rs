@@ -704,8 +704,6 @@ pub fn cartpole_experiment(
     mut on_seed: impl FnMut(&CartPoleSeedSummary),
 ) -> std::io::Result<Vec<CartPoleSeedSummary>> {
     use crate::report::files::atomic_write;
-    use crate::report::stats::mean_std_across;
-    use crate::report::svg::{line_chart, Chart, Series};
     std::fs::create_dir_all(out)?;
     let (mut curves, mut steps_axis, mut summary) = (Vec::new(), Vec::new(), Vec::new());
     for &seed in seeds {
@@ -743,18 +741,54 @@ pub fn cartpole_experiment(
     let js = serde_json::json!({ "config": cfg, "seeds": summary });
     let text = serde_json::to_string_pretty(&js).expect("plain data");
     atomic_write(&out.join("summary.json"), text.as_bytes())?;
-    let (m, sd) = mean_std_across(&curves);
-    let target = vec![cfg.target_return; steps_axis.len()];
+    draw_cartpole_curves(out, &steps_axis, &curves, cfg.target_return)?;
+    Ok(summary)
+}
+
+/// `out/learning_curve.svg` (and PNG): the mean over seeds of `curves`
+/// `[seeds][points]` (each the mean return of the last 20 episodes) over
+/// `steps` `[points]`, ± 1 sd, and the target.
+pub fn draw_cartpole_curves(
+    out: &std::path::Path,
+    steps: &[f64],
+    curves: &[Vec<f64>],
+    target: f64,
+) -> std::io::Result<()> {
+    use crate::report::stats::mean_std_across;
+    use crate::report::svg::{line_chart, Chart, Series};
+    let (m, sd) = mean_std_across(curves);
     let chart = Chart::new(
         format!(
             "PPO on CartPole-v1 ({} seeds, CleanRL defaults)",
-            seeds.len()
+            curves.len()
         ),
         "environment steps",
         "mean return of last 20 episodes",
     )
-    .with_series(Series::new("mean ± std over seeds", steps_axis.clone(), m).with_spread(&sd))
-    .with_series(Series::new("target 475", steps_axis, target));
-    line_chart(&out.join("learning_curve.svg"), &chart)?;
-    Ok(summary)
+    .with_series(Series::new("mean over seeds", steps.to_vec(), m).with_spread(&sd))
+    .with_series(Series::new(
+        format!("target {target}"),
+        steps.to_vec(),
+        vec![target; steps.len()],
+    ))
+    .with_bounds(0.0, 500.0)
+    .with_caption(format!(
+        "line: mean over {} seeds of the mean return of the last 20 episodes; band: ± 1 sd over seeds (clipped to [0, 500])",
+        curves.len()
+    ));
+    line_chart(&out.join("learning_curve.svg"), &chart)
+}
+
+/// Redraws `dir/learning_curve.svg` (and PNG) from `dir/curves.csv`
+/// (`global_step`, one column per seed), with the target `target`.
+pub fn redraw_cartpole_curves(dir: &std::path::Path, target: f64) -> std::io::Result<()> {
+    let t = crate::report::csv::CsvTable::read(&dir.join("curves.csv"))?;
+    let steps = t.column_f64("global_step")?;
+    let curves = t
+        .header
+        .iter()
+        .filter(|h| h.starts_with("seed"))
+        .map(|h| t.column_f64(h))
+        .collect::<std::io::Result<Vec<_>>>()?;
+    draw_cartpole_curves(dir, &steps, &curves, target)
 }

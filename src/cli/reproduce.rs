@@ -4,7 +4,7 @@
 use super::CliError;
 use std::path::{Path, PathBuf};
 use uavmec::algo::reproduce::exec::{self, run_points, ExecOptions, Stage};
-use uavmec::algo::reproduce::merge::merge_figure;
+use uavmec::algo::reproduce::merge::{merge_figure, redraw_figure};
 use uavmec::algo::reproduce::plan::{
     self, estimate_eval_s, estimate_train_s, Figure, EXTRA_FIGURES, FIGURES,
 };
@@ -321,11 +321,36 @@ pub fn run(args: Args) -> Result<(), CliError> {
 pub struct MergeArgs {
     #[command(flatten)]
     pub figs: FigArgs,
+    /// Only redraw the SVGs and PNGs from the CSVs already in each figure's
+    /// directory (no point file needed; the CSVs and table.md are not touched).
+    #[arg(long)]
+    pub redraw: bool,
 }
 
 /// Runs `uavmec merge`.
 pub fn run_merge(args: MergeArgs) -> Result<(), CliError> {
     let s = args.figs.scale()?;
     let figs = args.figs.figures(&s)?;
-    merge_all(&args.figs.out_dir(), &figs, &s)
+    let out = args.figs.out_dir();
+    if !args.redraw {
+        return merge_all(&out, &figs, &s);
+    }
+    let mut failed = Vec::new();
+    for f in &figs {
+        match redraw_figure(&out, f, &s) {
+            Ok(files) => println!("fig {}: redrew {} figure files", f.id, 2 * files.len()),
+            Err(e) => {
+                eprintln!("error: fig {}: {e}", f.id);
+                failed.push(f.id.clone());
+            }
+        }
+    }
+    if failed.is_empty() {
+        Ok(())
+    } else {
+        Err(CliError::failure(format!(
+            "redraw failed for fig {}",
+            failed.join(", ")
+        )))
+    }
 }

@@ -1,13 +1,12 @@
 //! What a training run writes to disk: run directories and manifests
 //! ([`files`]), metric tables ([`csv`]), seed statistics ([`stats`]) and
-//! figures as self-written SVG ([`svg`]) with PNG copies ([`raster`],
-//! [`png`], [`font`]). Plain numbers; knows no learner.
+//! figures as SVG written here ([`svg`], styled by [`style`]) with PNG copies
+//! drawn by `resvg` ([`raster`]). Plain numbers; knows no learner.
 //! The layout of a run directory is described in `docs/RUNS.md`.
 
 pub mod csv;
 pub mod files;
-pub mod font;
-pub mod png;
 pub mod raster;
 pub mod stats;
+pub mod style;
 pub mod svg;

@@ -1,29 +1,59 @@
-//! Self-written SVG figures (no plotting crate): line charts with shaded
-//! bands (Fig. 6–8, 11–15), scatter/trajectory plots (Fig. 9) and heat maps
-//! with a colour bar (Fig. 10); each is also written as PNG. Non-finite points are skipped (a line is
-//! broken there); every coordinate written is finite; text is XML-escaped.
+//! SVG figures written by hand (a few hundred lines of markup; `resvg`
+//! draws their PNG copies, [`super::raster`]): line charts with shaded bands
+//! (Fig. 6–8, 11–15), scatter / trajectory plots (Fig. 9, the trade-off) and
+//! heat maps with a colour bar (Fig. 10). Every series takes its colour and
+//! line style from [`super::style`]; the legend sits right of the plot in a
+//! column as wide as its longest entry (measured in the bundled font), so it
+//! is never cut off; a caption under the x label says what the band and the
+//! smoothing are. Non-finite points are skipped (a line is broken there);
+//! every coordinate written is finite; text is XML-escaped.
 
 use super::files::atomic_write;
+use super::raster::text_width;
+use super::style::{assign, Style};
 use ndarray::Array2;
 use std::fmt::Write as _;
 use std::io;
 use std::path::Path;
 
-/// Series colours (Tableau 10), cycled by index.
-pub const PALETTE: [&str; 10] = [
-    "#4e79a7", "#f28e2b", "#e15759", "#76b7b2", "#59a14f", "#edc948", "#b07aa1", "#ff9da7",
-    "#9c755f", "#bab0ac",
-];
-
 const LEFT: f64 = 72.0;
 const TOP: f64 = 40.0;
 const BOTTOM: f64 = 52.0;
-const LEGEND_W: f64 = 170.0;
+/// Gap between the plot and the legend column, and the canvas's right margin.
+const GAP: f64 = 14.0;
+const TITLE_SIZE: f64 = 15.0;
+const TEXT_SIZE: f64 = 11.0;
+const LINE_H: f64 = 18.0;
+const CAPTION_H: f64 = 15.0;
+
+/// Marker shapes at measured points, cycled by series index.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Marker {
+    /// Filled circle.
+    Circle,
+    /// Filled square.
+    Square,
+    /// Filled upward triangle.
+    Triangle,
+    /// Filled diamond.
+    Diamond,
+    /// Filled downward triangle.
+    TriangleDown,
+}
+
+/// The marker shapes, in the order series take them.
+pub const MARKERS: [Marker; 5] = [
+    Marker::Circle,
+    Marker::Square,
+    Marker::Triangle,
+    Marker::Diamond,
+    Marker::TriangleDown,
+];
 
 /// One named line `y(x)` with an optional shaded band `[lo, hi]` per point.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Series {
-    /// Legend name.
+    /// Legend name (also the key of its style, [`super::style`]).
     pub name: String,
     /// x values `[n]`.
     pub x: Vec<f64>,
@@ -31,6 +61,8 @@ pub struct Series {
     pub y: Vec<f64>,
     /// Optional band (lower `[n]`, upper `[n]`), drawn shaded behind the line.
     pub band: Option<(Vec<f64>, Vec<f64>)>,
+    /// Draw a marker at every point (the measured points of a sweep).
+    pub markers: bool,
 }
 
 impl Series {
@@ -41,6 +73,7 @@ impl Series {
             x,
             y,
             band: None,
+            markers: false,
         }
     }
 
@@ -55,6 +88,12 @@ impl Series {
     /// Add an explicit band (e.g. a bootstrap CI), `lo`, `hi` `[n]`.
     pub fn with_band(mut self, lo: Vec<f64>, hi: Vec<f64>) -> Self {
         self.band = Some((lo, hi));
+        self
+    }
+
+    /// Mark every point.
+    pub fn with_markers(mut self) -> Self {
+        self.markers = true;
         self
     }
 }
@@ -72,14 +111,24 @@ pub struct Chart {
     pub series: Vec<Series>,
     /// Fixed y range; `None` = fit the data (rounded to nice ticks).
     pub y_range: Option<(f64, f64)>,
-    /// Canvas width, px.
+    /// Values the quantity can take (e.g. `(0, 100)` for a percentage,
+    /// `(0, ∞)` for a count): bands are clipped to it and a fitted axis
+    /// never leaves it.
+    pub y_bounds: (f64, f64),
+    /// Lines under the x label: what the band is, what the smoothing is.
+    pub caption: Vec<String>,
+    /// x offset between neighbouring series, data units (0 = none): series
+    /// `k` of `n` is drawn at `x + (k − (n − 1) / 2) · dodge`, so points that
+    /// coincide stay visible side by side.
+    pub dodge: f64,
+    /// Width of the canvas without the legend column, px.
     pub width: f64,
-    /// Canvas height, px.
+    /// Height of the canvas without the caption, px.
     pub height: f64,
 }
 
 impl Chart {
-    /// An empty 760×440 chart.
+    /// An empty chart (plot area 516×348 px).
     pub fn new(
         title: impl Into<String>,
         x_label: impl Into<String>,
@@ -91,7 +140,10 @@ impl Chart {
             y_label: y_label.into(),
             series: Vec::new(),
             y_range: None,
-            width: 760.0,
+            y_bounds: (f64::NEG_INFINITY, f64::INFINITY),
+            caption: Vec::new(),
+            dodge: 0.0,
+            width: 602.0,
             height: 440.0,
         }
     }
@@ -101,10 +153,22 @@ impl Chart {
         self.series.push(s);
         self
     }
+
+    /// Add a caption line.
+    pub fn with_caption(mut self, line: impl Into<String>) -> Self {
+        self.caption.push(line.into());
+        self
+    }
+
+    /// Set [`Chart::y_bounds`].
+    pub fn with_bounds(mut self, lo: f64, hi: f64) -> Self {
+        self.y_bounds = (lo, hi);
+        self
+    }
 }
 
 /// Named points (e.g. UAV start positions), optionally each with a circle of
-/// `radius` in data units (e.g. the coverage radius).
+/// `radius` in data units (e.g. the coverage radius) and a text label.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PointSet {
     /// Legend name (empty = no legend entry).
@@ -113,8 +177,10 @@ pub struct PointSet {
     pub points: Vec<[f64; 2]>,
     /// Circle radius around each point, data units.
     pub radius: Option<f64>,
-    /// Palette index; `None` = position in the list.
-    pub colour: Option<usize>,
+    /// Colour (`#rrggbb`); `None` = the style table's for `name`.
+    pub colour: Option<String>,
+    /// Text beside each point (`[n]` or empty), e.g. the trade-off's w1.
+    pub labels: Vec<String>,
 }
 
 /// A named polyline (e.g. one UAV's trajectory).
@@ -124,11 +190,11 @@ pub struct Polyline {
     pub name: String,
     /// Vertices `[n][x, y]`.
     pub points: Vec<[f64; 2]>,
-    /// Palette index; `None` = position in the list.
-    pub colour: Option<usize>,
+    /// Colour (`#rrggbb`); `None` = the style table's for `name`.
+    pub colour: Option<String>,
 }
 
-/// A scatter / trajectory plot (Fig. 9).
+/// A scatter / trajectory plot (Fig. 9, the trade-off).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ScatterChart {
     /// Title.
@@ -147,14 +213,16 @@ pub struct ScatterChart {
     pub lines: Vec<Polyline>,
     /// Point sets, drawn on top.
     pub points: Vec<PointSet>,
-    /// Canvas width, px.
+    /// Lines under the x label.
+    pub caption: Vec<String>,
+    /// Width of the canvas without the legend column, px.
     pub width: f64,
-    /// Canvas height, px.
+    /// Height of the canvas without the caption, px.
     pub height: f64,
 }
 
 impl ScatterChart {
-    /// An empty 640×560 plot with equal aspect.
+    /// An empty plot with equal aspect (plot area up to 468×468 px).
     pub fn new(
         title: impl Into<String>,
         x_label: impl Into<String>,
@@ -169,7 +237,8 @@ impl ScatterChart {
             equal_aspect: true,
             lines: Vec::new(),
             points: Vec::new(),
-            width: 640.0,
+            caption: Vec::new(),
+            width: 554.0,
             height: 560.0,
         }
     }
@@ -195,9 +264,11 @@ pub struct HeatMap {
     pub y_range: (f64, f64),
     /// Colour scale limits; `None` = min/max of the finite values.
     pub value_range: Option<(f64, f64)>,
+    /// Lines under the x label.
+    pub caption: Vec<String>,
     /// Canvas width, px.
     pub width: f64,
-    /// Canvas height, px.
+    /// Canvas height without the caption, px.
     pub height: f64,
 }
 
@@ -218,6 +289,7 @@ impl HeatMap {
             x_range,
             y_range,
             value_range: None,
+            caption: Vec::new(),
             width: 640.0,
             height: 540.0,
         }
@@ -241,10 +313,10 @@ pub fn heat_map(path: &Path, map: &HeatMap) -> io::Result<()> {
 
 /// `svg` to `path`, and its rasterised copy ([`super::raster`]) to
 /// `path` with the extension `png`.
-fn write_figure(path: &Path, svg: &str) -> io::Result<()> {
-    atomic_write(path, svg.as_bytes())?;
+pub fn write_figure(path: &Path, svg: &str) -> io::Result<()> {
     let png = super::raster::svg_to_png(svg)
         .map_err(|e| io::Error::new(io::ErrorKind::InvalidData, e))?;
+    atomic_write(path, svg.as_bytes())?;
     atomic_write(&path.with_extension("png"), &png)
 }
 
@@ -391,18 +463,79 @@ fn n(v: f64) -> String {
     }
 }
 
+/// One legend row: a line swatch (with its dash and marker) or a dot.
+struct Entry {
+    name: String,
+    style: Style,
+    marker: Option<Marker>,
+    line: bool,
+}
+
+/// Canvas size for a plot laid out in `base_w` × `base_h` with `entries` in
+/// the legend column and `caption` lines below: wide enough for the title,
+/// the caption and the legend's longest name, tall enough for every row.
+fn canvas_size(
+    base_w: f64,
+    base_h: f64,
+    title: &str,
+    caption: &[String],
+    entries: &[Entry],
+) -> (f64, f64) {
+    let legend_w = entries
+        .iter()
+        .map(|e| 30.0 + text_width(&e.name, TEXT_SIZE))
+        .fold(0.0, f64::max);
+    let caption_w = caption
+        .iter()
+        .map(|c| LEFT + text_width(c, TEXT_SIZE))
+        .fold(0.0, f64::max);
+    let w = (base_w + legend_w + GAP)
+        .max(text_width(title, TITLE_SIZE) + 2.0 * GAP)
+        .max(caption_w + GAP)
+        .ceil();
+    let legend_h = TOP + entries.len() as f64 * LINE_H + GAP;
+    let caption_h = if caption.is_empty() {
+        0.0
+    } else {
+        8.0 + caption.len() as f64 * CAPTION_H
+    };
+    (w, (base_h.max(legend_h) + caption_h).ceil())
+}
+
 fn header(out: &mut String, w: f64, h: f64, title: &str) {
     let _ = write!(
         out,
         "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<svg xmlns=\"http://www.w3.org/2000/svg\" \
-         width=\"{0}\" height=\"{1}\" viewBox=\"0 0 {0} {1}\" font-family=\"sans-serif\" \
+         width=\"{0}\" height=\"{1}\" viewBox=\"0 0 {0} {1}\" font-family=\"DejaVu Sans, sans-serif\" \
          font-size=\"12\">\n<rect x=\"0\" y=\"0\" width=\"{0}\" height=\"{1}\" fill=\"white\"/>\n\
-         <text x=\"{2}\" y=\"24\" text-anchor=\"middle\" font-size=\"15\">{3}</text>\n",
+         <text id=\"title\" x=\"{2}\" y=\"24\" text-anchor=\"middle\" font-size=\"{4}\">{3}</text>\n",
         n(w),
         n(h),
         n(w / 2.0),
-        escape(title)
+        escape(title),
+        TITLE_SIZE
     );
+}
+
+/// Caption lines under the x label of the plot in `f`.
+fn caption(out: &mut String, f: &Frame, lines: &[String]) {
+    if lines.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        out,
+        "<g id=\"caption\" font-size=\"{TEXT_SIZE}\" fill=\"#444444\">"
+    );
+    for (i, l) in lines.iter().enumerate() {
+        let _ = writeln!(
+            out,
+            "<text x=\"{}\" y=\"{}\">{}</text>",
+            n(GAP),
+            n(f.y0 + f.h + BOTTOM + 8.0 + i as f64 * CAPTION_H),
+            escape(l)
+        );
+    }
+    out.push_str("</g>\n");
 }
 
 fn axes(out: &mut String, f: &Frame, x_label: &str, y_label: &str, clip_id: &str) {
@@ -437,7 +570,7 @@ fn axes(out: &mut String, f: &Frame, x_label: &str, y_label: &str, clip_id: &str
         n(w),
         n(h)
     );
-    out.push_str("<g font-size=\"11\">\n");
+    let _ = writeln!(out, "<g font-size=\"{TEXT_SIZE}\">");
     for &t in &f.xa.ticks {
         let x = f.px(t);
         let _ = writeln!(
@@ -490,38 +623,91 @@ fn axes(out: &mut String, f: &Frame, x_label: &str, y_label: &str, clip_id: &str
     );
 }
 
-/// Legend entries: (name, colour, is_line).
-fn legend(out: &mut String, x: f64, y: f64, entries: &[(String, &str, bool)]) {
-    out.push_str("<g font-size=\"11\">\n");
-    for (i, (name, colour, is_line)) in entries.iter().enumerate() {
-        let yy = y + 8.0 + i as f64 * 18.0;
-        if *is_line {
-            let _ = write!(
+/// `stroke-dasharray` attribute of `s` (empty for solid).
+fn dash_attr(s: &Style) -> String {
+    s.dash
+        .dasharray()
+        .map(|d| format!(" stroke-dasharray=\"{d}\""))
+        .unwrap_or_default()
+}
+
+/// A marker of `shape` centred at (`x`, `y`) px.
+fn marker(out: &mut String, shape: Marker, x: f64, y: f64, colour: &str) {
+    let r = 3.6;
+    let attrs = format!("fill=\"{colour}\" stroke=\"white\" stroke-width=\"0.8\"");
+    let poly = |pts: &[(f64, f64)]| {
+        let p: Vec<String> = pts
+            .iter()
+            .map(|(dx, dy)| format!("{},{}", n(x + dx), n(y + dy)))
+            .collect();
+        format!("<polygon points=\"{}\" {attrs}/>", p.join(" "))
+    };
+    let s = match shape {
+        Marker::Circle => format!(
+            "<circle cx=\"{}\" cy=\"{}\" r=\"{}\" {attrs}/>",
+            n(x),
+            n(y),
+            n(r)
+        ),
+        Marker::Square => poly(&[(-r, -r), (r, -r), (r, r), (-r, r)]),
+        Marker::Triangle => poly(&[(0.0, -1.25 * r), (1.15 * r, 0.8 * r), (-1.15 * r, 0.8 * r)]),
+        Marker::TriangleDown => {
+            poly(&[(0.0, 1.25 * r), (1.15 * r, -0.8 * r), (-1.15 * r, -0.8 * r)])
+        }
+        Marker::Diamond => poly(&[(0.0, -1.3 * r), (1.3 * r, 0.0), (0.0, 1.3 * r), (-1.3 * r, 0.0)]),
+    };
+    out.push_str(&s);
+    out.push('\n');
+}
+
+/// The legend column at (`x`, `y`), in a group `id="legend"`.
+fn legend(out: &mut String, x: f64, y: f64, entries: &[Entry]) {
+    let _ = writeln!(out, "<g id=\"legend\" font-size=\"{TEXT_SIZE}\">");
+    for (i, e) in entries.iter().enumerate() {
+        let yy = y + 8.0 + i as f64 * LINE_H;
+        let c = &e.style.colour;
+        if e.line {
+            let _ = writeln!(
                 out,
-                "<line x1=\"{0}\" y1=\"{1}\" x2=\"{2}\" y2=\"{1}\" stroke=\"{3}\" stroke-width=\"2.5\"/>",
+                "<line x1=\"{0}\" y1=\"{1}\" x2=\"{2}\" y2=\"{1}\" stroke=\"{3}\" stroke-width=\"2.2\"{4}/>",
                 n(x),
                 n(yy),
-                n(x + 22.0),
-                colour
+                n(x + 24.0),
+                c,
+                dash_attr(&e.style)
             );
+            if let Some(m) = e.marker {
+                marker(out, m, x + 12.0, yy, c);
+            }
         } else {
-            let _ = write!(
+            let _ = writeln!(
                 out,
                 "<circle cx=\"{}\" cy=\"{}\" r=\"4\" fill=\"{}\"/>",
-                n(x + 11.0),
+                n(x + 12.0),
                 n(yy),
-                colour
+                c
             );
         }
         let _ = writeln!(
             out,
             "<text x=\"{}\" y=\"{}\">{}</text>",
-            n(x + 28.0),
+            n(x + 30.0),
             n(yy + 4.0),
-            escape(name)
+            escape(&e.name)
         );
     }
     out.push_str("</g>\n");
+}
+
+/// Opens the group of one series; its `data-*` attributes name its style.
+fn open_series(out: &mut String, name: &str, s: &Style) {
+    let _ = writeln!(
+        out,
+        "<g class=\"series\" data-name=\"{}\" data-colour=\"{}\" data-dash=\"{}\">",
+        escape(name),
+        s.colour,
+        s.dash.name()
+    );
 }
 
 /// Runs of consecutive indices where `ok(i)` holds.
@@ -549,8 +735,31 @@ fn extent(vals: impl Iterator<Item = f64>) -> (f64, f64) {
         })
 }
 
+
+/// The y axis of values in [`yl`, `yh`] that stays inside `bounds`.
+fn bounded_axis(yl: f64, yh: f64, bounds: (f64, f64)) -> Axis {
+    let a = Axis::nice(yl, yh);
+    if a.lo < bounds.0 || a.hi > bounds.1 {
+        Axis::fixed(a.lo.max(bounds.0), a.hi.min(bounds.1))
+    } else {
+        a
+    }
+}
+
 /// The SVG text of a line chart (see [`line_chart`]).
 pub fn render_line_chart(c: &Chart) -> String {
+    if c.dodge != 0.0 {
+        let mid = (c.series.len() as f64 - 1.0) / 2.0;
+        let mut d = c.clone();
+        d.dodge = 0.0;
+        for (k, s) in d.series.iter_mut().enumerate() {
+            let off = (k as f64 - mid) * c.dodge;
+            s.x.iter_mut().for_each(|x| *x += off);
+        }
+        return render_line_chart(&d);
+    }
+    let (blo, bhi) = c.y_bounds;
+    let clip = |v: f64| v.clamp(blo, bhi);
     let len = |s: &Series| s.x.len().min(s.y.len());
     let finite = |s: &Series, i: usize| s.x[i].is_finite() && s.y[i].is_finite();
     let (xl, xh) = extent(
@@ -562,7 +771,7 @@ pub fn render_line_chart(c: &Chart) -> String {
         let band = s.band.iter().flat_map(move |(lo, hi)| {
             (0..len(s).min(lo.len()).min(hi.len()))
                 .filter(move |&i| s.x[i].is_finite())
-                .flat_map(move |i| [lo[i], hi[i]])
+                .flat_map(move |i| [clip(lo[i]), clip(hi[i])])
         });
         (0..len(s))
             .filter(move |&i| finite(s, i))
@@ -570,39 +779,61 @@ pub fn render_line_chart(c: &Chart) -> String {
             .chain(band)
     });
     let (yl, yh) = extent(ys);
-    let xa = Axis::fixed(xl, xh);
+    // Room for the markers at both ends.
+    let pad = if c.series.iter().any(|s| s.markers) && xh > xl {
+        0.025 * (xh - xl)
+    } else {
+        0.0
+    };
+    let xa = Axis::fixed(xl - pad, xh + pad);
     let ya = match c.y_range {
         Some((a, b)) => Axis::fixed(a, b),
-        None => Axis::nice(yl, yh),
+        None => bounded_axis(yl, yh, c.y_bounds),
     };
+    let names: Vec<&str> = c.series.iter().map(|s| s.name.as_str()).collect();
+    let styles = assign(&names);
+    let entries: Vec<Entry> = c
+        .series
+        .iter()
+        .zip(&styles)
+        .enumerate()
+        .map(|(k, (s, st))| Entry {
+            name: s.name.clone(),
+            style: st.clone(),
+            marker: s.markers.then_some(MARKERS[k % MARKERS.len()]),
+            line: true,
+        })
+        .collect();
     let f = Frame {
         x0: LEFT,
         y0: TOP,
-        w: c.width - LEFT - LEGEND_W,
+        w: c.width - LEFT - GAP,
         h: c.height - TOP - BOTTOM,
         xa,
         ya,
     };
+    let (w, h) = canvas_size(c.width, c.height, &c.title, &c.caption, &entries);
     let mut out = String::new();
-    header(&mut out, c.width, c.height, &c.title);
+    header(&mut out, w, h, &c.title);
     axes(&mut out, &f, &c.x_label, &c.y_label, "plot");
     out.push_str("<g clip-path=\"url(#plot)\">\n");
-    for (k, s) in c.series.iter().enumerate() {
-        let colour = PALETTE[k % PALETTE.len()];
+    for (k, (s, st)) in c.series.iter().zip(&styles).enumerate() {
+        let colour = st.colour.as_str();
+        open_series(&mut out, &s.name, st);
         if let Some((lo, hi)) = &s.band {
             let m = len(s).min(lo.len()).min(hi.len());
             let ok = |i: usize| s.x[i].is_finite() && lo[i].is_finite() && hi[i].is_finite();
             for (a, b) in runs(m, ok) {
                 let mut pts = String::new();
                 for (x, h) in s.x[a..b].iter().zip(&hi[a..b]) {
-                    let _ = write!(pts, "{},{} ", n(f.px(*x)), n(f.py(*h)));
+                    let _ = write!(pts, "{},{} ", n(f.px(*x)), n(f.py(clip(*h))));
                 }
                 for (x, l) in s.x[a..b].iter().zip(&lo[a..b]).rev() {
-                    let _ = write!(pts, "{},{} ", n(f.px(*x)), n(f.py(*l)));
+                    let _ = write!(pts, "{},{} ", n(f.px(*x)), n(f.py(clip(*l))));
                 }
                 let _ = writeln!(
                     out,
-                    "<polygon points=\"{}\" fill=\"{colour}\" fill-opacity=\"0.2\" stroke=\"none\"/>",
+                    "<polygon points=\"{}\" fill=\"{colour}\" fill-opacity=\"0.15\" stroke=\"none\"/>",
                     pts.trim_end()
                 );
             }
@@ -612,36 +843,53 @@ pub fn render_line_chart(c: &Chart) -> String {
             for i in a..b {
                 let _ = write!(pts, "{},{} ", n(f.px(s.x[i])), n(f.py(s.y[i])));
             }
-            if b - a == 1 {
+            if b - a == 1 && !s.markers {
                 let _ = writeln!(
                     out,
                     "<circle cx=\"{}\" cy=\"{}\" r=\"2\" fill=\"{colour}\"/>",
                     n(f.px(s.x[a])),
                     n(f.py(s.y[a]))
                 );
-            } else {
+            } else if b - a > 1 {
                 let _ = writeln!(
                     out,
-                    "<polyline points=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.8\"/>",
-                    pts.trim_end()
+                    "<polyline points=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.8\"{}/>",
+                    pts.trim_end(),
+                    dash_attr(st)
                 );
             }
         }
+        if s.markers {
+            for i in (0..len(s)).filter(|&i| finite(s, i)) {
+                let shape = MARKERS[k % MARKERS.len()];
+                marker(&mut out, shape, f.px(s.x[i]), f.py(s.y[i]), colour);
+            }
+        }
+        out.push_str("</g>\n");
     }
     out.push_str("</g>\n");
-    let entries: Vec<(String, &str, bool)> = c
-        .series
-        .iter()
-        .enumerate()
-        .map(|(k, s)| (s.name.clone(), PALETTE[k % PALETTE.len()], true))
-        .collect();
-    legend(&mut out, f.x0 + f.w + 14.0, f.y0, &entries);
+    legend(&mut out, f.x0 + f.w + GAP, f.y0, &entries);
+    caption(&mut out, &f, &c.caption);
     out.push_str("</svg>\n");
     out
 }
 
 fn ok2(p: &[f64; 2]) -> bool {
     p[0].is_finite() && p[1].is_finite()
+}
+
+/// The style of a scatter element: its explicit colour (solid) or the table's.
+fn scatter_style(name: &str, colour: &Option<String>, k: usize) -> Style {
+    match colour {
+        Some(c) => Style {
+            colour: c.clone(),
+            dash: super::style::Dash::Solid,
+        },
+        None => super::style::lookup(name).unwrap_or_else(|| Style {
+            colour: super::style::FALLBACK[k % super::style::FALLBACK.len()].to_string(),
+            dash: super::style::Dash::Solid,
+        }),
+    }
 }
 
 /// The SVG text of a scatter / trajectory plot (see [`scatter_chart`]).
@@ -653,21 +901,20 @@ pub fn render_scatter_chart(c: &ScatterChart) -> String {
             .chain(c.points.iter().flat_map(|p| p.points.iter()))
             .filter(|p| ok2(p))
     };
+    // A fitted axis leaves 6 % of the span free at each end (markers, labels).
+    let fit = |(a, b): (f64, f64)| {
+        let pad = if b > a { 0.06 * (b - a) } else { 0.0 };
+        Axis::nice(a - pad, b + pad)
+    };
     let xa = match c.x_range {
         Some((a, b)) => Axis::fixed(a, b),
-        None => {
-            let (a, b) = extent(all().map(|p| p[0]));
-            Axis::nice(a, b)
-        }
+        None => fit(extent(all().map(|p| p[0]))),
     };
     let ya = match c.y_range {
         Some((a, b)) => Axis::fixed(a, b),
-        None => {
-            let (a, b) = extent(all().map(|p| p[1]));
-            Axis::nice(a, b)
-        }
+        None => fit(extent(all().map(|p| p[1]))),
     };
-    let (mut w, mut h) = (c.width - LEFT - LEGEND_W, c.height - TOP - BOTTOM);
+    let (mut w, mut h) = (c.width - LEFT - GAP, c.height - TOP - BOTTOM);
     if c.equal_aspect {
         let sx = w / (xa.hi - xa.lo);
         let sy = h / (ya.hi - ya.lo);
@@ -684,35 +931,43 @@ pub fn render_scatter_chart(c: &ScatterChart) -> String {
         ya,
     };
     let scale = f.w / (f.xa.hi - f.xa.lo);
-    let mut out = String::new();
-    header(&mut out, c.width, c.height, &c.title);
-    axes(&mut out, &f, &c.x_label, &c.y_label, "plot");
-    out.push_str("<g clip-path=\"url(#plot)\">\n");
+    let mut body = String::new();
     let mut entries = Vec::new();
     for (k, l) in c.lines.iter().enumerate() {
-        let colour = PALETTE[l.colour.unwrap_or(k) % PALETTE.len()];
+        let st = scatter_style(&l.name, &l.colour, k);
+        let colour = st.colour.as_str();
         for (a, b) in runs(l.points.len(), |i| ok2(&l.points[i])) {
             let mut pts = String::new();
             for p in &l.points[a..b] {
                 let _ = write!(pts, "{},{} ", n(f.px(p[0])), n(f.py(p[1])));
             }
             let _ = writeln!(
-                out,
-                "<polyline points=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\" stroke-opacity=\"0.85\"/>",
-                pts.trim_end()
+                body,
+                "<polyline points=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\" stroke-opacity=\"0.85\"{}/>",
+                pts.trim_end(),
+                dash_attr(&st)
             );
         }
         if !l.name.is_empty() {
-            entries.push((l.name.clone(), colour, true));
+            entries.push(Entry {
+                name: l.name.clone(),
+                style: st,
+                marker: None,
+                line: true,
+            });
         }
     }
     for (k, ps) in c.points.iter().enumerate() {
-        let colour = PALETTE[ps.colour.unwrap_or(k) % PALETTE.len()];
-        for p in ps.points.iter().filter(|p| ok2(p)) {
+        let st = scatter_style(&ps.name, &ps.colour, c.lines.len() + k);
+        let colour = st.colour.as_str();
+        if !ps.name.is_empty() {
+            open_series(&mut body, &ps.name, &st);
+        }
+        for (i, p) in ps.points.iter().enumerate().filter(|(_, p)| ok2(p)) {
             let (x, y) = (f.px(p[0]), f.py(p[1]));
             if let Some(r) = ps.radius.filter(|r| r.is_finite() && *r > 0.0) {
                 let _ = writeln!(
-                    out,
+                    body,
                     "<circle cx=\"{}\" cy=\"{}\" r=\"{}\" fill=\"{colour}\" fill-opacity=\"0.08\" stroke=\"{colour}\" stroke-dasharray=\"3 2\"/>",
                     n(x),
                     n(y),
@@ -720,18 +975,48 @@ pub fn render_scatter_chart(c: &ScatterChart) -> String {
                 );
             }
             let _ = writeln!(
-                out,
+                body,
                 "<circle cx=\"{}\" cy=\"{}\" r=\"4\" fill=\"{colour}\" stroke=\"black\" stroke-width=\"0.6\"/>",
                 n(x),
                 n(y)
             );
+            if let Some(t) = ps.labels.get(i).filter(|t| !t.is_empty()) {
+                // Alternately above and below, so neighbours' labels part.
+                // Left of points in the right quarter, so they stay inside.
+                let dy = if i % 2 == 0 { -6.0 } else { 14.0 };
+                let (dx, anchor) = if x > f.x0 + 0.75 * f.w {
+                    (-5.0, "end")
+                } else {
+                    (5.0, "start")
+                };
+                let _ = writeln!(
+                    body,
+                    "<text x=\"{}\" y=\"{}\" font-size=\"10\" text-anchor=\"{anchor}\" fill=\"{colour}\">{}</text>",
+                    n(x + dx),
+                    n(y + dy),
+                    escape(t)
+                );
+            }
         }
         if !ps.name.is_empty() {
-            entries.push((ps.name.clone(), colour, false));
+            body.push_str("</g>\n");
+            entries.push(Entry {
+                name: ps.name.clone(),
+                style: st,
+                marker: None,
+                line: false,
+            });
         }
     }
+    let (cw, ch) = canvas_size(c.width, c.height, &c.title, &c.caption, &entries);
+    let mut out = String::new();
+    header(&mut out, cw, ch, &c.title);
+    axes(&mut out, &f, &c.x_label, &c.y_label, "plot");
+    out.push_str("<g clip-path=\"url(#plot)\">\n");
+    out.push_str(&body);
     out.push_str("</g>\n");
-    legend(&mut out, f.x0 + f.w + 14.0, f.y0, &entries);
+    legend(&mut out, f.x0 + f.w + GAP, f.y0, &entries);
+    caption(&mut out, &f, &c.caption);
     out.push_str("</svg>\n");
     out
 }
@@ -773,7 +1058,7 @@ pub fn render_heat_map(m: &HeatMap) -> String {
     let (vl, vh) = widen(vl, vh);
     let xa = Axis::fixed(m.x_range.0, m.x_range.1);
     let ya = Axis::fixed(m.y_range.0, m.y_range.1);
-    let (mut w, mut h) = (m.width - LEFT - LEGEND_W, m.height - TOP - BOTTOM);
+    let (mut w, mut h) = (m.width - LEFT - 170.0, m.height - TOP - BOTTOM);
     let s = (w / (xa.hi - xa.lo)).min(h / (ya.hi - ya.lo));
     w = s * (xa.hi - xa.lo);
     h = s * (ya.hi - ya.lo);
@@ -785,8 +1070,9 @@ pub fn render_heat_map(m: &HeatMap) -> String {
         xa,
         ya,
     };
+    let (cw, ch) = canvas_size(m.width, m.height, &m.title, &m.caption, &[]);
     let mut out = String::new();
-    header(&mut out, m.width, m.height, &m.title);
+    header(&mut out, cw, ch, &m.title);
     out.push_str("<g shape-rendering=\"crispEdges\">\n");
     if rows > 0 && cols > 0 {
         let (cw, ch) = (f.w / cols as f64, f.h / rows as f64);
@@ -837,7 +1123,7 @@ pub fn render_heat_map(m: &HeatMap) -> String {
         n(bh)
     );
     let va = Axis::fixed(vl, vh);
-    out.push_str("<g font-size=\"11\">\n");
+    let _ = writeln!(out, "<g font-size=\"{TEXT_SIZE}\">");
     for &t in &va.ticks {
         let y = by + bh - (t - vl) / (vh - vl) * bh;
         let _ = writeln!(
@@ -860,6 +1146,7 @@ pub fn render_heat_map(m: &HeatMap) -> String {
         n(ly),
         escape(&m.value_label)
     );
+    caption(&mut out, &f, &m.caption);
     out.push_str("</svg>\n");
     out
 }

@@ -13,6 +13,7 @@ use super::exec::{
 use super::plan::{CurveSeries, Draw, Figure, Metric, SweepSeries, PROCESSED};
 use super::{PlayerSpec, Scale};
 use crate::report::csv::{format_f64, CsvTable};
+use crate::report::style::lookup;
 use crate::report::files::atomic_write;
 use crate::report::stats::{
     iqm, iqm_in_place, mean, mean_std_across, moving_average, std, stratified_bootstrap_ci,
@@ -288,10 +289,10 @@ pub fn merge_figure(out: &Path, fig: &Figure, scale: &Scale) -> Result<MergeSumm
             x_label,
             metrics,
             series,
-        } => sweeps(&mut cx, &dir, fig, x_label, metrics, series)?,
-        Draw::Tradeoff { series } => tradeoff(&mut cx, &dir, fig, series)?,
-        Draw::Trajectories { eval } => trajectories(&mut cx, &dir, fig, eval)?,
-        Draw::Coverage { eval } => coverage(&mut cx, &dir, fig, eval)?,
+        } => sweeps(&mut cx, &dir, fig, x_label, metrics, series, scale)?,
+        Draw::Tradeoff { series } => tradeoff(&mut cx, &dir, fig, series, scale)?,
+        Draw::Trajectories { eval } => trajectories(&mut cx, &dir, fig, eval, scale)?,
+        Draw::Coverage { eval } => coverage(&mut cx, &dir, fig, eval, scale)?,
     }
     let rows: Vec<Vec<String>> = cx.sum.rows.iter().map(TableRow::fields).collect();
     let p = dir.join("table.csv");
@@ -308,6 +309,50 @@ fn svg_name(m: &Metric) -> String {
     format!("{}.svg", m.column)
 }
 
+fn figure_err(p: &Path, e: impl std::fmt::Display) -> String {
+    format!("{}: {e}", p.display())
+}
+
+/// Title of panel `k` of `panels` of `fig` (distinct when a figure has
+/// several), marked when the run was quick.
+fn panel_title(fig: &Figure, scale: &Scale, k: usize, panels: &[&str]) -> String {
+    let mut t = fig.title.clone();
+    if panels.len() > 1 {
+        let letter = (b'a' + k as u8) as char;
+        t.push_str(&format!(" — ({letter}) {}", panels[k]));
+    }
+    if scale.quick {
+        t.push_str(" — quick (not trained to size)");
+    }
+    t
+}
+
+/// "5 seeds" or "3–5 seeds".
+fn seeds_text(ns: impl Iterator<Item = usize>) -> String {
+    let (lo, hi) = ns.fold((usize::MAX, 0), |(a, b), n| (a.min(n), b.max(n)));
+    match (lo, hi) {
+        (usize::MAX, _) => "0 seeds".into(),
+        (a, b) if a == b => format!("{a} seed{}", if a == 1 { "" } else { "s" }),
+        (a, b) => format!("{a}–{b} seeds"),
+    }
+}
+
+/// One learning curve: the mean over `n` seeds of the trailing mean, and its
+/// std over seeds, per episode.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Curve {
+    /// Metric column.
+    pub metric: String,
+    /// Series label.
+    pub label: String,
+    /// Mean over seeds `[episodes]`.
+    pub mean: Vec<f64>,
+    /// Std over seeds `[episodes]`.
+    pub std: Vec<f64>,
+    /// Seeds.
+    pub n: usize,
+}
+
 fn curves(
     cx: &mut Ctx<'_>,
     dir: &Path,
@@ -318,9 +363,8 @@ fn curves(
     scale: &Scale,
 ) -> Result<(), String> {
     let mut rows = Vec::new();
+    let mut drawn = Vec::new();
     for m in metrics {
-        let mut chart = Chart::new(fig.title.clone(), "training episode", m.label);
-        let mut max_ep = 0usize;
         for s in series {
             let raw: Vec<Vec<f64>> = s
                 .runs
@@ -332,7 +376,6 @@ fn curves(
                 .map(|c| moving_average(c, scale.window))
                 .collect();
             let (mu, sd) = mean_std_across(&smooth);
-            max_ep = max_ep.max(mu.len());
             for (e, (a, b)) in mu.iter().zip(&sd).enumerate() {
                 rows.push(vec![
                     m.column.to_string(),
@@ -350,35 +393,95 @@ fn curves(
             cx.sum
                 .rows
                 .push(TableRow::of(m.column, &s.label, f64::NAN, &finals));
-            if !mu.is_empty() {
-                let x: Vec<f64> = (0..mu.len()).map(|i| i as f64).collect();
-                chart = chart.with_series(Series::new(s.label.clone(), x, mu).with_spread(&sd));
-            }
+            drawn.push(Curve {
+                metric: m.column.to_string(),
+                label: s.label.clone(),
+                mean: mu,
+                std: sd,
+                n: smooth.len(),
+            });
         }
         for (label, keys) in refs {
             let scores: Vec<f64> = keys
                 .iter()
                 .filter_map(|k| cx.eval_score(k, m.column))
                 .collect();
-            let r = TableRow::of(m.column, label, f64::NAN, &scores);
-            if r.mean.is_finite() && max_ep > 0 {
-                let x = vec![0.0, (max_ep - 1) as f64];
-                chart = chart.with_series(Series::new(
-                    format!("{label} (test mean)"),
-                    x,
-                    vec![r.mean; 2],
-                ));
-            }
-            cx.sum.rows.push(r);
+            cx.sum
+                .rows
+                .push(TableRow::of(m.column, label, f64::NAN, &scores));
         }
-        let p = dir.join(svg_name(m));
-        line_chart(&p, &chart).map_err(|e| format!("{}: {e}", p.display()))?;
-        cx.sum.files.push(p);
     }
+    let files = draw_curves(dir, fig, metrics, &drawn, &cx.sum.rows, scale)?;
+    cx.sum.files.extend(files);
     let p = dir.join("curves.csv");
     write_table(&p, &CURVE_COLUMNS, rows)?;
     cx.sum.files.push(p);
     Ok(())
+}
+
+/// Draws a learning-curve figure: `curves` (one per learner and metric) and,
+/// as flat dashed lines, the test mean of every `rows` entry of the metric
+/// that is not a curve (the heuristics).
+fn draw_curves(
+    dir: &Path,
+    fig: &Figure,
+    metrics: &[Metric],
+    curves: &[Curve],
+    rows: &[TableRow],
+    scale: &Scale,
+) -> Result<Vec<PathBuf>, String> {
+    let mut files = Vec::new();
+    let labels: Vec<&str> = metrics.iter().map(|m| m.label).collect();
+    for (k, m) in metrics.iter().enumerate() {
+        let mine: Vec<&Curve> = curves
+            .iter()
+            .filter(|c| c.metric == m.column && !c.mean.is_empty())
+            .collect();
+        let mut chart = Chart::new(
+            panel_title(fig, scale, k, &labels),
+            "training episode",
+            m.label,
+        )
+        .with_bounds(m.bounds.0, m.bounds.1);
+        let max_ep = mine.iter().map(|c| c.mean.len()).max().unwrap_or(0);
+        for c in &mine {
+            let x: Vec<f64> = (0..c.mean.len()).map(|i| i as f64).collect();
+            chart = chart.with_series(Series::new(&c.label, x, c.mean.clone()).with_spread(&c.std));
+        }
+        let mut refs = Vec::new();
+        for r in rows.iter().filter(|r| r.metric == m.column) {
+            if mine.iter().any(|c| c.label == r.series) || !r.mean.is_finite() || max_ep == 0 {
+                continue;
+            }
+            let x = vec![0.0, (max_ep - 1) as f64];
+            chart = chart.with_series(Series::new(
+                format!("{} (test mean)", r.series),
+                x,
+                vec![r.mean; 2],
+            ));
+            refs.push(r.n);
+        }
+        chart = chart
+            .with_caption(format!(
+                "lines: mean over seeds of the {}-episode trailing mean",
+                scale.window
+            ))
+            .with_caption(format!(
+                "band: ± 1 sd over {} (clipped to the axis range)",
+                seeds_text(mine.iter().map(|c| c.n))
+            ));
+        if !refs.is_empty() {
+            chart = chart.with_caption(format!(
+                "dashed: heuristics' mean over {} × {} test episodes (no smoothing)",
+                seeds_text(refs.into_iter()),
+                scale.eval_episodes
+            ));
+        }
+        let p = dir.join(svg_name(m));
+        line_chart(&p, &chart).map_err(|e| figure_err(&p, e))?;
+        files.push(p);
+    }
+    Ok(files)
 }
 
 fn fstr(v: f64) -> String {
@@ -394,29 +497,108 @@ fn sweeps(
     x_label: &str,
     metrics: &[Metric],
     series: &[SweepSeries],
+    scale: &Scale,
 ) -> Result<(), String> {
     for m in metrics {
-        let mut chart = Chart::new(fig.title.clone(), x_label, m.label);
         for s in series {
-            let (mut xs, mut mu, mut sd) = (Vec::new(), Vec::new(), Vec::new());
             for (x, keys) in &s.points {
                 let scores: Vec<f64> = keys
                     .iter()
                     .filter_map(|k| cx.eval_score(k, m.column))
                     .collect();
-                let r = TableRow::of(m.column, &s.label, *x, &scores);
-                xs.push(*x);
-                mu.push(r.mean);
-                sd.push(if r.std.is_finite() { r.std } else { 0.0 });
-                cx.sum.rows.push(r);
+                cx.sum
+                    .rows
+                    .push(TableRow::of(m.column, &s.label, *x, &scores));
             }
-            chart = chart.with_series(Series::new(s.label.clone(), xs, mu).with_spread(&sd));
         }
-        let p = dir.join(svg_name(m));
-        line_chart(&p, &chart).map_err(|e| format!("{}: {e}", p.display()))?;
-        cx.sum.files.push(p);
     }
+    let files = draw_sweeps(dir, fig, x_label, metrics, &cx.sum.rows, scale)?;
+    cx.sum.files.extend(files);
     Ok(())
+}
+
+/// Series of `rows` of `metric`, in order of first appearance.
+fn series_of<'a>(rows: &'a [TableRow], metric: &str) -> Vec<(&'a str, Vec<&'a TableRow>)> {
+    let mut out: Vec<(&str, Vec<&TableRow>)> = Vec::new();
+    for r in rows.iter().filter(|r| r.metric == metric) {
+        match out.iter_mut().find(|(l, _)| *l == r.series) {
+            Some((_, v)) => v.push(r),
+            None => out.push((&r.series, vec![r])),
+        }
+    }
+    out
+}
+
+/// Draws a sweep figure from its table rows: mean over seeds at every x,
+/// marked, ± 1 sd shaded. Fig. 15 also gets the energy per UAV (total / M),
+/// where the lines that coincide in total energy come apart.
+fn draw_sweeps(
+    dir: &Path,
+    fig: &Figure,
+    x_label: &str,
+    metrics: &[Metric],
+    rows: &[TableRow],
+    scale: &Scale,
+) -> Result<Vec<PathBuf>, String> {
+    let per_uav = fig.id == "15";
+    let mut panels: Vec<&str> = metrics.iter().map(|m| m.label).collect();
+    if per_uav {
+        panels.push("per UAV");
+    }
+    let mut files = Vec::new();
+    for (k, (m, divide)) in metrics
+        .iter()
+        .map(|m| (m, false))
+        .chain(per_uav.then(|| (&metrics[0], true)))
+        .enumerate()
+    {
+        let y_label = if divide {
+            "total energy per UAV per episode (J)"
+        } else {
+            m.label
+        };
+        let mut chart = Chart::new(panel_title(fig, scale, k, &panels), x_label, y_label)
+            .with_bounds(m.bounds.0, m.bounds.1);
+        let mut ns = Vec::new();
+        for (label, pts) in series_of(rows, m.column) {
+            let d = |r: &TableRow| if divide { r.x } else { 1.0 };
+            let xs = pts.iter().map(|r| r.x).collect();
+            let mu = pts.iter().map(|r| r.mean / d(r)).collect();
+            let sd: Vec<f64> = pts
+                .iter()
+                .map(|r| if r.std.is_finite() { r.std / d(r) } else { 0.0 })
+                .collect();
+            ns.extend(pts.iter().map(|r| r.n));
+            chart = chart.with_series(
+                Series::new(label, xs, mu)
+                    .with_spread(&sd)
+                    .with_markers(),
+            );
+        }
+        chart = chart
+            .with_caption(format!(
+                "markers: mean over {} of the mean over {} test episodes; no smoothing",
+                seeds_text(ns.into_iter()),
+                scale.eval_episodes
+            ))
+            .with_caption("band: ± 1 sd over seeds (clipped to the axis range)");
+        if per_uav {
+            // Most heuristics fly the whole episode: their energies coincide.
+            chart.dodge = 0.1;
+            chart = chart.with_caption(
+                "series drawn 0.1 apart on x (centred on each M) so that coinciding points show",
+            );
+        }
+        let name = if divide {
+            "energy_per_uav.svg".to_string()
+        } else {
+            svg_name(m)
+        };
+        let p = dir.join(name);
+        line_chart(&p, &chart).map_err(|e| figure_err(&p, e))?;
+        files.push(p);
+    }
+    Ok(files)
 }
 
 fn tradeoff(
@@ -424,15 +606,9 @@ fn tradeoff(
     dir: &Path,
     fig: &Figure,
     series: &[SweepSeries],
+    scale: &Scale,
 ) -> Result<(), String> {
-    let mut chart = ScatterChart::new(
-        fig.title.clone(),
-        PROCESSED.label,
-        "energy per processed task (J)",
-    );
-    chart.equal_aspect = false;
-    for (i, s) in series.iter().enumerate() {
-        let mut pts = Vec::new();
+    for s in series {
         for (x, keys) in &s.points {
             let p: Vec<f64> = keys
                 .iter()
@@ -442,39 +618,131 @@ fn tradeoff(
                 .iter()
                 .filter_map(|k| cx.eval_score(k, "energy_per_task_j"))
                 .collect();
-            let rp = TableRow::of("processed_pct", &s.label, *x, &p);
-            let re = TableRow::of("energy_per_task_j", &s.label, *x, &e);
+            cx.sum
+                .rows
+                .push(TableRow::of("processed_pct", &s.label, *x, &p));
+            cx.sum
+                .rows
+                .push(TableRow::of("energy_per_task_j", &s.label, *x, &e));
+        }
+    }
+    let files = draw_tradeoff(dir, fig, &cx.sum.rows, scale)?;
+    cx.sum.files.extend(files);
+    Ok(())
+}
+
+/// Draws the trade-off from its table rows: (a) per series the (processed %,
+/// energy per task) means over seeds, joined in w1 order; then one zoomed
+/// panel per learner (a series with several w1) with each point labelled
+/// with its w1. Returns the files written.
+fn draw_tradeoff(
+    dir: &Path,
+    fig: &Figure,
+    rows: &[TableRow],
+    scale: &Scale,
+) -> Result<Vec<PathBuf>, String> {
+    let energy = series_of(rows, "energy_per_task_j");
+    let mut sets = Vec::new();
+    for (label, proc) in series_of(rows, "processed_pct") {
+        let Some((_, en)) = energy.iter().find(|(l, _)| *l == label) else {
+            continue;
+        };
+        let (mut pts, mut w1, mut ns) = (Vec::new(), Vec::new(), Vec::new());
+        for (rp, re) in proc.iter().zip(en) {
             if rp.mean.is_finite() && re.mean.is_finite() {
                 pts.push([rp.mean, re.mean]);
+                w1.push(rp.x);
+                ns.push(rp.n);
             }
-            cx.sum.rows.push(rp);
-            cx.sum.rows.push(re);
         }
-        if pts.len() > 1 {
-            chart.lines.push(Polyline {
-                name: String::new(),
+        sets.push((label, pts, w1, ns));
+    }
+    let learners: Vec<&str> = sets
+        .iter()
+        .filter(|s| s.1.len() > 1)
+        .map(|s| s.0)
+        .collect();
+    let mut panels = vec!["all players"];
+    panels.extend(learners.iter().map(|l| *l));
+    let chart = |k: usize, only: Option<&str>| {
+        let mut c = ScatterChart::new(
+            panel_title(fig, scale, k, &panels),
+            PROCESSED.label,
+            "energy per processed task (J)",
+        );
+        c.equal_aspect = false;
+        let mut ns = Vec::new();
+        for (label, pts, w1, n) in sets.iter().filter(|s| only.is_none_or(|o| o == s.0)) {
+            ns.extend(n.iter().copied());
+            if pts.len() > 1 {
+                c.lines.push(Polyline {
+                    name: String::new(),
+                    points: pts.clone(),
+                    colour: lookup(label).map(|s| s.colour),
+                });
+            }
+            let labels = match only {
+                Some(_) => w1.iter().map(|w| format!("w1={w}")).collect(),
+                None => Vec::new(),
+            };
+            c.points.push(PointSet {
+                name: label.to_string(),
                 points: pts.clone(),
-                colour: Some(i),
+                radius: None,
+                colour: None,
+                labels,
             });
         }
-        chart.points.push(PointSet {
-            name: s.label.clone(),
-            points: pts,
-            radius: None,
-            colour: Some(i),
-        });
-    }
+        c.caption = vec![
+            format!(
+                "points: mean over {} of the mean over {} test episodes; no band",
+                seeds_text(ns.into_iter()),
+                scale.eval_episodes
+            ),
+            match only {
+                None => "learners joined in w1 order (w2 = 1 − w1; labels in the zoomed panels); \
+                         heuristics ignore the weights: one point each"
+                    .into(),
+                Some(_) => "each point labelled with its w1 (w2 = 1 − w1), joined in w1 order".into(),
+            },
+        ];
+        c
+    };
+    let mut files = Vec::new();
     let p = dir.join("tradeoff.svg");
-    scatter_chart(&p, &chart).map_err(|e| format!("{}: {e}", p.display()))?;
-    cx.sum.files.push(p);
-    Ok(())
+    scatter_chart(&p, &chart(0, None)).map_err(|e| figure_err(&p, e))?;
+    files.push(p);
+    for (k, l) in learners.iter().enumerate() {
+        let p = dir.join(format!("tradeoff_{}.svg", l.to_lowercase()));
+        scatter_chart(&p, &chart(k + 1, Some(l))).map_err(|e| figure_err(&p, e))?;
+        files.push(p);
+    }
+    Ok(files)
 }
 
 fn trace_of(cx: &mut Ctx<'_>, key: &str) -> Option<EvalPoint> {
     cx.eval(key).filter(|p| p.trace.is_some())
 }
 
-fn trajectories(cx: &mut Ctx<'_>, dir: &Path, fig: &Figure, key: &str) -> Result<(), String> {
+/// What Fig. 9 draws: paths `[id][slot][x, y]` of UAVs and users.
+pub struct Paths {
+    /// UAV paths.
+    pub uavs: Vec<Vec<[f64; 2]>>,
+    /// User paths.
+    pub users: Vec<Vec<[f64; 2]>>,
+    /// Side L of the area, m.
+    pub area_m: f64,
+    /// R_cov, m.
+    pub r_cov_m: f64,
+}
+
+fn trajectories(
+    cx: &mut Ctx<'_>,
+    dir: &Path,
+    fig: &Figure,
+    key: &str,
+    scale: &Scale,
+) -> Result<(), String> {
     let Some(p) = trace_of(cx, key) else {
         return Ok(());
     };
@@ -504,33 +772,65 @@ fn trajectories(cx: &mut Ctx<'_>, dir: &Path, fig: &Figure, key: &str) -> Result
     let pcsv = dir.join("trajectories.csv");
     write_table(&pcsv, &["kind", "id", "slot", "x_m", "y_m"], rows)?;
     cx.sum.files.push(pcsv);
+    let paths = Paths {
+        uavs: tr.uavs.clone(),
+        users: tr.users.clone(),
+        area_m: tr.area_m,
+        r_cov_m: tr.r_cov_m,
+    };
+    let files = draw_trajectories(dir, fig, &paths, scale)?;
+    cx.sum.files.extend(files);
+    Ok(())
+}
+
+/// Colours of Fig. 9–10's UAVs and users.
+const UAV_COLOUR: &str = "#1f77b4";
+const USER_COLOUR: &str = "#ff7f0e";
+
+/// Draws Fig. 9: (a) start positions, (b) trajectories and end positions.
+fn draw_trajectories(
+    dir: &Path,
+    fig: &Figure,
+    tr: &Paths,
+    scale: &Scale,
+) -> Result<Vec<PathBuf>, String> {
     let range = Some((0.0, tr.area_m));
-    let starts = |paths: &Vec<Vec<[f64; 2]>>| {
+    let pick = |paths: &Vec<Vec<[f64; 2]>>, last: bool| {
         paths
             .iter()
-            .filter_map(|p| p.first().copied())
+            .filter_map(|p| if last { p.last() } else { p.first() }.copied())
             .collect::<Vec<_>>()
     };
-    let mut a = ScatterChart::new(format!("{}: (a) start", fig.title), "x (m)", "y (m)");
+    let panels = ["start", "trajectories"];
+    let set = |name: &str, points, radius, colour: &str| PointSet {
+        name: name.into(),
+        points,
+        radius,
+        colour: Some(colour.into()),
+        labels: Vec::new(),
+    };
+    let caption = vec![format!(
+        "one test episode ({} slots) of the seed-0 model; dashed circles: R_cov = {} m",
+        tr.uavs.first().map_or(0, |p| p.len().saturating_sub(1)),
+        tr.r_cov_m
+    )];
+    let mut a = ScatterChart::new(panel_title(fig, scale, 0, &panels), "x (m)", "y (m)");
     a.x_range = range;
     a.y_range = range;
-    a.points.push(PointSet {
-        name: "users".into(),
-        points: starts(&tr.users),
-        radius: None,
-        colour: Some(1),
-    });
-    a.points.push(PointSet {
-        name: "UAVs (R_cov circles)".into(),
-        points: starts(&tr.uavs),
-        radius: Some(tr.r_cov_m),
-        colour: Some(0),
-    });
+    a.caption = caption.clone();
+    a.points.push(set("users", pick(&tr.users, false), None, USER_COLOUR));
+    a.points.push(set(
+        "UAVs (R_cov circles)",
+        pick(&tr.uavs, false),
+        Some(tr.r_cov_m),
+        UAV_COLOUR,
+    ));
     let pa = dir.join("start.svg");
-    scatter_chart(&pa, &a).map_err(|e| format!("{}: {e}", pa.display()))?;
-    let mut b = ScatterChart::new(format!("{}: (b) trajectories", fig.title), "x (m)", "y (m)");
+    scatter_chart(&pa, &a).map_err(|e| figure_err(&pa, e))?;
+    let mut b = ScatterChart::new(panel_title(fig, scale, 1, &panels), "x (m)", "y (m)");
     b.x_range = range;
     b.y_range = range;
+    b.caption = caption;
     for (m, path) in tr.uavs.iter().enumerate() {
         b.lines.push(Polyline {
             name: if m == 0 {
@@ -539,35 +839,29 @@ fn trajectories(cx: &mut Ctx<'_>, dir: &Path, fig: &Figure, key: &str) -> Result
                 String::new()
             },
             points: path.clone(),
-            colour: Some(0),
+            colour: Some(UAV_COLOUR.into()),
         });
     }
-    let ends = |paths: &Vec<Vec<[f64; 2]>>| {
-        paths
-            .iter()
-            .filter_map(|p| p.last().copied())
-            .collect::<Vec<_>>()
-    };
-    b.points.push(PointSet {
-        name: "users at the end".into(),
-        points: ends(&tr.users),
-        radius: None,
-        colour: Some(1),
-    });
-    b.points.push(PointSet {
-        name: "UAVs at the end".into(),
-        points: ends(&tr.uavs),
-        radius: Some(tr.r_cov_m),
-        colour: Some(0),
-    });
+    b.points
+        .push(set("users at the end", pick(&tr.users, true), None, USER_COLOUR));
+    b.points.push(set(
+        "UAVs at the end",
+        pick(&tr.uavs, true),
+        Some(tr.r_cov_m),
+        UAV_COLOUR,
+    ));
     let pb = dir.join("trajectories.svg");
-    scatter_chart(&pb, &b).map_err(|e| format!("{}: {e}", pb.display()))?;
-    cx.sum.files.push(pa);
-    cx.sum.files.push(pb);
-    Ok(())
+    scatter_chart(&pb, &b).map_err(|e| figure_err(&pb, e))?;
+    Ok(vec![pa, pb])
 }
 
-fn coverage(cx: &mut Ctx<'_>, dir: &Path, fig: &Figure, key: &str) -> Result<(), String> {
+fn coverage(
+    cx: &mut Ctx<'_>,
+    dir: &Path,
+    fig: &Figure,
+    key: &str,
+    scale: &Scale,
+) -> Result<(), String> {
     let Some(p) = trace_of(cx, key) else {
         return Ok(());
     };
@@ -598,21 +892,176 @@ fn coverage(cx: &mut Ctx<'_>, dir: &Path, fig: &Figure, key: &str) -> Result<(),
     ));
     let pcsv = dir.join("coverage.csv");
     write_table(&pcsv, &["ix", "iy", "x_m", "y_m", "covered_frac"], rows)?;
+    let psvg = draw_coverage(dir, fig, values, tr.area_m, scale)?;
+    cx.sum.files.push(pcsv);
+    cx.sum.files.push(psvg);
+    Ok(())
+}
+
+/// Draws Fig. 10: the fraction of slots each cell was covered, `values`
+/// `[y cells, x cells]` over the `area_m` square.
+fn draw_coverage(
+    dir: &Path,
+    fig: &Figure,
+    values: Array2<f64>,
+    area_m: f64,
+    scale: &Scale,
+) -> Result<PathBuf, String> {
     let mut h = HeatMap::new(
-        fig.title.clone(),
+        panel_title(fig, scale, 0, &[]),
         values,
-        (0.0, tr.area_m),
-        (0.0, tr.area_m),
+        (0.0, area_m),
+        (0.0, area_m),
     );
     h.x_label = "x (m)".into();
     h.y_label = "y (m)".into();
     h.value_label = "fraction of slots covered".into();
     h.value_range = Some((0.0, 1.0));
+    h.caption = vec!["one test episode of the seed-0 model; no smoothing".into()];
     let psvg = dir.join("coverage.svg");
-    heat_map(&psvg, &h).map_err(|e| format!("{}: {e}", psvg.display()))?;
-    cx.sum.files.push(pcsv);
-    cx.sum.files.push(psvg);
-    Ok(())
+    heat_map(&psvg, &h).map_err(|e| figure_err(&psvg, e))?;
+    Ok(psvg)
+}
+
+/// Redraws figure `fig` in `out/fig<id>/` from the CSVs a merge wrote there
+/// (`table.csv`, and `curves.csv`, `trajectories.csv` or `coverage.csv`):
+/// the SVGs and PNGs are rewritten, the CSVs and `table.md` are only read, and
+/// no point file is needed. Fig. 9's R_cov is the default config's, as in
+/// the run it drew. Returns the files written.
+pub fn redraw_figure(out: &Path, fig: &Figure, scale: &Scale) -> Result<Vec<PathBuf>, String> {
+    let dir = figure_dir(out, &fig.id);
+    let read = |name: &str| {
+        let p = dir.join(name);
+        CsvTable::read(&p).map_err(|e| figure_err(&p, e))
+    };
+    let rows = table_rows(&read("table.csv")?)?;
+    match &fig.draw {
+        Draw::Curves { metrics, .. } => {
+            let curves = curves_of(&read("curves.csv")?)?;
+            draw_curves(&dir, fig, metrics, &curves, &rows, scale)
+        }
+        Draw::Sweep {
+            x_label, metrics, ..
+        } => draw_sweeps(&dir, fig, x_label, metrics, &rows, scale),
+        Draw::Tradeoff { .. } => draw_tradeoff(&dir, fig, &rows, scale),
+        Draw::Trajectories { .. } => {
+            let t = read("trajectories.csv")?;
+            let cfg = crate::algo::config::RunConfig::resolve(None, None)
+                .map_err(|e| format!("default config: {e}"))?;
+            let mut paths = Paths {
+                uavs: Vec::new(),
+                users: Vec::new(),
+                area_m: cfg.env.area_m,
+                r_cov_m: cfg.env.r_cov_m,
+            };
+            let (x, y) = (t.column_f64("x_m"), t.column_f64("y_m"));
+            let (x, y) = (x.map_err(|e| e.to_string())?, y.map_err(|e| e.to_string())?);
+            let (kind, id) = (col(&t, "kind")?, col(&t, "id")?);
+            for (i, r) in t.rows.iter().enumerate() {
+                let list = if r[kind] == "uav" {
+                    &mut paths.uavs
+                } else {
+                    &mut paths.users
+                };
+                let id: usize = r[id].parse().map_err(|_| format!("trajectories.csv row {i}: id"))?;
+                if list.len() <= id {
+                    list.resize(id + 1, Vec::new());
+                }
+                list[id].push([x[i], y[i]]);
+            }
+            draw_trajectories(&dir, fig, &paths, scale)
+        }
+        Draw::Coverage { .. } => {
+            let t = read("coverage.csv")?;
+            let f = |c: &str| t.column_f64(c).map_err(|e| e.to_string());
+            let (ix, iy, xm, v) = (f("ix")?, f("iy")?, f("x_m")?, f("covered_frac")?);
+            let cols = ix.iter().fold(0.0f64, |a, &b| a.max(b + 1.0)) as usize;
+            let rows_n = iy.iter().fold(0.0f64, |a, &b| a.max(b + 1.0)) as usize;
+            let mut values = Array2::<f64>::from_elem((rows_n, cols), f64::NAN);
+            for i in 0..v.len() {
+                values[[iy[i] as usize, ix[i] as usize]] = v[i];
+            }
+            // Cell centres are at (ix + 0.5) · cell.
+            let cell = xm.first().map_or(0.0, |x0| 2.0 * x0);
+            Ok(vec![draw_coverage(
+                &dir,
+                fig,
+                values,
+                cell * cols as f64,
+                scale,
+            )?])
+        }
+    }
+}
+
+fn col(t: &CsvTable, name: &str) -> Result<usize, String> {
+    t.column_index(name)
+        .ok_or_else(|| format!("no column `{name}`"))
+}
+
+/// The rows of a `table.csv` ([`TABLE_COLUMNS`]).
+pub fn table_rows(t: &CsvTable) -> Result<Vec<TableRow>, String> {
+    let idx: Vec<usize> = TABLE_COLUMNS
+        .iter()
+        .map(|c| col(t, c))
+        .collect::<Result<_, _>>()?;
+    let num = |r: &[String], k: usize| -> Result<f64, String> {
+        r[idx[k]]
+            .parse::<f64>()
+            .map_err(|_| format!("table.csv: `{}` is not a number", r[idx[k]]))
+    };
+    t.rows
+        .iter()
+        .map(|r| {
+            Ok(TableRow {
+                metric: r[idx[0]].clone(),
+                series: r[idx[1]].clone(),
+                x: num(r, 2)?,
+                n: num(r, 3)? as usize,
+                mean: num(r, 4)?,
+                std: num(r, 5)?,
+                iqm: num(r, 6)?,
+                mean_ci: (num(r, 7)?, num(r, 8)?),
+                iqm_ci: (num(r, 9)?, num(r, 10)?),
+            })
+        })
+        .collect()
+}
+
+/// The curves of a `curves.csv` ([`CURVE_COLUMNS`]), in order of first appearance.
+pub fn curves_of(t: &CsvTable) -> Result<Vec<Curve>, String> {
+    let idx: Vec<usize> = CURVE_COLUMNS
+        .iter()
+        .map(|c| col(t, c))
+        .collect::<Result<_, _>>()?;
+    let mut out: Vec<Curve> = Vec::new();
+    for r in &t.rows {
+        let num = |k: usize| {
+            r[idx[k]]
+                .parse::<f64>()
+                .map_err(|_| format!("curves.csv: `{}` is not a number", r[idx[k]]))
+        };
+        let (metric, label) = (&r[idx[0]], &r[idx[1]]);
+        let pos = match out
+            .iter()
+            .position(|c| &c.metric == metric && &c.label == label)
+        {
+            Some(p) => p,
+            None => {
+                out.push(Curve {
+                    metric: metric.clone(),
+                    label: label.clone(),
+                    mean: Vec::new(),
+                    std: Vec::new(),
+                    n: num(5)? as usize,
+                });
+                out.len() - 1
+            }
+        };
+        out[pos].mean.push(num(3)?);
+        out[pos].std.push(num(4)?);
+    }
+    Ok(out)
 }
 
 #[cfg(test)]

@@ -62,22 +62,38 @@ pub struct Metric {
     pub column: &'static str,
     /// Axis label.
     pub label: &'static str,
+    /// Values the quantity can take (a figure's band and axis stay inside).
+    pub bounds: (f64, f64),
 }
 
-const fn metric(column: &'static str, label: &'static str) -> Metric {
-    Metric { column, label }
+const fn metric(column: &'static str, label: &'static str, bounds: (f64, f64)) -> Metric {
+    Metric {
+        column,
+        label,
+        bounds,
+    }
 }
+
+const COUNT: (f64, f64) = (0.0, f64::INFINITY);
 
 /// Processed-task % (Fig. 7, 11–13).
-pub const PROCESSED: Metric = metric("processed_pct", "processed tasks (%)");
+pub const PROCESSED: Metric = metric("processed_pct", "processed tasks (%)", (0.0, 100.0));
 /// Collisions per episode (Fig. 8, 12).
-pub const COLLISIONS: Metric = metric("collisions", "collisions per episode");
+pub const COLLISIONS: Metric = metric("collisions", "collisions per episode", COUNT);
 /// Sum discounted reward (Fig. 6).
-pub const DISCOUNTED: Metric = metric("return_discounted", "sum discounted reward");
+pub const DISCOUNTED: Metric = metric(
+    "return_discounted",
+    "sum discounted reward",
+    (f64::NEG_INFINITY, f64::INFINITY),
+);
 /// Energy per processed task (Fig. 14).
-pub const ENERGY_PER_TASK: Metric = metric("energy_per_task_j", "energy per processed task (J)");
+pub const ENERGY_PER_TASK: Metric = metric(
+    "energy_per_task_j",
+    "energy per processed task (J)",
+    COUNT,
+);
 /// Total energy (Fig. 15).
-pub const ENERGY: Metric = metric("energy_j", "total energy per episode (J)");
+pub const ENERGY: Metric = metric("energy_j", "total energy per episode (J)", COUNT);
 
 /// A learning-curve series: one training point per seed.
 #[derive(Clone, Debug, PartialEq)]
