@@ -172,8 +172,10 @@ fn count_axes_and_bands_stay_at_or_above_zero() {
         .with_bounds(0.0, f64::INFINITY);
     let svg = render_line_chart(&chart);
     let bottom = 40.0 + chart.height - 92.0;
-    for (i, _) in svg.match_indices("<polygon points=\"") {
-        let pts = &svg[i + 16..i + 16 + svg[i + 16..].find('"').unwrap()];
+    let open = "<polygon points=\"";
+    for (i, _) in svg.match_indices(open) {
+        let i = i + open.len();
+        let pts = &svg[i..i + svg[i..].find('"').unwrap()];
         for p in pts.split(' ') {
             let y: f64 = p.split(',').nth(1).unwrap().parse().unwrap();
             assert!(y <= bottom + 1e-9, "band below the axis: {y} > {bottom}");
@@ -258,7 +260,13 @@ fn committed_figures_redraw_from_their_csvs_with_distinct_styles() {
         for p in files {
             let svg = fs::read_to_string(&p).unwrap();
             let styles = series_styles(&svg);
-            assert!(styles.len() >= 5, "{}: {styles:?}", p.display());
+            let name = p.file_name().unwrap().to_str().unwrap();
+            let zoom = name.starts_with("tradeoff_");
+            assert!(
+                styles.len() >= if zoom { 1 } else { 5 },
+                "{}: {styles:?}",
+                p.display()
+            );
             assert_distinct(&p, &styles);
             inside_canvas(&svg, "legend");
             inside_canvas(&svg, "caption");
@@ -266,8 +274,8 @@ fn committed_figures_redraw_from_their_csvs_with_distinct_styles() {
             let (w, h) = svg_size(&svg);
             assert_eq!(png.width(), (w * 2.0) as u32);
             assert_eq!(png.height(), (h * 2.0) as u32);
-            if id == "tradeoff" {
-                assert!(svg.contains(">w1=0.1<") && svg.contains(">w1=0.8<"));
+            if zoom {
+                assert!(svg.contains(">w1=0.1<") && svg.contains(">w1=0.8<"), "{name}");
             }
         }
     }
@@ -275,5 +283,11 @@ fn committed_figures_redraw_from_their_csvs_with_distinct_styles() {
     let t15 = |f: &str| fs::read_to_string(out.join("fig15").join(f)).unwrap();
     assert!(t15("energy_per_uav.svg").contains("(b) per UAV"));
     assert!(t15("energy_j.svg").contains("(a) total energy"));
+    let trade: Vec<_> = fs::read_dir(out.join("figtradeoff"))
+        .unwrap()
+        .map(|f| f.unwrap().file_name().into_string().unwrap())
+        .filter(|f| f.ends_with(".svg"))
+        .collect();
+    assert_eq!(trade.len(), 3, "overview + GAT-EPS-PPO + IPPO: {trade:?}");
     let _ = fs::remove_dir_all(&out);
 }

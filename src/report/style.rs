@@ -5,7 +5,7 @@
 //! [`FALLBACK`] colour no other series of its figure uses.
 
 /// Line style of a series.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Dash {
     /// Learners.
     Solid,
@@ -36,7 +36,7 @@ impl Dash {
 }
 
 /// Colour (`#rrggbb`) and line style of one series.
-#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct Style {
     /// Stroke and fill colour.
     pub colour: String,
