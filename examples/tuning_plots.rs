@@ -51,7 +51,11 @@ fn main() {
                 .as_array()
                 .unwrap()
                 .iter()
-                .map(|r| root.join("runs").join(r.as_str().unwrap()).join("metrics.csv"))
+                .map(|r| {
+                    root.join("runs")
+                        .join(r.as_str().unwrap())
+                        .join("metrics.csv")
+                })
                 .collect()
         };
         let missing: Vec<_> = fig["series"]

@@ -30,7 +30,10 @@ fn rgb(hex: &str) -> [u8; 3] {
 
 fn px(p: &Pixmap, x: f64, y: f64) -> [u8; 3] {
     let s = PNG_SCALE as f64;
-    let c = p.pixel((x * s) as u32, (y * s) as u32).unwrap().demultiply();
+    let c = p
+        .pixel((x * s) as u32, (y * s) as u32)
+        .unwrap()
+        .demultiply();
     [c.red(), c.green(), c.blue()]
 }
 
@@ -109,7 +112,10 @@ fn a_rendered_chart_has_its_size_is_not_blank_and_shows_line_and_band() {
         .filter(|p| (p.red(), p.green(), p.blue()) != (255, 255, 255))
         .count();
     let all = png.pixels().len();
-    assert!(ink > all / 100 && ink < all / 2, "{ink} of {all} pixels inked");
+    assert!(
+        ink > all / 100 && ink < all / 2,
+        "{ink} of {all} pixels inked"
+    );
     // Plot frame: x0 = 72, y0 = 40, plot 516 × 348 (svg.rs's margins).
     let (fx, fw, fy, fh) = (72.0, chart.width - 86.0, 40.0, chart.height - 92.0);
     let line = lookup("GAT-EPS-PPO").unwrap().colour;
@@ -133,7 +139,8 @@ fn a_rendered_chart_has_its_size_is_not_blank_and_shows_line_and_band() {
 
 #[test]
 fn legend_title_and_caption_lie_inside_the_canvas_however_long() {
-    let long = "a very long legend entry that the old fixed 170 px column cut off at the right edge";
+    let long =
+        "a very long legend entry that the old fixed 170 px column cut off at the right edge";
     let mut chart = Chart::new(
         "a long title ".repeat(8),
         "training episode",
@@ -220,8 +227,8 @@ fn no_two_series_of_any_figure_share_colour_and_style() {
                 // Every series of the reproduction is in the style table,
                 // so it has the same style in every figure.
                 assert_eq!(lookup(n).as_ref(), Some(st), "fig {id}: `{n}`");
-                let heuristic = n.ends_with("(test mean)")
-                    || plan::REFERENCES.contains(&n.as_str());
+                let heuristic =
+                    n.ends_with("(test mean)") || plan::REFERENCES.contains(&n.as_str());
                 assert_eq!(st.dash == Dash::Dashed, heuristic, "fig {id}: `{n}`");
                 all.insert(n.clone());
             }
@@ -275,7 +282,10 @@ fn committed_figures_redraw_from_their_csvs_with_distinct_styles() {
             assert_eq!(png.width(), (w * 2.0) as u32);
             assert_eq!(png.height(), (h * 2.0) as u32);
             if zoom {
-                assert!(svg.contains(">w1=0.1<") && svg.contains(">w1=0.8<"), "{name}");
+                assert!(
+                    svg.contains(">w1=0.1<") && svg.contains(">w1=0.8<"),
+                    "{name}"
+                );
             }
         }
     }

@@ -199,7 +199,10 @@ fn quick_figures_write_documented_files_and_shards_merge_to_the_same_table() {
         "fig11/processed_pct.svg",
         "fig11/processed_pct.png",
     ];
-    let before: Vec<Vec<u8>> = files.iter().map(|f| fs::read(out.join(f)).unwrap()).collect();
+    let before: Vec<Vec<u8>> = files
+        .iter()
+        .map(|f| fs::read(out.join(f)).unwrap())
+        .collect();
     let csv_before = fs::read(d11.join("table.csv")).unwrap();
     for f in files {
         fs::remove_file(out.join(f)).unwrap();
@@ -211,7 +214,10 @@ fn quick_figures_write_documented_files_and_shards_merge_to_the_same_table() {
     assert!(redraw.contains("fig 11: redrew 2 figure files"), "{redraw}");
     fs::rename(out.join("points.away"), out.join("points")).unwrap();
     for (f, b) in files.iter().zip(&before) {
-        assert!(&fs::read(out.join(f)).unwrap() == b, "{f} redrawn differently");
+        assert!(
+            &fs::read(out.join(f)).unwrap() == b,
+            "{f} redrawn differently"
+        );
     }
     assert_eq!(fs::read(d11.join("table.csv")).unwrap(), csv_before);
     let s7 = fs::read_to_string(d7.join("processed_pct.svg")).unwrap();

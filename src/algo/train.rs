@@ -481,9 +481,27 @@ fn write_curves(
     let x: Vec<f64> = (0..rs.len()).map(|i| i as f64).collect();
     let inf = f64::INFINITY;
     for (file, title, y_label, y, bounds) in [
-        ("reward.svg", "Sum reward per episode", "Σ_t Σ_m r_m", rs, (-inf, inf)),
-        ("processed.svg", "Processed tasks", "processed %", pp, (0.0, 100.0)),
-        ("collisions.svg", "Collisions per episode", "collisions", co, (0.0, inf)),
+        (
+            "reward.svg",
+            "Sum reward per episode",
+            "Σ_t Σ_m r_m",
+            rs,
+            (-inf, inf),
+        ),
+        (
+            "processed.svg",
+            "Processed tasks",
+            "processed %",
+            pp,
+            (0.0, 100.0),
+        ),
+        (
+            "collisions.svg",
+            "Collisions per episode",
+            "collisions",
+            co,
+            (0.0, inf),
+        ),
     ] {
         let chart = Chart::new(format!("{title} ({algo})"), "episode", y_label)
             .with_series(Series::new("episode", x.clone(), y.to_vec()))
@@ -493,7 +511,9 @@ fn write_curves(
                 moving_average(y, 20),
             ))
             .with_bounds(bounds.0, bounds.1)
-            .with_caption("one run: each episode's value and its 20-episode trailing mean; no band");
+            .with_caption(
+                "one run: each episode's value and its 20-episode trailing mean; no band",
+            );
         line_chart(&dir.join(file), &chart).map_err(|e| io(file, e))?;
     }
     Ok(())

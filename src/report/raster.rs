@@ -40,7 +40,11 @@ pub fn parse_svg(svg: &str) -> Result<Tree, String> {
 /// `svg` rasterised at `scale` pixels per unit, on its own background.
 pub fn render_svg(svg: &str, scale: f32) -> Result<Pixmap, String> {
     let tree = parse_svg(svg)?;
-    let size = tree.size().to_int_size().scale_by(scale).ok_or("empty SVG")?;
+    let size = tree
+        .size()
+        .to_int_size()
+        .scale_by(scale)
+        .ok_or("empty SVG")?;
     let mut pixmap = Pixmap::new(size.width(), size.height()).ok_or("empty SVG")?;
     resvg::render(
         &tree,

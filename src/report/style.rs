@@ -67,11 +67,23 @@ const TABLE: [(&str, &str, Dash); 27] = [
     ("voronoi-greedy", "#8c564b", Dash::Dashed),
     ("oracle", "#bcbd22", Dash::Dashed),
     // Fig. 13–15.
-    ("GAT-EPS-PPO specialised (trained at M)", "#1f77b4", Dash::Solid),
-    ("GAT-EPS-PPO general (trained at M=7)", "#17becf", Dash::Solid),
+    (
+        "GAT-EPS-PPO specialised (trained at M)",
+        "#1f77b4",
+        Dash::Solid,
+    ),
+    (
+        "GAT-EPS-PPO general (trained at M=7)",
+        "#17becf",
+        Dash::Solid,
+    ),
     // Ablation arms (`--fig ablation`) and the paper-literal figure.
     ("defaults", "#1f77b4", Dash::Solid),
-    ("defaults (own credit, w 0.2/0.8, ego map)", "#1f77b4", Dash::Solid),
+    (
+        "defaults (own credit, w 0.2/0.8, ego map)",
+        "#1f77b4",
+        Dash::Solid,
+    ),
     ("− gain (unvisited_gain 0)", "#e7298a", Dash::Solid),
     ("− Voronoi target (nearest)", "#66a61e", Dash::Solid),
     ("− navigation features", "#e6ab02", Dash::Solid),
@@ -153,7 +165,8 @@ pub fn assign(names: &[&str]) -> Vec<Style> {
                 let candidates = [first, Dash::Solid, Dash::Dashed, Dash::Dotted]
                     .into_iter()
                     .flat_map(|d| FALLBACK.iter().map(move |c| Style::new(c, d)));
-                let fresh = |s: &Style| s.dash == first && !used.iter().any(|u| u.colour == s.colour);
+                let fresh =
+                    |s: &Style| s.dash == first && !used.iter().any(|u| u.colour == s.colour);
                 candidates
                     .clone()
                     .find(fresh)

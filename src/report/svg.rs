@@ -471,16 +471,46 @@ struct Entry {
     line: bool,
 }
 
-/// Canvas size for a plot laid out in `base_w` × `base_h` with `entries` in
-/// the legend column and `caption` lines below: wide enough for the title,
-/// the caption and the legend's longest name, tall enough for every row.
+/// The canvas of one figure: its size and its title's lines.
+struct Layout {
+    w: f64,
+    h: f64,
+    title: Vec<String>,
+}
+
+impl Layout {
+    /// How far the plot, legend and caption move down for the title's extra lines.
+    fn shift(&self) -> f64 {
+        (self.title.len().max(1) - 1) as f64 * LINE_H
+    }
+}
+
+/// `title` in lines no wider than `avail` px where it can be, broken at " — ".
+fn title_lines(title: &str, avail: f64) -> Vec<String> {
+    let mut lines: Vec<String> = Vec::new();
+    for piece in title.split(" — ") {
+        match lines.last_mut() {
+            Some(l) if text_width(&format!("{l} — {piece}"), TITLE_SIZE) <= avail => {
+                l.push_str(" — ");
+                l.push_str(piece);
+            }
+            _ => lines.push(piece.to_string()),
+        }
+    }
+    lines
+}
+
+/// Canvas for a plot laid out in `base_w` × `base_h` with `entries` in
+/// the legend column and `caption` lines below: wide enough for the title
+/// (in lines, where one line would widen the canvas), the caption and the
+/// legend's longest name, tall enough for every row.
 fn canvas_size(
     base_w: f64,
     base_h: f64,
     title: &str,
     caption: &[String],
     entries: &[Entry],
-) -> (f64, f64) {
+) -> Layout {
     let legend_w = entries
         .iter()
         .map(|e| 30.0 + text_width(&e.name, TEXT_SIZE))
@@ -489,32 +519,55 @@ fn canvas_size(
         .iter()
         .map(|c| LEFT + text_width(c, TEXT_SIZE))
         .fold(0.0, f64::max);
-    let w = (base_w + legend_w + GAP)
-        .max(text_width(title, TITLE_SIZE) + 2.0 * GAP)
-        .max(caption_w + GAP)
-        .ceil();
+    let w0 = (base_w + legend_w + GAP).max(caption_w + GAP);
+    let lines = title_lines(title, w0 - 2.0 * GAP);
+    let title_w = lines
+        .iter()
+        .map(|l| text_width(l, TITLE_SIZE))
+        .fold(0.0, f64::max);
     let legend_h = TOP + entries.len() as f64 * LINE_H + GAP;
     let caption_h = if caption.is_empty() {
         0.0
     } else {
         8.0 + caption.len() as f64 * CAPTION_H
     };
-    (w, (base_h.max(legend_h) + caption_h).ceil())
+    let mut l = Layout {
+        w: w0.max(title_w + 2.0 * GAP).ceil(),
+        h: 0.0,
+        title: lines,
+    };
+    l.h = (base_h.max(legend_h) + caption_h + l.shift()).ceil();
+    l
 }
 
-fn header(out: &mut String, w: f64, h: f64, title: &str) {
+/// The SVG's start: canvas, background, title lines (`id="title"`), and a
+/// group that moves the rest below the title (closed by [`footer`]).
+fn header(out: &mut String, l: &Layout) {
     let _ = write!(
         out,
         "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<svg xmlns=\"http://www.w3.org/2000/svg\" \
          width=\"{0}\" height=\"{1}\" viewBox=\"0 0 {0} {1}\" font-family=\"DejaVu Sans, sans-serif\" \
          font-size=\"12\">\n<rect x=\"0\" y=\"0\" width=\"{0}\" height=\"{1}\" fill=\"white\"/>\n\
-         <text id=\"title\" x=\"{2}\" y=\"24\" text-anchor=\"middle\" font-size=\"{4}\">{3}</text>\n",
-        n(w),
-        n(h),
-        n(w / 2.0),
-        escape(title),
+         <g id=\"title\" font-size=\"{2}\" text-anchor=\"middle\">\n",
+        n(l.w),
+        n(l.h),
         TITLE_SIZE
     );
+    for (i, t) in l.title.iter().enumerate() {
+        let _ = writeln!(
+            out,
+            "<text x=\"{}\" y=\"{}\">{}</text>",
+            n(l.w / 2.0),
+            n(24.0 + i as f64 * LINE_H),
+            escape(t)
+        );
+    }
+    let _ = writeln!(out, "</g>\n<g transform=\"translate(0 {})\">", n(l.shift()));
+}
+
+/// Closes what [`header`] opened.
+fn footer(out: &mut String) {
+    out.push_str("</g>\n</svg>\n");
 }
 
 /// Caption lines under the x label of the plot in `f`.
@@ -654,7 +707,12 @@ fn marker(out: &mut String, shape: Marker, x: f64, y: f64, colour: &str) {
         Marker::TriangleDown => {
             poly(&[(0.0, 1.25 * r), (1.15 * r, -0.8 * r), (-1.15 * r, -0.8 * r)])
         }
-        Marker::Diamond => poly(&[(0.0, -1.3 * r), (1.3 * r, 0.0), (0.0, 1.3 * r), (-1.3 * r, 0.0)]),
+        Marker::Diamond => poly(&[
+            (0.0, -1.3 * r),
+            (1.3 * r, 0.0),
+            (0.0, 1.3 * r),
+            (-1.3 * r, 0.0),
+        ]),
     };
     out.push_str(&s);
     out.push('\n');
@@ -735,7 +793,6 @@ fn extent(vals: impl Iterator<Item = f64>) -> (f64, f64) {
         })
 }
 
-
 /// The y axis of values in [`yl`, `yh`] that stays inside `bounds`.
 fn bounded_axis(yl: f64, yh: f64, bounds: (f64, f64)) -> Axis {
     let a = Axis::nice(yl, yh);
@@ -812,9 +869,9 @@ pub fn render_line_chart(c: &Chart) -> String {
         xa,
         ya,
     };
-    let (w, h) = canvas_size(c.width, c.height, &c.title, &c.caption, &entries);
+    let layout = canvas_size(c.width, c.height, &c.title, &c.caption, &entries);
     let mut out = String::new();
-    header(&mut out, w, h, &c.title);
+    header(&mut out, &layout);
     axes(&mut out, &f, &c.x_label, &c.y_label, "plot");
     out.push_str("<g clip-path=\"url(#plot)\">\n");
     for (k, (s, st)) in c.series.iter().zip(&styles).enumerate() {
@@ -870,7 +927,7 @@ pub fn render_line_chart(c: &Chart) -> String {
     out.push_str("</g>\n");
     legend(&mut out, f.x0 + f.w + GAP, f.y0, &entries);
     caption(&mut out, &f, &c.caption);
-    out.push_str("</svg>\n");
+    footer(&mut out);
     out
 }
 
@@ -1008,16 +1065,16 @@ pub fn render_scatter_chart(c: &ScatterChart) -> String {
             });
         }
     }
-    let (cw, ch) = canvas_size(c.width, c.height, &c.title, &c.caption, &entries);
+    let layout = canvas_size(c.width, c.height, &c.title, &c.caption, &entries);
     let mut out = String::new();
-    header(&mut out, cw, ch, &c.title);
+    header(&mut out, &layout);
     axes(&mut out, &f, &c.x_label, &c.y_label, "plot");
     out.push_str("<g clip-path=\"url(#plot)\">\n");
     out.push_str(&body);
     out.push_str("</g>\n");
     legend(&mut out, f.x0 + f.w + GAP, f.y0, &entries);
     caption(&mut out, &f, &c.caption);
-    out.push_str("</svg>\n");
+    footer(&mut out);
     out
 }
 
@@ -1070,9 +1127,9 @@ pub fn render_heat_map(m: &HeatMap) -> String {
         xa,
         ya,
     };
-    let (cw, ch) = canvas_size(m.width, m.height, &m.title, &m.caption, &[]);
+    let layout = canvas_size(m.width, m.height, &m.title, &m.caption, &[]);
     let mut out = String::new();
-    header(&mut out, cw, ch, &m.title);
+    header(&mut out, &layout);
     out.push_str("<g shape-rendering=\"crispEdges\">\n");
     if rows > 0 && cols > 0 {
         let (cw, ch) = (f.w / cols as f64, f.h / rows as f64);
@@ -1147,6 +1204,6 @@ pub fn render_heat_map(m: &HeatMap) -> String {
         escape(&m.value_label)
     );
     caption(&mut out, &f, &m.caption);
-    out.push_str("</svg>\n");
+    footer(&mut out);
     out
 }

@@ -13,11 +13,11 @@ use super::exec::{
 use super::plan::{CurveSeries, Draw, Figure, Metric, SweepSeries, PROCESSED};
 use super::{PlayerSpec, Scale};
 use crate::report::csv::{format_f64, CsvTable};
-use crate::report::style::lookup;
 use crate::report::files::atomic_write;
 use crate::report::stats::{
     iqm, iqm_in_place, mean, mean_std_across, moving_average, std, stratified_bootstrap_ci,
 };
+use crate::report::style::lookup;
 use crate::report::svg::{
     heat_map, line_chart, scatter_chart, Chart, HeatMap, PointSet, Polyline, ScatterChart, Series,
 };
@@ -569,11 +569,7 @@ fn draw_sweeps(
                 .map(|r| if r.std.is_finite() { r.std / d(r) } else { 0.0 })
                 .collect();
             ns.extend(pts.iter().map(|r| r.n));
-            chart = chart.with_series(
-                Series::new(label, xs, mu)
-                    .with_spread(&sd)
-                    .with_markers(),
-            );
+            chart = chart.with_series(Series::new(label, xs, mu).with_spread(&sd).with_markers());
         }
         chart = chart
             .with_caption(format!(
@@ -657,11 +653,7 @@ fn draw_tradeoff(
         }
         sets.push((label, pts, w1, ns));
     }
-    let learners: Vec<&str> = sets
-        .iter()
-        .filter(|s| s.1.len() > 1)
-        .map(|s| s.0)
-        .collect();
+    let learners: Vec<&str> = sets.iter().filter(|s| s.1.len() > 1).map(|s| s.0).collect();
     let mut panels = vec!["all players"];
     panels.extend(learners.iter().map(|l| *l));
     let chart = |k: usize, only: Option<&str>| {
@@ -703,7 +695,9 @@ fn draw_tradeoff(
                 None => "learners joined in w1 order (w2 = 1 − w1; labels in the zoomed panels); \
                          heuristics ignore the weights: one point each"
                     .into(),
-                Some(_) => "each point labelled with its w1 (w2 = 1 − w1), joined in w1 order".into(),
+                Some(_) => {
+                    "each point labelled with its w1 (w2 = 1 − w1), joined in w1 order".into()
+                }
             },
         ];
         c
@@ -818,7 +812,8 @@ fn draw_trajectories(
     a.x_range = range;
     a.y_range = range;
     a.caption = caption.clone();
-    a.points.push(set("users", pick(&tr.users, false), None, USER_COLOUR));
+    a.points
+        .push(set("users", pick(&tr.users, false), None, USER_COLOUR));
     a.points.push(set(
         "UAVs (R_cov circles)",
         pick(&tr.uavs, false),
@@ -842,8 +837,12 @@ fn draw_trajectories(
             colour: Some(UAV_COLOUR.into()),
         });
     }
-    b.points
-        .push(set("users at the end", pick(&tr.users, true), None, USER_COLOUR));
+    b.points.push(set(
+        "users at the end",
+        pick(&tr.users, true),
+        None,
+        USER_COLOUR,
+    ));
     b.points.push(set(
         "UAVs at the end",
         pick(&tr.uavs, true),
@@ -963,7 +962,9 @@ pub fn redraw_figure(out: &Path, fig: &Figure, scale: &Scale) -> Result<Vec<Path
                 } else {
                     &mut paths.users
                 };
-                let id: usize = r[id].parse().map_err(|_| format!("trajectories.csv row {i}: id"))?;
+                let id: usize = r[id]
+                    .parse()
+                    .map_err(|_| format!("trajectories.csv row {i}: id"))?;
                 if list.len() <= id {
                     list.resize(id + 1, Vec::new());
                 }

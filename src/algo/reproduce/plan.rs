@@ -87,11 +87,8 @@ pub const DISCOUNTED: Metric = metric(
     (f64::NEG_INFINITY, f64::INFINITY),
 );
 /// Energy per processed task (Fig. 14).
-pub const ENERGY_PER_TASK: Metric = metric(
-    "energy_per_task_j",
-    "energy per processed task (J)",
-    COUNT,
-);
+pub const ENERGY_PER_TASK: Metric =
+    metric("energy_per_task_j", "energy per processed task (J)", COUNT);
 /// Total energy (Fig. 15).
 pub const ENERGY: Metric = metric("energy_j", "total energy per episode (J)", COUNT);
 
