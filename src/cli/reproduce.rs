@@ -224,20 +224,39 @@ fn print_plan(figs: &[Figure], jobs: usize, out: &Path) {
     );
 }
 
-/// Merges each figure; one that fails does not stop the others, and any
-/// failure makes the command fail.
-fn merge_all(out: &Path, figs: &[Figure], s: &Scale) -> Result<(), CliError> {
+/// Runs `job` on each figure and prints what it returns; one that fails does
+/// not stop the others, and any failure makes the command fail ("`what`
+/// failed for fig …").
+fn each_figure(
+    figs: &[Figure],
+    what: &str,
+    mut job: impl FnMut(&Figure) -> Result<String, String>,
+) -> Result<(), CliError> {
     let mut failed = Vec::new();
     for f in figs {
-        let sum = match merge_figure(out, f, s) {
-            Ok(sum) => sum,
+        match job(f) {
+            Ok(line) => println!("{line}"),
             Err(e) => {
                 eprintln!("error: {e}");
                 failed.push(f.id.clone());
-                continue;
             }
-        };
-        println!(
+        }
+    }
+    if failed.is_empty() {
+        Ok(())
+    } else {
+        Err(CliError::failure(format!(
+            "{what} failed for fig {}",
+            failed.join(", ")
+        )))
+    }
+}
+
+/// Merges each figure (see [`each_figure`]).
+fn merge_all(out: &Path, figs: &[Figure], s: &Scale) -> Result<(), CliError> {
+    each_figure(figs, "merge", |f| {
+        let sum = merge_figure(out, f, s)?;
+        Ok(format!(
             "fig {}: {} of {} points, {} files in {} (Σ point wall {:.1} s)",
             f.id,
             sum.points - sum.missing,
@@ -245,16 +264,8 @@ fn merge_all(out: &Path, figs: &[Figure], s: &Scale) -> Result<(), CliError> {
             sum.files.len(),
             uavmec::algo::reproduce::merge::figure_dir(out, &f.id).display(),
             sum.point_wall_s
-        );
-    }
-    if failed.is_empty() {
-        Ok(())
-    } else {
-        Err(CliError::failure(format!(
-            "merge failed for fig {}",
-            failed.join(", ")
-        )))
-    }
+        ))
+    })
 }
 
 /// Runs `uavmec reproduce`.
@@ -335,22 +346,12 @@ pub fn run_merge(args: MergeArgs) -> Result<(), CliError> {
     if !args.redraw {
         return merge_all(&out, &figs, &s);
     }
-    let mut failed = Vec::new();
-    for f in &figs {
-        match redraw_figure(&out, f, &s) {
-            Ok(files) => println!("fig {}: redrew {} figure files", f.id, 2 * files.len()),
-            Err(e) => {
-                eprintln!("error: fig {}: {e}", f.id);
-                failed.push(f.id.clone());
-            }
-        }
-    }
-    if failed.is_empty() {
-        Ok(())
-    } else {
-        Err(CliError::failure(format!(
-            "redraw failed for fig {}",
-            failed.join(", ")
-        )))
-    }
+    each_figure(&figs, "redraw", |f| {
+        let files = redraw_figure(&out, f, &s).map_err(|e| format!("fig {}: {e}", f.id))?;
+        Ok(format!(
+            "fig {}: redrew {} figure files",
+            f.id,
+            2 * files.len()
+        ))
+    })
 }

@@ -655,7 +655,7 @@ fn draw_tradeoff(
     }
     let learners: Vec<&str> = sets.iter().filter(|s| s.1.len() > 1).map(|s| s.0).collect();
     let mut panels = vec!["all players"];
-    panels.extend(learners.iter().map(|l| *l));
+    panels.extend(learners.iter().copied());
     let chart = |k: usize, only: Option<&str>| {
         let mut c = ScatterChart::new(
             panel_title(fig, scale, k, &panels),
