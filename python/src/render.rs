@@ -1,14 +1,21 @@
-//! `render_mode="rgb_array"`: a top-down frame drawn as an SVG of the library's subset and
-//! rasterised by the library (`report::raster`), so a frame shows what a replay would.
+//! `render_mode="rgb_array"`: a top-down frame drawn as an SVG and rasterised by the
+//! library (`report::raster`, resvg with the bundled font), as the figures are.
 
 use std::fmt::Write;
 use uavmec::env::Env;
-use uavmec::report::raster::{render_svg, Canvas};
+use uavmec::report::raster::render_svg;
+
+/// An RGB frame `[height, width, 3]`, row-major.
+pub struct Frame {
+    pub width: usize,
+    pub height: usize,
+    pub rgb: Vec<u8>,
+}
 
 /// The world at q(t), `size`×`size` pixels: cells any UAV has visited (grey), links of the
 /// communication graph, each UAV's coverage disc (blue; grounded UAVs grey), users with
 /// tasks left (orange) or done (light grey), and the slot and processed share as text.
-pub fn frame(env: &Env, size: usize) -> Result<Canvas, String> {
+pub fn frame(env: &Env, size: usize) -> Result<Frame, String> {
     let cfg = env.config();
     let (l, g) = (cfg.area_m, cfg.obs.grid_size);
     let px = size as f64 / l;
@@ -78,5 +85,16 @@ pub fn frame(env: &Env, size: usize) -> Result<Canvas, String> {
         &mut s,
         format_args!("<text x=\"{:.1}\" y=\"{:.1}\" font-size=\"{fs:.1}\" fill=\"#000000\">t = {}, processed {pct:.1} %</text></svg>", fs * 0.5, fs * 1.2, env.t()),
     );
-    render_svg(&s, 1.0)
+    let p = render_svg(&s, 1.0)?;
+    // Opaque (a white background rect), so the premultiplied RGBA is plain RGB.
+    let rgb = p
+        .data()
+        .chunks_exact(4)
+        .flat_map(|c| [c[0], c[1], c[2]])
+        .collect();
+    Ok(Frame {
+        width: p.width() as usize,
+        height: p.height() as usize,
+        rgb,
+    })
 }
