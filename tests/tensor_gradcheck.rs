@@ -1,6 +1,11 @@
-//! Every `Op` variant against central finite differences in f64, on random
-//! shapes that exercise broadcasting. The coverage assertion is in the same
-//! (only) test of this binary, so no parallel test can feed the registry.
+//! Every `Op` variant against central finite differences in f64 (step
+//! `gradcheck::EPS` = 1e-6, tolerances 1e-7 absolute + 1e-6 relative per entry
+//! and 1e-6 on each gradient's norm) and its f32 result against its f64 result
+//! (forward of every node and the leaves' gradients), on random shapes that
+//! exercise broadcasting. Inputs and the `wsum` weights are O(1), so gradient
+//! entries are O(1). One `#[test]` per op kind (`op::<kind>`), generated from
+//! one list that must equal `Op::ALL_KINDS`; a case belongs to the op its name
+//! starts with.
 
 mod common;
 
@@ -8,8 +13,15 @@ use common::{away_from, rng, uniform, wsum};
 use ndarray::{ArrayD, IxDyn};
 use rand::Rng;
 use std::collections::BTreeSet;
-use uavmec::tensor::gradcheck::{check_gradients, op_kinds_checked};
+use uavmec::tensor::gradcheck::{
+    check_full_gradients, check_gradients, compare_f32, op_kinds_checked,
+};
 use uavmec::tensor::{Op, Tape, Var};
+
+/// f32 vs f64: relative error of every node value and leaf gradient (to the
+/// entry plus the node's mean magnitude). f32 rounding is 6e-8; the graphs
+/// chain a few ops and sums of ≤ 60 terms.
+const F32_TOL: f64 = 1e-5;
 
 type Loss = Box<dyn Fn(&mut Tape<f64>, &[Var]) -> Var>;
 
@@ -421,23 +433,27 @@ fn autodiff_cases(cases: &mut Vec<Case>, seed: u64) {
         wsum(t, y)
     }));
     // fan-out: x*x and a var used in two branches.
-    cases.push(case("fan-out x*x", vec![x.clone()], |t, v| {
+    cases.push(case("mul fan-out x*x", vec![x.clone()], |t, v| {
         let y = t.mul(v[0], v[0]);
         wsum(t, y)
     }));
     let w = uniform(&mut r, &[4, 2], -1.0, 1.0);
-    cases.push(case("fan-out two branches", vec![x.clone(), w], |t, v| {
-        let h = t.matmul(v[0], v[1]);
-        let a = t.tanh(h);
-        let b = t.exp(h);
-        let s = t.add(a, b);
-        let y = t.mul(s, h);
-        wsum(t, y)
-    }));
+    cases.push(case(
+        "exp fan-out two branches",
+        vec![x.clone(), w],
+        |t, v| {
+            let h = t.matmul(v[0], v[1]);
+            let a = t.tanh(h);
+            let b = t.exp(h);
+            let s = t.add(a, b);
+            let y = t.mul(s, h);
+            wsum(t, y)
+        },
+    ));
     // PPO clipped surrogate: the ratio is used twice; old log-prob detached.
     let logp = uniform(&mut r, &[6], -1.5, -0.2);
     let adv = uniform(&mut r, &[6], -1.0, 1.0);
-    cases.push(case("ppo surrogate", vec![logp, adv], |t, v| {
+    cases.push(case("minimum ppo surrogate", vec![logp, adv], |t, v| {
         let old = t.add_scalar(v[0], 0.15);
         let old = t.detach(old);
         let d = t.sub(v[0], old);
@@ -452,10 +468,23 @@ fn autodiff_cases(cases: &mut Vec<Case>, seed: u64) {
     }));
 }
 
-#[test]
-fn every_op_matches_finite_differences_and_all_kinds_are_covered() {
+/// A bare leaf and a constant factor: the smallest graphs of their kinds.
+fn input_cases(cases: &mut Vec<Case>, seed: u64) {
+    let mut r = rng(seed);
+    let x = uniform(&mut r, &[3, 2], -1.0, 1.0);
+    let c = uniform(&mut r, &[3, 2], -1.0, 1.0);
+    cases.push(case("leaf", vec![x.clone()], |t, v| wsum(t, v[0])));
+    cases.push(case("constant factor", vec![x], move |t, v| {
+        let k = t.constant(c.clone());
+        let y = t.mul(v[0], k);
+        wsum(t, y)
+    }));
+}
+
+fn all_cases() -> Vec<Case> {
     let mut cases = Vec::new();
     for seed in [1, 2] {
+        input_cases(&mut cases, seed);
         binary_cases(&mut cases, seed);
         unary_cases(&mut cases, 10 + seed);
         linalg_cases(&mut cases, 20 + seed);
@@ -465,36 +494,171 @@ fn every_op_matches_finite_differences_and_all_kinds_are_covered() {
         autodiff_cases(&mut cases, 60 + seed);
         fused_cases(&mut cases, 70 + seed);
     }
-    let failures: Vec<String> = cases
-        .iter()
-        .filter_map(|c| {
-            check_gradients(&*c.f, &c.inputs)
-                .err()
-                .map(|e| format!("{}: {e}", c.name))
-        })
+    cases
+}
+
+/// The op a case belongs to: the first word of its name (`constant factor` → `constant`).
+fn owner(name: &str) -> &str {
+    name.split_whitespace().next().unwrap_or("")
+}
+
+/// Every case of `op`: f64 finite differences, f32 against f64, and a non-zero
+/// gradient propagated through `op` in at least one passing check.
+fn check_op(op: &str) {
+    let cases: Vec<Case> = all_cases()
+        .into_iter()
+        .filter(|c| owner(&c.name) == op)
         .collect();
+    assert!(!cases.is_empty(), "no gradient check for op {op}");
+    let mut failures = Vec::new();
+    let mut propagated = false;
+    for c in &cases {
+        match check_gradients(&*c.f, &c.inputs) {
+            Ok(r) => {
+                propagated |= r.propagated.contains(op);
+                eprintln!(
+                    "{}: max |a-n| {:.2e}, max norm rel {:.2e}, |grad| {:.2e}",
+                    c.name, r.max_abs_err, r.max_norm_rel_err, r.grad_norm
+                );
+            }
+            Err(e) => failures.push(format!("{}: {e}", c.name)),
+        }
+        match compare_f32(&*c.f, &c.inputs, F32_TOL) {
+            Ok(r) => eprintln!(
+                "{} f32: value {:.2e}, grad {:.2e}",
+                c.name, r.max_value_err, r.max_grad_err
+            ),
+            Err(e) => failures.push(format!("{} (f32): {e}", c.name)),
+        }
+    }
     assert!(
         failures.is_empty(),
-        "{} gradient checks failed:\n{}",
+        "{} of {} checks of {op} failed:\n{}",
         failures.len(),
+        cases.len(),
         failures.join("\n")
     );
+    assert!(
+        propagated,
+        "no check of {op} propagated a non-zero gradient through it"
+    );
+}
 
-    let checked = op_kinds_checked();
+/// One `#[test]` per op kind, and the list they come from.
+macro_rules! op_tests {
+    ($($op:ident),* $(,)?) => {
+        const TESTED: &[&str] = &[$(stringify!($op)),*];
+        mod op {
+            $( #[test] fn $op() { super::check_op(stringify!($op)); } )*
+        }
+    };
+}
+
+op_tests!(
+    leaf,
+    constant,
+    detach,
+    add,
+    sub,
+    mul,
+    div,
+    minimum,
+    maximum,
+    neg,
+    add_scalar,
+    mul_scalar,
+    exp,
+    log,
+    sqrt,
+    square,
+    tanh,
+    relu,
+    leaky_relu,
+    elu,
+    sigmoid,
+    clamp,
+    matmul,
+    linear,
+    bmm,
+    conv2d,
+    sum_axis,
+    mean_axis,
+    sum_all,
+    mean_all,
+    softmax,
+    log_softmax,
+    gat_attend,
+    reshape,
+    transpose,
+    concat,
+    slice_axis,
+    index_select,
+    gather,
+);
+
+#[test]
+fn every_kind_has_its_test_and_a_propagating_check() {
     let all: BTreeSet<&str> = Op::ALL_KINDS.iter().copied().collect();
     assert_eq!(
         all.len(),
         Op::COUNT,
         "duplicate kind names in Op::ALL_KINDS"
     );
+    let tested: BTreeSet<&str> = TESTED.iter().copied().collect();
+    assert_eq!(tested, all, "op tests vs Op::ALL_KINDS");
+    for c in all_cases() {
+        check_gradients(&*c.f, &c.inputs).unwrap_or_else(|e| panic!("{}: {e}", c.name));
+    }
+    let checked = op_kinds_checked();
     let missing: Vec<_> = all.difference(&checked).collect();
     assert!(
         missing.is_empty(),
-        "Op kinds never gradient-checked: {missing:?}"
+        "op kinds never propagated through: {missing:?}"
     );
-    let unknown: Vec<_> = checked.difference(&all).collect();
-    assert!(
-        unknown.is_empty(),
-        "kinds outside Op::ALL_KINDS: {unknown:?}"
-    );
+}
+
+/// The registry counts an op only when a non-zero gradient went through it: not
+/// on a constant-only path, nor a relu whose every input is negative.
+#[test]
+fn registry_ignores_ops_no_gradient_went_through() {
+    let x = uniform(&mut rng(5), &[2, 3], 0.5, 1.0);
+    let r = check_gradients(
+        |t, v| {
+            let c = t.constant(ArrayD::from_elem(IxDyn(&[2, 3]), 0.3));
+            let dead = t.exp(c); // constant path
+            let neg = t.neg(v[0]);
+            let off = t.relu(neg); // every input < 0: passes zeros
+            let a = t.add(dead, off);
+            let y = t.add(a, v[0]);
+            wsum(t, y)
+        },
+        &[x],
+    )
+    .unwrap();
+    assert!(!r.propagated.contains("exp"), "{:?}", r.propagated);
+    assert!(!r.propagated.contains("relu"), "{:?}", r.propagated);
+    assert!(r.propagated.contains("add") && !r.propagated.contains("neg"));
+}
+
+/// The full check recomputes detaches: it passes where the loss has no
+/// stop-gradient and fails on `x ⊙ sg(x)`, whose frozen check passes.
+#[test]
+fn full_check_sees_through_detach() {
+    let x = uniform(&mut rng(6), &[3, 4], -1.0, 1.0);
+    let loss = |t: &mut Tape<f64>, v: &[Var]| {
+        let d = t.detach(v[0]);
+        let y = t.mul(v[0], d);
+        wsum(t, y)
+    };
+    check_gradients(loss, std::slice::from_ref(&x)).unwrap();
+    let e = check_full_gradients(loss, std::slice::from_ref(&x)).unwrap_err();
+    assert!(e.contains("analytic"), "{e}");
+    check_full_gradients(
+        |t, v| {
+            let y = t.mul(v[0], v[0]);
+            wsum(t, y)
+        },
+        &[x],
+    )
+    .unwrap();
 }

@@ -370,7 +370,21 @@ impl<F: Scalar> Tape<F> {
     /// gradients are consumed during the sweep (their buffers are reused for
     /// the inputs' gradients) and are not returned.
     pub fn backward(&self, loss: Var) -> Grads<F> {
+        self.backward_traced(loss, None)
+    }
+
+    /// [`Tape::backward`] that, with `passed = Some(flags)` (gradcheck only), sets
+    /// `flags[i]` when node `i`'s backward rule handed a non-zero gradient to an input.
+    /// The arithmetic is the same either way.
+    pub(crate) fn backward_traced(
+        &self,
+        loss: Var,
+        mut passed: Option<&mut Vec<bool>>,
+    ) -> Grads<F> {
         let n = self.nodes.len();
+        if let Some(p) = passed.as_deref_mut() {
+            *p = vec![false; n];
+        }
         let mut grads: Vec<Option<Array<F>>> = (0..n).map(|_| None).collect();
         let lv = self.value(loss);
         assert_eq!(
@@ -391,8 +405,12 @@ impl<F: Scalar> Tape<F> {
             let mut acc = Acc {
                 nodes: &self.nodes,
                 grads: &mut grads,
+                nonzero: passed.as_ref().map(|_| false),
             };
             backward_node(&mut acc, &node.op, Var(i as u32), g);
+            if let (Some(p), Some(nz)) = (passed.as_deref_mut(), acc.nonzero) {
+                p[i] = nz;
+            }
         }
         Grads { grads }
     }
@@ -476,6 +494,8 @@ fn backward_node<F: Scalar>(acc: &mut Acc<'_, F>, op: &Op, out: Var, g: Array<F>
 pub(crate) struct Acc<'a, F: Scalar> {
     nodes: &'a [Node<F>],
     grads: &'a mut [Option<Array<F>>],
+    /// Gradcheck only: set when a contribution with a non-zero entry is added.
+    nonzero: Option<bool>,
 }
 
 impl<'a, F: Scalar> Acc<'a, F> {
@@ -498,6 +518,9 @@ impl<'a, F: Scalar> Acc<'a, F> {
     pub(crate) fn add(&mut self, v: Var, g: Array<F>) {
         if !self.wants(v) {
             return;
+        }
+        if let Some(nz) = self.nonzero.as_mut() {
+            *nz |= g.iter().any(|x| *x != F::zero());
         }
         debug_assert_eq!(g.shape(), self.val(v).shape(), "gradient shape of {:?}", v);
         // Rules may rely on standard-layout gradients (reshape, gemm row views).
