@@ -12,7 +12,7 @@ use uavmec::algo::maddpg::{
 };
 use uavmec::env::{Action, Env, EnvConfig};
 use uavmec::nn::{init::normal_array, ParamStore};
-use uavmec::tensor::gradcheck::check_gradients;
+use uavmec::tensor::gradcheck::{check_full_gradients, check_gradients, stop_gradients};
 use uavmec::tensor::{Array, Tape};
 
 const B: usize = 5;
@@ -94,7 +94,8 @@ fn critic_loss_gradients_with_target_nets_as_constants() {
     assert_eq!(y[1], -1.0);
     assert!((y[0] - (0.5 + 0.99 * q_next[0])).abs() < 1e-12);
     let inputs: Vec<Array<f64>> = store.arrays().to_vec();
-    check_gradients(
+    // no stop-gradient is intended inside the critic loss: the full check
+    check_full_gradients(
         |tape, vars| critic_loss_tape(tape, &net, vars, x.clone(), y.clone()),
         &inputs,
     )
@@ -417,4 +418,183 @@ fn shared_minibatch_is_deterministic_thread_independent_and_differs_from_per_uav
     let mut own = Maddpg::new(&env_cfg, &tiny_cfg(), 7).unwrap();
     play(&mut own, &mut env, 0, 3);
     assert_ne!(params_of(&a, 3), params_of(&own, 3));
+}
+
+/// `x·W + b` of layer `name` of `s` (the reference forward of the value tests).
+fn dense(s: &ParamStore<f64>, name: &str, x: &ndarray::Array2<f64>) -> ndarray::Array2<f64> {
+    let w = s.get(s.id(&format!("{name}.W")).unwrap());
+    let b = s.get(s.id(&format!("{name}.b")).unwrap());
+    let w = w.view().into_dimensionality::<ndarray::Ix2>().unwrap();
+    let b = b.view().into_dimensionality::<ndarray::Ix1>().unwrap();
+    x.dot(&w) + &b
+}
+
+/// The 2-hidden-layer ReLU MLP `prefix.fc1, fc2, last` by plain ndarray algebra.
+fn mlp_ref(s: &ParamStore<f64>, prefix: &str, last: &str, x: &Array<f64>) -> ndarray::Array2<f64> {
+    let x = x
+        .view()
+        .into_dimensionality::<ndarray::Ix2>()
+        .unwrap()
+        .to_owned();
+    let h = dense(s, &format!("{prefix}.fc1"), &x).mapv(|v| v.max(0.0));
+    let h = dense(s, &format!("{prefix}.fc2"), &h).mapv(|v| v.max(0.0));
+    dense(s, &format!("{prefix}.{last}"), &h)
+}
+
+/// The critic loss `mean((Q(x) − y)²)` and the TD target `r + γ(1 − d)·Q'`
+/// against the same formulas computed with ndarray, and no stop-gradient on the
+/// tape (the target enters as a constant).
+#[test]
+fn critic_loss_and_target_match_an_independent_formula() {
+    let (net, store) = critic(51);
+    let x = arr(&[B, D + M * A], 52);
+    let q_next: [f64; 5] = [0.3, -1.2, 2.0, 0.7, -0.1];
+    let rewards: [f64; 5] = [1.0, 0.5, -0.25, 0.0, 2.0];
+    let done = [false, false, true, false, true];
+    let y = td_target(&rewards, &done, &q_next, 0.95);
+    let want_y: [f64; 5] = [1.0 + 0.95 * 0.3, 0.5 - 0.95 * 1.2, -0.25, 0.95 * 0.7, 2.0];
+    for i in 0..B {
+        assert!(
+            (y[i] - want_y[i]).abs() < 1e-12,
+            "y[{i}] {} vs {}",
+            y[i],
+            want_y[i]
+        );
+    }
+    let q = mlp_ref(&store, "critic", "q", &x);
+    let want: f64 = (0..B).map(|i| (q[[i, 0]] - want_y[i]).powi(2)).sum::<f64>() / B as f64;
+    let mut t = Tape::new();
+    let vars = store.to_tape(&mut t);
+    let l = critic_loss_tape(&mut t, &net, &vars, x, y);
+    assert!(
+        (t.scalar(l) - want).abs() < 1e-12,
+        "{} vs {want}",
+        t.scalar(l)
+    );
+    assert!(stop_gradients(&t).is_empty());
+}
+
+/// Agent m's actor loss `−mean(Q(s, a_1..μ_m(o_m)..a_M)) + reg·mean(out²)`
+/// against an independent computation (move = tanh(pre + σε), choice = argmax
+/// of logits + g over the allowed users as a one-hot, the other agents' stored
+/// blocks kept), and its stop-gradients exactly the one straight-through
+/// `detach` of the Gumbel softmax; the critic, a constant, gets no gradient.
+#[test]
+fn actor_loss_matches_an_independent_formula_and_its_only_stop_gradient_is_the_straight_through() {
+    let (an, astore) = actor(60);
+    let (cn, cstore) = critic(61);
+    let obs = arr(&[B, O], 62);
+    let state = arr(&[B, D], 63);
+    let acts = joint_actions(64);
+    let noise = ActorNoise::<f64>::draw(B, N_MOVE, N_CAT, &mut SmallRng::seed_from_u64(65));
+    let cfg = MaddpgConfig {
+        gumbel_temperature: 0.7,
+        move_noise_std: 0.4,
+        actor_reg: 0.05,
+        ..MaddpgConfig::default()
+    };
+    let m = mask(66);
+    for agent in [0, 1, M - 1] {
+        let out = mlp_ref(&astore, "actor", "out", &obs);
+        let mut x = ndarray::Array2::<f64>::zeros((B, D + M * A));
+        for i in 0..B {
+            for j in 0..D {
+                x[[i, j]] = state[[i, j]];
+            }
+            for j in 0..M * A {
+                x[[i, D + j]] = acts[[i, j]];
+            }
+            let base = D + agent * A;
+            for d in 0..N_MOVE {
+                let pre = out[[i, d]] + 0.4 * noise.move_eps[[i, d]];
+                x[[i, base + d]] = pre.tanh();
+            }
+            let best = (0..N_CAT)
+                .filter(|&k| m[[i, k]])
+                .max_by(|&a, &b| {
+                    let va = out[[i, N_MOVE + a]] + noise.gumbel[[i, a]];
+                    let vb = out[[i, N_MOVE + b]] + noise.gumbel[[i, b]];
+                    va.partial_cmp(&vb).unwrap()
+                })
+                .unwrap();
+            for k in 0..N_CAT {
+                x[[i, base + N_MOVE + k]] = if k == best { 1.0 } else { 0.0 };
+            }
+        }
+        let q = mlp_ref(&cstore, "critic", "q", &x.into_dyn());
+        let mean_q = q.sum() / B as f64;
+        let reg = out.mapv(|v| v * v).sum() / (B * A) as f64;
+        let want = -mean_q + 0.05 * reg;
+
+        let mut t = Tape::new();
+        let av = astore.to_tape(&mut t);
+        let cv = params_as_constants(&cstore, &mut t);
+        let inp = ActorLossInputs {
+            obs: obs.clone(),
+            mask: m.clone(),
+            state: state.clone(),
+            actions: acts.clone(),
+            agent,
+            noise: Some(noise.clone()),
+        };
+        let (loss, pg) = actor_loss_tape(&mut t, &an, &av, &cn, &cv, inp, &cfg);
+        assert!(
+            (t.scalar(loss) - want).abs() < 1e-12,
+            "agent {agent}: {} vs {want}",
+            t.scalar(loss)
+        );
+        assert!((t.scalar(pg) + mean_q).abs() < 1e-12);
+        let sg = stop_gradients(&t);
+        assert_eq!(sg.len(), 1, "agent {agent}: {sg:?}");
+        assert_eq!(
+            sg[0].1, "softmax",
+            "the detached value is the Gumbel softmax"
+        );
+        let g = t.backward(loss);
+        assert!(
+            cv.iter().all(|&v| g.get(v).is_none()),
+            "the critic got a gradient"
+        );
+        assert!(
+            av.iter().all(|&v| g.get(v).is_some()),
+            "an actor tensor got none"
+        );
+    }
+}
+
+/// The straight-through Gumbel-softmax on one row written out by hand:
+/// value = one-hot of argmax((l + g)/τ) over the allowed, gradient of `Σ w·y` =
+/// `(1/τ)·p_k·(w_k − Σ_j p_j w_j)` with `p` the masked softmax, 0 on the masked.
+#[test]
+fn straight_through_gumbel_matches_hand_values() {
+    let logits = Array::from_shape_vec(IxDyn(&[1, 4]), vec![1.0, 2.0, 0.5, 3.0]).unwrap();
+    let g = Array::from_shape_vec(IxDyn(&[1, 4]), vec![0.2, -0.1, 0.0, 5.0]).unwrap();
+    let m = ArrayD::from_shape_vec(IxDyn(&[1, 4]), vec![true, true, true, false]).unwrap();
+    let w = [1.0, 0.0, -1.0, 4.0];
+    let tau = 0.5;
+    let mut t = Tape::new();
+    let l = t.leaf(logits);
+    let y = straight_through_gumbel_tape(&mut t, l, Some(&g), &m, tau);
+    // z = (l + g)/τ = [2.4, 3.8, 1.0, masked]: choice 1 (3 is masked despite 16)
+    assert_eq!(
+        t.value(y).iter().copied().collect::<Vec<_>>(),
+        vec![0.0, 1.0, 0.0, 0.0]
+    );
+    let wv = t.constant(Array::from_shape_vec(IxDyn(&[1, 4]), w.to_vec()).unwrap());
+    let p = t.mul(y, wv);
+    let s = t.sum_all(p);
+    let grad = t.backward(s).get(l).unwrap().clone();
+    let z = [2.4f64, 3.8, 1.0];
+    let zs: f64 = z.iter().map(|v| v.exp()).sum();
+    let pr: Vec<f64> = z.iter().map(|v| v.exp() / zs).collect();
+    let pw: f64 = (0..3).map(|k| pr[k] * w[k]).sum();
+    for k in 0..3 {
+        let want = pr[k] * (w[k] - pw) / tau;
+        assert!(
+            (grad[[0, k]] - want).abs() < 1e-12,
+            "k {k}: {} vs {want}",
+            grad[[0, k]]
+        );
+    }
+    assert_eq!(grad[[0, 3]], 0.0);
 }

@@ -1,5 +1,9 @@
 //! f64 finite-difference gradient checks of every nn layer, both heads, the
 //! GAT in both forms with masked neighbours, and the whole actor-critic PPO loss.
+//! None of these has an intended stop-gradient (the PPO loss's held inputs —
+//! old log-prob, advantages, returns, actions, received messages — enter as
+//! constants), so every check is the *full* one (`check_full_gradients`:
+//! detaches recomputed), which a stray `detach` on a differentiable path fails.
 
 #![allow(clippy::needless_range_loop)] // index loops read like the equations
 
@@ -13,7 +17,7 @@ use uavmec::nn::{
     Activation, ActorCritic, ActorCriticConfig, Conv2d, GatForm, GatLayer, Linear, Mlp, ParamStore,
     PolicyInputs,
 };
-use uavmec::tensor::gradcheck::check_gradients;
+use uavmec::tensor::gradcheck::{check_full_gradients, op_counts, stop_gradients};
 use uavmec::tensor::{Array, Tape, Var};
 
 fn rng(seed: u64) -> SmallRng {
@@ -61,7 +65,7 @@ fn linear_gradients() {
     s.get_mut(lin.b)
         .assign(&normal_array(&[3], 0.5, &mut rng(2)));
     let x = normal_array(&[5, 4], 1.0, &mut rng(3));
-    check_gradients(
+    check_full_gradients(
         |t, v| {
             let y = lin.forward_tape(t, v, v[2]);
             weighted_sum(t, y, 4)
@@ -78,7 +82,7 @@ fn conv2d_gradients() {
     s.get_mut(conv.b)
         .assign(&normal_array(&[3], 0.5, &mut rng(2)));
     let x = normal_array(&[2, 2, 5, 5], 1.0, &mut rng(3));
-    check_gradients(
+    check_full_gradients(
         |t, v| {
             let y = conv.forward_tape(t, v, v[2]);
             let y = t.relu(y);
@@ -96,7 +100,7 @@ fn mlp_gradients_relu_and_tanh() {
         let mlp = Mlp::new(&mut s, "m", &[4, 6, 3], act, 2f64.sqrt(), &mut rng(1));
         let x = normal_array(&[3, 4], 1.0, &mut rng(3));
         let n = s.len();
-        check_gradients(
+        check_full_gradients(
             |t, v| {
                 let y = mlp.forward_tape(t, v, v[n]);
                 weighted_sum(t, y, 5)
@@ -115,7 +119,7 @@ fn map_cnn_and_feature_mlp_gradients() {
     let feats = normal_array(&[2, cfg.n_feat], 1.0, &mut rng(5));
     let n = s.len();
     // only the encoder's tensors are inputs; the rest stay constants
-    check_gradients(
+    check_full_gradients(
         |t, v| {
             let g = net.encode_tape(t, v, v[n], v[n + 1]);
             weighted_sum(t, g, 6)
@@ -145,7 +149,7 @@ fn gat_case(form: GatForm) {
         weighted_sum(t, y, 11)
     };
     let inputs = inputs_of(&s, vec![x_self, x_nb]);
-    check_gradients(loss, &inputs).unwrap();
+    check_full_gradients(loss, &inputs).unwrap();
     // a masked neighbour's input gets gradient exactly 0, present ones do not
     let mut t = Tape::new();
     let v: Vec<Var> = inputs.iter().map(|a| t.leaf(a.clone())).collect();
@@ -182,7 +186,7 @@ fn gaussian_head_gradients() {
     let mu = normal_array(&[4, 2], 1.0, &mut rng(1));
     let log_std = normal_array(&[2], 0.3, &mut rng(2));
     let act = normal_array(&[4, 2], 1.0, &mut rng(3));
-    check_gradients(
+    check_full_gradients(
         |t, v| {
             let a = t.constant(act.clone());
             let lp = gaussian_log_prob_tape(t, v[0], v[1], a);
@@ -208,7 +212,7 @@ fn masked_categorical_gradients_and_masked_choice_has_zero_probability() {
     )
     .unwrap();
     let choice = [3usize, 4, 0];
-    check_gradients(
+    check_full_gradients(
         |t, v| {
             let c = MaskedCategoricalTape::new(t, v[0], &mask);
             let lp = c.log_prob(t, &choice);
@@ -325,7 +329,7 @@ fn whole_actor_critic_ppo_loss_gradients_all_parameters_tiny() {
                 ent_coef_move,
                 ..PpoConfig::default()
             };
-            check_gradients(
+            check_full_gradients(
                 |t, v| ppo_loss_tape(t, &net, v, buf.minibatch(&idx, true), &ppo).0,
                 s.arrays(),
             )
@@ -409,7 +413,7 @@ fn full_size_ppo_loss_gradients_on_a_sample_of_parameters() {
     let ids: Vec<usize> = checked.iter().map(|n| s.id(n).unwrap()).collect();
     let inputs: Vec<Array<f64>> = ids.iter().map(|&i| s.get(i).clone()).collect();
     let ppo = PpoConfig::default();
-    check_gradients(
+    check_full_gradients(
         |t, leaves| {
             let vars: Vec<Var> = (0..s.len())
                 .map(|i| match ids.iter().position(|&j| j == i) {
@@ -443,4 +447,47 @@ fn received_messages_are_constants_on_the_tape() {
         g.get(vars[net.mu.w]).is_none(),
         "the critic loss does not reach the actor head"
     );
+}
+
+/// The PPO loss's stop-gradients are exactly the intended ones: the tape has no
+/// `detach` at all, every parameter's gradient is the full derivative (the
+/// whole-loss checks above), and the held inputs — old log-prob, advantages,
+/// returns and both received messages — are constants the loss does depend on
+/// (changing each moves the loss) while no gradient is asked of them.
+#[test]
+fn ppo_loss_stop_gradients_are_exactly_the_held_inputs() {
+    let cfg = tiny();
+    let (net, s) = perturbed_tiny(41);
+    let buf = tiny_buffer(&cfg, 6, 43);
+    let idx: Vec<usize> = (0..6).collect();
+    let ppo = PpoConfig::default();
+    let loss_of = |mb| {
+        let mut t = Tape::new();
+        let v = s.to_tape(&mut t);
+        let (l, _) = ppo_loss_tape(&mut t, &net, &v, mb, &ppo);
+        assert!(stop_gradients(&t).is_empty(), "{:?}", stop_gradients(&t));
+        let counts = op_counts(&t);
+        assert_eq!(
+            counts["leaf"],
+            s.len(),
+            "the parameters are the only leaves"
+        );
+        assert!(!counts.contains_key("detach"));
+        t.scalar(l)
+    };
+    let base = loss_of(buf.minibatch(&idx, true));
+    type Edit = fn(&mut uavmec::algo::ppo::Minibatch<f64>);
+    let held: [(&str, Edit); 5] = [
+        ("logp_old", |mb| mb.logp_old.mapv_inplace(|x| x + 0.05)),
+        ("adv", |mb| mb.adv.mapv_inplace(|x| x + 0.05)),
+        ("ret", |mb| mb.ret.mapv_inplace(|x| x + 0.05)),
+        ("msg1", |mb| mb.inputs.msg1.mapv_inplace(|x| x + 0.05)),
+        ("msg2", |mb| mb.inputs.msg2.mapv_inplace(|x| x + 0.05)),
+    ];
+    for (name, edit) in held {
+        let mut mb = buf.minibatch(&idx, true);
+        edit(&mut mb);
+        let l = loss_of(mb);
+        assert!((l - base).abs() > 1e-9, "{name} does not reach the loss");
+    }
 }

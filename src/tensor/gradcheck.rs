@@ -289,6 +289,15 @@ pub fn stop_gradients<F: Scalar>(tape: &Tape<F>) -> Vec<(usize, &'static str)> {
         .collect()
 }
 
+/// Number of nodes of each op kind in a recorded graph.
+pub fn op_counts<F: Scalar>(tape: &Tape<F>) -> std::collections::BTreeMap<&'static str, usize> {
+    let mut m = std::collections::BTreeMap::new();
+    for n in &tape.nodes {
+        *m.entry(n.op.kind()).or_insert(0) += 1;
+    }
+    m
+}
+
 /// Largest f32-vs-f64 discrepancies of one graph ([`compare_f32`]).
 #[derive(Clone, Debug, Default)]
 pub struct F32Report {
