@@ -1,4 +1,6 @@
 //! MADDPG: gradient checks of the critic and actor losses (through the
+
+#![allow(clippy::needless_range_loop)] // index loops read like the equations
 //! straight-through Gumbel-softmax), soft update, and short runs on a tiny env.
 
 use ndarray::{ArrayD, IxDyn};

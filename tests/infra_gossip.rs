@@ -252,3 +252,59 @@ fn synchronous_round_uses_pre_round_parameters() {
     );
     assert_eq!(params, vec![vec![0.5], vec![0.5]]);
 }
+
+/// One round on a 4-agent graph written out by hand: 0 hears 1, 1 hears 2, 2
+/// hears 1, 3 hears 0 but is grounded. Metropolis symmetrises the active edges
+/// (0–1, 1–2; degrees 1, 2, 1): W_ij = 1/(1 + max(d_i, d_j)), W_ii = 1 − Σ_j W_ij.
+/// Uniform (Algorithm 1) averages each agent with the ones it hears. The
+/// grounded agent keeps its parameters and is heard by nobody.
+#[test]
+fn one_round_matches_hand_computed_weights() {
+    let graph = NeighbourLists::from_lists(vec![vec![1], vec![2], vec![1], vec![0]]);
+    let active = [true, true, true, false];
+    let init: Vec<Vec<f64>> = vec![
+        vec![3.0, 1.0],
+        vec![6.0, -2.0],
+        vec![0.0, 4.0],
+        vec![10.0, 10.0],
+    ];
+    let t = 1.0 / 3.0;
+    let cases = [
+        (
+            GossipWeights::Metropolis,
+            [
+                [2.0 * t, t, 0.0, 0.0],
+                [t, t, t, 0.0],
+                [0.0, t, 2.0 * t, 0.0],
+                [0.0, 0.0, 0.0, 1.0],
+            ],
+            [[4.0, 0.0], [3.0, 1.0], [2.0, 2.0], [10.0, 10.0]],
+        ),
+        (
+            GossipWeights::Uniform,
+            [
+                [0.5, 0.5, 0.0, 0.0],
+                [0.0, 0.5, 0.5, 0.0],
+                [0.0, 0.5, 0.5, 0.0],
+                [0.0, 0.0, 0.0, 1.0],
+            ],
+            [[4.5, -0.5], [3.0, 1.0], [3.0, 1.0], [10.0, 10.0]],
+        ),
+    ];
+    for (kind, w, want) in cases {
+        let mut g = Gossip::<f64>::new(4);
+        let mut p = init.clone();
+        gossip_average(&mut p, &graph, &active, kind, &mut g);
+        for (i, row) in w.iter().enumerate() {
+            for (j, &wij) in row.iter().enumerate() {
+                let got = g.mixing()[i * 4 + j];
+                assert!((got - wij).abs() < 1e-15, "{kind:?} W[{i},{j}] {got} vs {wij}");
+            }
+        }
+        for (m, (got, want)) in p.iter().zip(&want).enumerate() {
+            for (a, b) in got.iter().zip(want) {
+                assert!((a - b).abs() < 1e-12, "{kind:?} agent {m}: {got:?} vs {want:?}");
+            }
+        }
+    }
+}

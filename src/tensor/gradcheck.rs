@@ -181,7 +181,8 @@ impl GradCheck {
                 work[i].as_slice_mut().expect("standard layout")[j] = x0;
                 let numeric = (lp - lm) / (2.0 * self.eps);
                 let err = (a - numeric).abs();
-                if !(err <= self.atol + self.rtol * numeric.abs()) {
+                let ok = err <= self.atol + self.rtol * numeric.abs();
+                if !ok {
                     return Err(format!(
                         "input {i} element {:?} (shape {:?}): analytic {a:.10e}, numeric {numeric:.10e} (h {:e}); ops {:?}",
                         unravel(j, work[i].shape()),
@@ -195,7 +196,8 @@ impl GradCheck {
                 num_sq += numeric * numeric;
             }
             let (err_n, num_n) = (err_sq.sqrt(), num_sq.sqrt());
-            if !(err_n <= self.atol + self.norm_rtol * num_n) {
+            let ok = err_n <= self.atol + self.norm_rtol * num_n;
+            if !ok {
                 return Err(format!(
                     "input {i} (shape {:?}): ‖analytic − numeric‖ {err_n:.3e} > {:e} + {:e}·‖numeric‖ ({num_n:.3e}) (h {:e}); ops {:?}",
                     work[i].shape(),
@@ -326,7 +328,8 @@ pub fn compare_f32(
     let mut rep = F32Report::default();
     for (i, (n64, n32)) in t64.nodes.iter().zip(&t32.nodes).enumerate() {
         let e = rel_err(&n32.value, &n64.value);
-        if !(e <= tol) {
+        let ok = e <= tol;
+        if !ok {
             return Err(format!(
                 "node {i} ({}): f32 value off by {e:.3e} (relative) > {tol:e}",
                 n64.op.kind()
@@ -337,7 +340,8 @@ pub fn compare_f32(
     for &v in &vars {
         if let (Some(a), Some(b)) = (g32.get(v), g64.get(v)) {
             let e = rel_err(a, b);
-            if !(e <= tol) {
+            let ok = e <= tol;
+            if !ok {
                 return Err(format!(
                     "leaf {}: f32 gradient off by {e:.3e} (relative) > {tol:e}",
                     v.index()
