@@ -1,7 +1,7 @@
 //! MADDPG: gradient checks of the critic and actor losses (through the
+//! straight-through Gumbel-softmax), soft update, and short runs on a tiny env.
 
 #![allow(clippy::needless_range_loop)] // index loops read like the equations
-//! straight-through Gumbel-softmax), soft update, and short runs on a tiny env.
 
 use ndarray::{ArrayD, IxDyn};
 use rand::rngs::SmallRng;
