@@ -6,7 +6,7 @@ use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 use uavmec::algo::cartpole_ppo::*;
 use uavmec::nn::ParamStore;
-use uavmec::tensor::gradcheck::check_gradients;
+use uavmec::tensor::gradcheck::check_full_gradients;
 use uavmec::tensor::{Array, Tape};
 
 fn arr(v: Vec<f64>, shape: &[usize]) -> Array<f64> {
@@ -137,7 +137,7 @@ fn loss_gradients_match_finite_differences_for_all_parameters() {
     for seed in [1, 2] {
         let (agent, store, mb, cfg) = setup(12, 5, seed);
         let mask = ArrayD::from_elem(IxDyn(&[12, 2]), true);
-        check_gradients(
+        check_full_gradients(
             |tape, vars| cartpole_ppo_loss_tape(tape, &agent, vars, &mb, &mask, &cfg).0,
             store.arrays(),
         )

@@ -16,7 +16,7 @@ use uavmec::algo::learner::Learner;
 use uavmec::algo::ppo::{ppo_loss_with, PpoBuffer, PpoConfig, SampleRef};
 use uavmec::env::{Action, Env, EnvConfig, Grounding};
 use uavmec::nn::{ActorCritic, ParamStore};
-use uavmec::tensor::gradcheck::check_gradients;
+use uavmec::tensor::gradcheck::check_full_gradients;
 
 fn env_cfg() -> EnvConfig {
     small_world()
@@ -214,7 +214,7 @@ fn variant_ppo_losses_pass_f64_gradient_checks() {
             store: store_mode,
             ..EpsConfig::default()
         };
-        check_gradients(
+        check_full_gradients(
             |t, vars| {
                 ppo_loss_with(t, vars, buf.minibatch(&idx, true), &ppo, |t, v, inp| {
                     forward_variant(&net, &eps, &ppo, t, v, &idx, inp, &zbuf)

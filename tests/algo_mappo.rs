@@ -10,7 +10,7 @@ use uavmec::algo::mappo::{
 };
 use uavmec::env::{Action, Env, EnvConfig};
 use uavmec::nn::{dist, init::normal_array};
-use uavmec::tensor::gradcheck::check_gradients;
+use uavmec::tensor::gradcheck::check_full_gradients;
 use uavmec::tensor::{Array, Tape};
 
 const B: usize = 4;
@@ -81,7 +81,7 @@ fn mappo_loss_gradients_through_actor_and_centralised_critic() {
         ret: arr(&[B], 6),
     };
     let inputs: Vec<Array<f64>> = store.arrays().to_vec();
-    check_gradients(
+    check_full_gradients(
         |tape, vars| mappo_loss_tape(tape, &net, vars, mb.clone(), &cfg).0,
         &inputs,
     )

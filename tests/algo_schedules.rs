@@ -18,7 +18,7 @@ use uavmec::algo::ppo::{
 };
 use uavmec::algo::train::build_learner;
 use uavmec::nn::{ActorCritic, ActorCriticConfig};
-use uavmec::tensor::gradcheck::check_gradients;
+use uavmec::tensor::gradcheck::check_full_gradients;
 use uavmec::tensor::Tape;
 
 /// Two buffers with the same observations: `sampled` holds the behaviour actions,
@@ -113,7 +113,7 @@ fn anchored_loss_is_ppo_plus_beta_times_cloning_and_its_gradient_checks() {
     );
     assert_eq!(a.policy_loss, p.policy_loss);
     assert!(b.policy_loss > 0.0);
-    check_gradients(
+    check_full_gradients(
         |t, vars| {
             anchored_ppo_loss_with(
                 t,
