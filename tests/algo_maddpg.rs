@@ -104,14 +104,40 @@ fn critic_loss_gradients_with_target_nets_as_constants() {
     .unwrap();
 }
 
+/// An actor loss's networks and inputs: actor, its store, critic, its store,
+/// obs, state, joint actions, noise.
+type ActorCase = (
+    MaddpgActor,
+    ParamStore<f64>,
+    MaddpgCritic,
+    ParamStore<f64>,
+    Array<f64>,
+    Array<f64>,
+    Array<f64>,
+    ActorNoise<f64>,
+);
+
+/// An [`ActorCase`] from seeds `seed..seed + 6`.
+fn actor_case(seed: u64) -> ActorCase {
+    let (an, astore) = actor(seed);
+    let (cn, cstore) = critic(seed + 1);
+    let noise = ActorNoise::draw(B, N_MOVE, N_CAT, &mut SmallRng::seed_from_u64(seed + 5));
+    let (obs, state) = (arr(&[B, O], seed + 2), arr(&[B, D], seed + 3));
+    (
+        an,
+        astore,
+        cn,
+        cstore,
+        obs,
+        state,
+        joint_actions(seed + 4),
+        noise,
+    )
+}
+
 #[test]
 fn actor_loss_gradients_through_straight_through_gumbel_softmax() {
-    let (an, astore) = actor(10);
-    let (cn, cstore) = critic(11);
-    let obs = arr(&[B, O], 12);
-    let state = arr(&[B, D], 13);
-    let acts = joint_actions(14);
-    let noise = ActorNoise::<f64>::draw(B, N_MOVE, N_CAT, &mut SmallRng::seed_from_u64(15));
+    let (an, astore, cn, cstore, obs, state, acts, noise) = actor_case(10);
     let cfg = MaddpgConfig {
         gumbel_temperature: 0.7,
         move_noise_std: 0.5,
@@ -483,12 +509,7 @@ fn critic_loss_and_target_match_an_independent_formula() {
 /// `detach` of the Gumbel softmax; the critic, a constant, gets no gradient.
 #[test]
 fn actor_loss_matches_an_independent_formula_and_its_only_stop_gradient_is_the_straight_through() {
-    let (an, astore) = actor(60);
-    let (cn, cstore) = critic(61);
-    let obs = arr(&[B, O], 62);
-    let state = arr(&[B, D], 63);
-    let acts = joint_actions(64);
-    let noise = ActorNoise::<f64>::draw(B, N_MOVE, N_CAT, &mut SmallRng::seed_from_u64(65));
+    let (an, astore, cn, cstore, obs, state, acts, noise) = actor_case(60);
     let cfg = MaddpgConfig {
         gumbel_temperature: 0.7,
         move_noise_std: 0.4,

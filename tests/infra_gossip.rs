@@ -298,12 +298,18 @@ fn one_round_matches_hand_computed_weights() {
         for (i, row) in w.iter().enumerate() {
             for (j, &wij) in row.iter().enumerate() {
                 let got = g.mixing()[i * 4 + j];
-                assert!((got - wij).abs() < 1e-15, "{kind:?} W[{i},{j}] {got} vs {wij}");
+                assert!(
+                    (got - wij).abs() < 1e-15,
+                    "{kind:?} W[{i},{j}] {got} vs {wij}"
+                );
             }
         }
         for (m, (got, want)) in p.iter().zip(&want).enumerate() {
             for (a, b) in got.iter().zip(want) {
-                assert!((a - b).abs() < 1e-12, "{kind:?} agent {m}: {got:?} vs {want:?}");
+                assert!(
+                    (a - b).abs() < 1e-12,
+                    "{kind:?} agent {m}: {got:?} vs {want:?}"
+                );
             }
         }
     }

@@ -315,6 +315,12 @@ fn perturbed_tiny(seed: u64) -> (ActorCritic, ParamStore<f64>) {
     (net, s)
 }
 
+/// [`perturbed_tiny`] from `seed`, a 6-sample buffer from `seed + 2`, all its indices.
+fn tiny_case(seed: u64) -> (ActorCritic, ParamStore<f64>, PpoBuffer<f64>, Vec<usize>) {
+    let (net, s) = perturbed_tiny(seed);
+    (net, s, tiny_buffer(&tiny(), 6, seed + 2), (0..6).collect())
+}
+
 #[test]
 fn whole_actor_critic_ppo_loss_gradients_all_parameters_tiny() {
     for form in [GatForm::Factored, GatForm::Direct] {
@@ -343,10 +349,7 @@ fn whole_actor_critic_ppo_loss_gradients_all_parameters_tiny() {
 /// other parameter's gradient.
 #[test]
 fn move_entropy_coefficient_shifts_only_the_log_std_gradient() {
-    let cfg = tiny();
-    let (net, s) = perturbed_tiny(31);
-    let buf = tiny_buffer(&cfg, 6, 33);
-    let idx: Vec<usize> = (0..6).collect();
+    let (net, s, buf, idx) = tiny_case(31);
     let loss_and_grads = |ent_coef_move: Option<f64>| {
         let ppo = PpoConfig {
             ent_coef_move,
@@ -456,10 +459,7 @@ fn received_messages_are_constants_on_the_tape() {
 /// (changing each moves the loss) while no gradient is asked of them.
 #[test]
 fn ppo_loss_stop_gradients_are_exactly_the_held_inputs() {
-    let cfg = tiny();
-    let (net, s) = perturbed_tiny(41);
-    let buf = tiny_buffer(&cfg, 6, 43);
-    let idx: Vec<usize> = (0..6).collect();
+    let (net, s, buf, idx) = tiny_case(41);
     let ppo = PpoConfig::default();
     let loss_of = |mb| {
         let mut t = Tape::new();

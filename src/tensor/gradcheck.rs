@@ -436,13 +436,7 @@ fn replay<F: Scalar>(src: &Tape<f64>) -> Tape<F> {
             MeanAll { a } => t.mean_all(*a),
             Softmax { a, axis, mask } => t.softmax(*a, *axis, mask.as_ref()),
             LogSoftmax { a, axis, mask } => t.log_softmax(*a, *axis, mask.as_ref()),
-            GatAttend {
-                x_self,
-                x_nb,
-                wa,
-                mask,
-                aux,
-            } => t.gat_attend(*x_self, *x_nb, *wa, mask, c(gat_slope(src.value(*aux)))),
+            GatAttend { .. } => replay_gat_attend(&mut t, op, src),
             Reshape { a } => t.reshape(*a, node.value.shape()),
             Transpose { a, ax0, ax1 } => t.transpose(*a, *ax0, *ax1),
             Concat { parts, axis } => t.concat(parts, *axis),
@@ -463,6 +457,22 @@ fn replay<F: Scalar>(src: &Tape<f64>) -> Tape<F> {
         );
     }
     t
+}
+
+/// `gat_attend` of `op` on `t`, its slope read from the aux node of `src`.
+fn replay_gat_attend<F: Scalar>(t: &mut Tape<F>, op: &Op, src: &Tape<f64>) -> Var {
+    let Op::GatAttend {
+        x_self: xs,
+        x_nb: xn,
+        wa,
+        mask,
+        aux,
+    } = op
+    else {
+        unreachable!("replay_gat_attend of {}", op.kind())
+    };
+    let slope = F::from_f64(gat_slope(src.value(*aux)));
+    t.gat_attend(*xs, *xn, *wa, mask, slope)
 }
 
 /// The LeakyReLU slope recorded in a `gat_attend` aux `[B, N, H, 2]` (factors
