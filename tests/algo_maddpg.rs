@@ -454,7 +454,7 @@ fn dense(s: &ParamStore<f64>, name: &str, x: &ndarray::Array2<f64>) -> ndarray::
     let b = s.get(s.id(&format!("{name}.b")).unwrap());
     let w = w.view().into_dimensionality::<ndarray::Ix2>().unwrap();
     let b = b.view().into_dimensionality::<ndarray::Ix1>().unwrap();
-    x.dot(&w) + &b
+    x.dot(&w) + b
 }
 
 /// The 2-hidden-layer ReLU MLP `prefix.fc1, fc2, last` by plain ndarray algebra.
