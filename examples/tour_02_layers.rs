@@ -52,9 +52,11 @@ fn gradcheck(
         &inputs,
     );
     match result {
-        Ok(()) => {
-            println!("{what} gradient check: ok ({n} scalars, each against a central difference)")
-        }
+        Ok(r) => println!(
+            "{what} gradient check: ok ({n} scalars, each against a central difference; \
+             max |analytic - numeric| {:.1e})",
+            r.max_abs_err
+        ),
         Err(e) => {
             println!("{what} gradient check: FAILED: {e}");
             std::process::exit(1);

@@ -95,6 +95,12 @@ pub fn stratified_bootstrap_ci<F: FnMut(&mut [f64]) -> f64>(
         }
         stats.push(aggregate(&mut buf));
     }
+    percentile_interval(point, stats, confidence)
+}
+
+/// The percentile interval of bootstrap replicates `stats` around `point`:
+/// their (1 − c)/2 and (1 + c)/2 percentiles.
+fn percentile_interval(point: f64, mut stats: Vec<f64>, confidence: f64) -> ConfidenceInterval {
     stats.sort_by(f64::total_cmp);
     let alpha = (1.0 - confidence) * 100.0;
     ConfidenceInterval {
@@ -253,13 +259,7 @@ pub fn probability_of_improvement_ci(
         let yb: Vec<Vec<f64>> = y.iter().map(|t| resample(t, &mut rng)).collect();
         stats.push(probability_of_improvement(&xb, &yb));
     }
-    stats.sort_by(f64::total_cmp);
-    let alpha = (1.0 - confidence) * 100.0;
-    ConfidenceInterval {
-        point,
-        lo: percentile_sorted(&stats, alpha / 2.0),
-        hi: percentile_sorted(&stats, 100.0 - alpha / 2.0),
-    }
+    percentile_interval(point, stats, confidence)
 }
 
 /// Paired differences `a[i] − b[i]` `[n]` (e.g. a learner and a heuristic on the
