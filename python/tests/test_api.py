@@ -97,7 +97,7 @@ def test_grounded_uav_is_terminated_and_leaves_agents():
 
 
 def test_bad_config_field_raises_value_error_naming_field_and_range():
-    with pytest.raises(ValueError, match=r"env\.num_uavs.*1\.\.=100000"):
+    with pytest.raises(ValueError, match=r"env\.num_uavs.*1\.\.=1000, got 0"):
         uavmec.parallel_env({"env": {"num_uavs": 0}})
     with pytest.raises(ValueError, match=r"env\.reward\.w1"):
         uavmec.parallel_env({"env": {"reward": {"w1": -1.0}}})
