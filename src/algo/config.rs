@@ -274,6 +274,13 @@ pub struct EpsConfig {
     /// The anchor's β falls linearly to 0 over this many episodes after the warm
     /// start; 0 = constant β.
     pub anchor_decay_episodes: usize,
+    /// The heuristic the warm start clones and the anchor pulls towards
+    /// ([`super::distill::Teacher`]): `greedy` (default), `voronoi-greedy`, `oracle`.
+    pub teacher: super::distill::Teacher,
+    /// DAgger ([`super::distill`]): from warm-start episode k on, the student flies
+    /// its deterministic action and the teacher only labels; `null` = the teacher
+    /// flies the whole warm start (default).
+    pub dagger_start: Option<usize>,
 }
 
 impl Default for EpsConfig {
@@ -293,6 +300,8 @@ impl Default for EpsConfig {
             warm_start_episodes: 0,
             anchor_coef: 0.0,
             anchor_decay_episodes: 0,
+            teacher: super::distill::Teacher::Greedy,
+            dagger_start: None,
         }
     }
 }
@@ -545,6 +554,9 @@ impl RunConfig {
             0,
             100_000_000,
         )?;
+        if let Some(k) = e.dagger_start {
+            check_count("algo.eps.dagger_start", k, 0, 100_000_000)?;
+        }
         let n = &e.net;
         for (f, v) in [
             ("conv1", n.conv1),

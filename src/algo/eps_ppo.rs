@@ -31,13 +31,13 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::config::{AlgoName, EpsConfig, MoveDist, StoreMode};
+use super::distill;
 use super::gae::gae;
 use super::gossip::{Gossip, GossipWeights, NeighbourLists};
 use super::learner::{Learner, TrainError, UpdateStats};
 use super::ppo::{
     update_with_loss, LossKind, PpoBuffer, PpoConfig, PpoStats, SampleRef, TeacherActions,
 };
-use crate::env::heuristics::{GreedyPolicy, Policy};
 use crate::env::physics::derive_seed;
 use crate::env::{Action, Env, EnvConfig, StepOutcome};
 use crate::nn::tensor_file::{load_safetensors, save_safetensors, store_like};
@@ -855,8 +855,10 @@ impl Learner for EpsPpo {
         let warm = explore && self.warming();
         let anchor = explore && !warm && self.cfg.anchor_coef > 0.0;
         if warm || anchor {
-            GreedyPolicy::new(false).act(env, &mut self.teacher);
+            self.cfg.teacher.act(env, &mut self.teacher);
         }
+        // DAgger: the student flies its deterministic action, the teacher labels.
+        let student = warm && distill::student_flies(self.episodes_done, self.cfg.dagger_start);
         for m in 0..m_all {
             self.stored[m] = false;
             if !active[m] {
@@ -873,7 +875,8 @@ impl Learner for EpsPpo {
             let store = &self.agents[m].store;
             let mv = &mut self.mv[m * d.n_move..(m + 1) * d.n_move];
             let (choice, logp, value) = if warm {
-                // The teacher acts; the sample keeps its action and our log-prob of it.
+                // The sample keeps the teacher's action and our log-prob of it (the
+                // teacher flies it, or with DAgger only labels the student's state).
                 let v = self.net.heads_infer(
                     store,
                     &mut self.ws,
@@ -904,13 +907,7 @@ impl Learner for EpsPpo {
                     &mut self.logits,
                 );
                 mv.copy_from_slice(&self.mu);
-                let mut best = 0;
-                for c in 1..d.n_cat {
-                    if cat_mask[c] && self.logits[c] > self.logits[best] {
-                        best = c;
-                    }
-                }
-                (best, 0.0, v)
+                (distill::masked_argmax(&self.logits, cat_mask), 0.0, v)
             };
             // The buffer keeps the Gaussian sample u; the env gets a(u) (`eps.move_dist`).
             let sq = if warm {
@@ -918,9 +915,16 @@ impl Learner for EpsPpo {
             } else {
                 self.cfg.move_dist
             };
-            actions[m] = Action {
-                mv: [sq.action(mv[0]), sq.action(mv[1])],
-                serve: choice,
+            actions[m] = if student {
+                Action {
+                    mv: [sq.action(self.mu[0]), sq.action(self.mu[1])],
+                    serve: distill::masked_argmax(&self.logits, cat_mask),
+                }
+            } else {
+                Action {
+                    mv: [sq.action(mv[0]), sq.action(mv[1])],
+                    serve: choice,
+                }
             };
             if explore {
                 let t = &mut self.trajs[m];

@@ -18,6 +18,7 @@ pub mod bench;
 pub mod cartpole_ppo;
 pub mod config;
 pub mod ctde;
+pub mod distill;
 pub mod eps_ppo;
 pub mod evaluate;
 pub mod gae;

@@ -1,0 +1,35 @@
+#!/usr/bin/env python3
+"""Session 12 scores (docs/TUNING.md): python3 results/tuning/session12.py NAME-sSEED ...
+
+Reads results/tuning/evals/NAME-sSEED/eval.csv (`uavmec eval --checkpoint ... --out`) and the
+heuristics' evals on the same test episodes, h_greedy-sSEED, h_voronoi-greedy-sSEED,
+h_oracle-sSEED (`uavmec eval --policy P --seed SEED --out ...`; the test episodes derive from
+the seed alone, so every pair is per episode). Prints processed %, collisions, the greedy->oracle
+normalised score (report::stats::normalized_score) and the paired difference against
+voronoi-greedy with its 95 % t interval over the test episodes."""
+import csv, math, os, sys
+
+D = os.path.join(os.path.dirname(os.path.abspath(__file__)), "evals")
+
+def col(run, name):
+    with open(os.path.join(D, run, "eval.csv")) as f:
+        return [float(r[name]) for r in csv.DictReader(f)]
+
+def mean(x):
+    return sum(x) / len(x)
+
+print("run | proc % | coll. | normalised | vs voronoi-greedy (95% CI) | n")
+for run in sys.argv[1:]:
+    seed = run.rsplit("-s", 1)[1]
+    p = col(run, "processed_pct")
+    g = col(f"h_greedy-s{seed}", "processed_pct")[: len(p)]
+    v = col(f"h_voronoi-greedy-s{seed}", "processed_pct")[: len(p)]
+    o = col(f"h_oracle-s{seed}", "processed_pct")[: len(p)]
+    d = [a - b for a, b in zip(p, v)]
+    n = len(d)
+    sd = math.sqrt(sum((x - mean(d)) ** 2 for x in d) / (n - 1))
+    h = 1.966 * sd / math.sqrt(n)
+    norm = (mean(p) - mean(g)) / (mean(o) - mean(g))
+    print(f"{run} | {mean(p):.2f} | {mean(col(run, 'collisions')):.2f} | {norm:.3f} | "
+          f"{mean(d):+.2f} [{mean(d)-h:+.2f}, {mean(d)+h:+.2f}] | {n} "
+          f"(greedy {mean(g):.2f}, voronoi {mean(v):.2f}, oracle {mean(o):.2f})")
