@@ -90,7 +90,13 @@ fn main() {
             search: GreedyPolicy::new(true),
             searched: Vec::new(),
         };
-        let res = evaluate(&mut env, &mut Player::Policy(&mut p), episodes, base, &mut |_, _| {});
+        let res = evaluate(
+            &mut env,
+            &mut Player::Policy(&mut p),
+            episodes,
+            base,
+            &mut |_, _| {},
+        );
         println!(
             "{r} | {:.2} | {:.2}",
             res.mean.processed_pct, res.mean.collisions

@@ -3,6 +3,7 @@
 //! cloning the oracle lowers it, and who flies: the teacher (plain cloning) or,
 //! with `algo.eps.dagger_start`, the student's own deterministic policy.
 
+mod common;
 use ndarray::{ArrayD, IxDyn};
 use uavmec::algo::config::RunConfig;
 use uavmec::algo::distill::Teacher;
@@ -76,16 +77,14 @@ fn cloning_loss_by_hand_on_two_samples() {
     assert!((want - 1.629_183_8).abs() < 1e-6, "{want}");
 }
 
-/// 3 UAVs, 12 users, 12 slots; a warm start of `warm` episodes from `teacher`.
+/// The small world of `common::small_world`; a warm start of `warm` episodes from `teacher`.
 fn small(warm: usize, teacher: Teacher, dagger_start: Option<usize>) -> RunConfig {
-    let mut cfg = RunConfig::default();
-    cfg.env.num_uavs = 3;
-    cfg.env.num_users = 12;
-    cfg.env.num_slots = 12;
-    cfg.env.area_m = 120.0;
-    cfg.algo.eps.warm_start_episodes = warm;
-    cfg.algo.eps.teacher = teacher;
-    cfg.algo.eps.dagger_start = dagger_start;
+    let mut cfg = RunConfig {
+        env: common::small_world(),
+        ..RunConfig::default()
+    };
+    let e = &mut cfg.algo.eps;
+    (e.warm_start_episodes, e.teacher, e.dagger_start) = (warm, teacher, dagger_start);
     cfg.validate().unwrap();
     cfg
 }
