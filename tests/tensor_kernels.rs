@@ -215,3 +215,121 @@ fn the_fma_peak_probe_reports_a_positive_rate() {
     assert!(p.gflops > 0.0 && p.gflops.is_finite(), "{p:?}");
     assert!(["fma_avx512", "fma_avx2", "scalar"].contains(&p.impl_name));
 }
+
+/// Layouts of one gemm operand: row-major, or the transpose of a row-major array.
+fn operand(v: &[f32], rows: usize, cols: usize, transposed: bool) -> (Vec<f32>, isize, isize) {
+    if transposed {
+        // stored as [cols, rows]: element (i, j) at j·rows + i
+        let mut t = vec![0.0; rows * cols];
+        for i in 0..rows {
+            for j in 0..cols {
+                t[j * rows + i] = v[i * cols + j];
+            }
+        }
+        (t, 1, rows as isize)
+    } else {
+        (v.to_vec(), cols as isize, 1)
+    }
+}
+
+/// Values of mixed magnitude and sign, with exact zeros and −0.
+fn gemm_values(r: &mut rand::rngs::SmallRng, len: usize) -> Vec<f32> {
+    use rand::Rng;
+    (0..len)
+        .map(|_| match r.random_range(0..10) {
+            0 => 0.0,
+            1 => -0.0,
+            2 => r.random_range(-1e3f32..1e3),
+            _ => r.random_range(-1.0f32..1.0),
+        })
+        .collect()
+}
+
+#[test]
+fn the_small_sgemm_kernel_is_bitwise_matrixmultiply() {
+    use uavmec::tensor::sgemm::{small_sgemm, KC};
+    // (m, k, n): the update's products (minibatch 100, 64/128-wide layers,
+    // conv1/conv2 im2col gemms and their dW with k = B·H'·W' > KC) and odd shapes.
+    let shapes = [
+        (100, 256, 64),
+        (100, 64, 128),
+        (100, 128, 64),
+        (64, 100, 128),
+        (256, 100, 64),
+        (8, 18, 6400),
+        (8, 6400, 18),
+        (16, 72, 1600),
+        (16, 1600, 72),
+        (400, 64, 64),
+        (1, 1, 1),
+        (7, 5, 3),
+        (13, 257, 17),
+        (6, 513, 16),
+        (5, 300, 9),
+        (33, 1, 70),
+        (2, 256, 23),
+        (11, 7, 8),
+    ];
+    let detected = cfg!(target_arch = "x86_64") && {
+        #[cfg(target_arch = "x86_64")]
+        {
+            is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    };
+    let mut r = rng(18);
+    let mut checked = 0;
+    for &(m, k, n) in &shapes {
+        let (av, bv, cv) = (
+            gemm_values(&mut r, m * k),
+            gemm_values(&mut r, k * n),
+            gemm_values(&mut r, m * n),
+        );
+        for layout in 0..8 {
+            let (ta, tb, tc) = (layout & 1 != 0, layout & 2 != 0, layout & 4 != 0);
+            let (a, rsa, csa) = operand(&av, m, k, ta);
+            let (b, rsb, csb) = operand(&bv, k, n, tb);
+            for beta in [0.0f32, 1.0] {
+                let (mut c_ref, rsc, csc) = operand(&cv, m, n, tc);
+                let mut c_new = c_ref.clone();
+                // SAFETY: every buffer holds its matrix with the strides given.
+                let used = unsafe {
+                    matrixmultiply::sgemm(
+                        m, k, n, 1.0, a.as_ptr(), rsa, csa, b.as_ptr(), rsb, csb, beta,
+                        c_ref.as_mut_ptr(), rsc, csc,
+                    );
+                    small_sgemm(
+                        m, k, n, 1.0, a.as_ptr(), rsa, csa, b.as_ptr(), rsb, csb, beta,
+                        c_new.as_mut_ptr(), rsc, csc,
+                    )
+                };
+                assert_eq!(used, detected, "kernel applies iff AVX2 + FMA");
+                if !used {
+                    continue;
+                }
+                for (idx, (x, y)) in c_ref.iter().zip(&c_new).enumerate() {
+                    assert_eq!(
+                        x.to_bits(),
+                        y.to_bits(),
+                        "{m}x{k}x{n} layout {layout} beta {beta} element {idx}: {x} vs {y}"
+                    );
+                }
+                // For k ≤ KC both equal one FMA chain from 0 per element.
+                if k <= KC && !tc {
+                    for i in 0..m {
+                        for j in 0..n {
+                            let s = (0..k).fold(0.0f32, |s, p| av[i * k + p].mul_add(bv[p * n + j], s));
+                            let want = if beta == 0.0 { s + 0.0 } else { cv[i * n + j] + s };
+                            assert_eq!(want.to_bits(), c_new[i * n + j].to_bits());
+                        }
+                    }
+                }
+                checked += 1;
+            }
+        }
+    }
+    assert!(!detected || checked == shapes.len() * 16);
+}

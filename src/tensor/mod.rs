@@ -22,6 +22,7 @@ mod matmul;
 mod peak;
 mod reduce;
 mod scalar;
+pub mod sgemm;
 mod shape;
 mod softmax;
 mod tape;

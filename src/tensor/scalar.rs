@@ -51,7 +51,8 @@ pub trait Scalar:
     fn is_finite(self) -> bool;
 
     /// General matrix multiply `C ← α·A·B + β·C` through `matrixmultiply`
-    /// (`sgemm` / `dgemm`), with arbitrary element strides. `A` is `[m, k]`,
+    /// (`dgemm`; f32 through [`super::sgemm::sgemm`], the small-matrix kernel
+    /// with the same bits as `matrixmultiply::sgemm`), with arbitrary element strides. `A` is `[m, k]`,
     /// `B` is `[k, n]`, `C` is `[m, n]`. If `beta` is zero, `C` is not read.
     ///
     /// # Safety
@@ -170,7 +171,7 @@ macro_rules! impl_scalar {
     };
 }
 
-impl_scalar!(f32, matrixmultiply::sgemm, tanh_f32);
+impl_scalar!(f32, super::sgemm::sgemm, tanh_f32);
 impl_scalar!(f64, matrixmultiply::dgemm, f64::tanh);
 
 #[cfg(test)]
