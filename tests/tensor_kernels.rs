@@ -247,7 +247,7 @@ fn gemm_values(r: &mut rand::rngs::SmallRng, len: usize) -> Vec<f32> {
 
 #[test]
 fn the_small_sgemm_kernel_is_bitwise_matrixmultiply() {
-    use uavmec::tensor::sgemm::{small_sgemm, KC};
+    use uavmec::tensor::sgemm::{cpu_has_fma, small_sgemm, KC};
     // (m, k, n): the update's products (minibatch 100, 64/128-wide layers,
     // conv1/conv2 im2col gemms and their dW with k = B·H'·W' > KC) and odd shapes.
     let shapes = [
@@ -270,16 +270,7 @@ fn the_small_sgemm_kernel_is_bitwise_matrixmultiply() {
         (2, 256, 23),
         (11, 7, 8),
     ];
-    let detected = cfg!(target_arch = "x86_64") && {
-        #[cfg(target_arch = "x86_64")]
-        {
-            is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            false
-        }
-    };
+    let on = cpu_has_fma();
     let mut r = rng(18);
     let mut checked = 0;
     for &(m, k, n) in &shapes {
@@ -298,15 +289,45 @@ fn the_small_sgemm_kernel_is_bitwise_matrixmultiply() {
                 // SAFETY: every buffer holds its matrix with the strides given.
                 let used = unsafe {
                     matrixmultiply::sgemm(
-                        m, k, n, 1.0, a.as_ptr(), rsa, csa, b.as_ptr(), rsb, csb, beta,
-                        c_ref.as_mut_ptr(), rsc, csc,
+                        m,
+                        k,
+                        n,
+                        1.0,
+                        a.as_ptr(),
+                        rsa,
+                        csa,
+                        b.as_ptr(),
+                        rsb,
+                        csb,
+                        beta,
+                        c_ref.as_mut_ptr(),
+                        rsc,
+                        csc,
                     );
                     small_sgemm(
-                        m, k, n, 1.0, a.as_ptr(), rsa, csa, b.as_ptr(), rsb, csb, beta,
-                        c_new.as_mut_ptr(), rsc, csc,
+                        m,
+                        k,
+                        n,
+                        1.0,
+                        a.as_ptr(),
+                        rsa,
+                        csa,
+                        b.as_ptr(),
+                        rsb,
+                        csb,
+                        beta,
+                        c_new.as_mut_ptr(),
+                        rsc,
+                        csc,
                     )
                 };
-                assert_eq!(used, detected, "kernel applies iff AVX2 + FMA");
+                // Taken for B row-contiguous and ≥ 16 columns once C is row-major.
+                let (b_cs, cols) = if csc == 1 { (csb, n) } else { (rsa, m) };
+                assert_eq!(
+                    used,
+                    on && b_cs == 1 && cols >= 16,
+                    "{m}x{k}x{n} layout {layout}"
+                );
                 if !used {
                     continue;
                 }
@@ -321,8 +342,13 @@ fn the_small_sgemm_kernel_is_bitwise_matrixmultiply() {
                 if k <= KC && !tc {
                     for i in 0..m {
                         for j in 0..n {
-                            let s = (0..k).fold(0.0f32, |s, p| av[i * k + p].mul_add(bv[p * n + j], s));
-                            let want = if beta == 0.0 { s + 0.0 } else { cv[i * n + j] + s };
+                            let s =
+                                (0..k).fold(0.0f32, |s, p| av[i * k + p].mul_add(bv[p * n + j], s));
+                            let want = if beta == 0.0 {
+                                s + 0.0
+                            } else {
+                                cv[i * n + j] + s
+                            };
                             assert_eq!(want.to_bits(), c_new[i * n + j].to_bits());
                         }
                     }
@@ -331,5 +357,6 @@ fn the_small_sgemm_kernel_is_bitwise_matrixmultiply() {
             }
         }
     }
-    assert!(!detected || checked == shapes.len() * 16);
+    // Most of the cases above take the kernel where it is enabled (AVX2 + FMA).
+    assert!(!on || checked > shapes.len() * 4, "{checked} cases checked");
 }

@@ -1,23 +1,47 @@
-//! Small-matrix f32 gemm for the 16–256-wide layers of the update, with no
-//! packing of `A` and no per-call allocation (`matrixmultiply` packs both
-//! operands into a freshly allocated buffer on every call, which dominates
-//! at these sizes).
+//! Small-matrix f32 gemm for the 16–256-wide layers of the update: no
+//! allocation, no packing of `B` (row-contiguous `B` only), `A` copied per
+//! 6-row block into a stack panel; 6 × 16 tiles of FMA accumulators.
 //!
 //! Bitwise identical to `matrixmultiply::sgemm`'s FMA kernels (AVX2 + FMA and
 //! AVX-512), which compute every `c_ij` as `β·c_ij + Σ_p a_ip·b_pj` with the
 //! sum an FMA chain over `p` in order, started from 0, restarted per block of
 //! [`KC`] = 256 and added to `C` after each block. This kernel does the same
-//! arithmetic per element, so it is used only where those kernels would run
-//! (AVX2 + FMA detected at run time), for `α = 1` and `β ∈ {0, 1}`; every
-//! other case goes to `matrixmultiply`. Checked bitwise against it in
-//! `tests/tensor_kernels.rs`.
+//! arithmetic per element, so it runs only where those kernels would (AVX2 +
+//! FMA detected at run time), for `α = 1` and `β ∈ {0, 1}`, `B` row-contiguous
+//! and ≥ 16 columns; every other case goes to `matrixmultiply`. Checked
+//! bitwise against it in `tests/tensor_kernels.rs`.
+//!
+//! Opt-in ([`enabled`]): on this project's 2-core Zen 3 the PPO update spent
+//! ≈ 5 % more CPU time with it than with `matrixmultiply` (issue 18,
+//! docs/PERFORMANCE.md), so the default path is unchanged.
+
+/// AVX2 + FMA detected at run time (the kernel's requirement).
+pub fn cpu_has_fma() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Whether [`sgemm`] tries the kernel: opt-in, with the environment variable
+/// `UAVMEC_GEMM=small` (read once). Off by default because it measured ≈ 5 %
+/// more CPU time per PPO update than `matrixmultiply` on a 2-core Zen 3
+/// (docs/PERFORMANCE.md, issue 18); the bits are the same either way.
+pub fn enabled() -> bool {
+    static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *ON.get_or_init(|| std::env::var("UAVMEC_GEMM").is_ok_and(|v| v == "small"))
+}
 
 /// `matrixmultiply`'s k-block for f32 (`S_KC`): sums restart every `KC` terms.
 pub const KC: usize = 256;
 
 /// `C ← α·A·B + β·C` for f32 with any strides (`A [m,k]`, `B [k,n]`,
-/// `C [m,n]`): the small-matrix kernel where it applies (see the module
-/// docs), else `matrixmultiply::sgemm`. Same contract as `matrixmultiply::sgemm`.
+/// `C [m,n]`): the small-matrix kernel where it is [`enabled`] and applies
+/// (see the module docs), else `matrixmultiply::sgemm`. Same contract as `matrixmultiply::sgemm`.
 ///
 /// # Safety
 /// The pointers and strides must describe valid, in-bounds matrices of the
@@ -41,15 +65,17 @@ pub unsafe fn sgemm(
 ) {
     // SAFETY: forwarded contract.
     unsafe {
-        if !small_sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc) {
+        if !(enabled() && small_sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc))
+        {
             matrixmultiply::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc);
         }
     }
 }
 
 /// The small-matrix kernel alone: computes `C` and returns `true`, or returns
-/// `false` without touching `C` when it does not apply (no AVX2 + FMA, not
-/// x86-64, `α ≠ 1`, `β ∉ {0, 1}`, `C` with neither unit stride, or empty).
+/// `false` without touching `C` when it does not apply (no [`cpu_has_fma`],
+/// `α ≠ 1`, `β ∉ {0, 1}`, `C` with neither unit stride, or empty), or where it
+/// is no faster: after orienting C row-major, `B` with strided rows or `n < 16`.
 ///
 /// # Safety
 /// As [`sgemm`].
@@ -75,9 +101,6 @@ pub unsafe fn small_sgemm(
         if alpha != 1.0 || !(beta == 0.0 || beta == 1.0) || m == 0 || n == 0 || k == 0 {
             return false;
         }
-        if !(is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")) {
-            return false;
-        }
         // Make C's columns contiguous: Cᵀ = Bᵀ·Aᵀ has the same products and sums.
         let (m, n, a, rsa, csa, b, rsb, csb, rsc) = if csc == 1 {
             (m, n, a, rsa, csa, b, rsb, csb, rsc)
@@ -86,8 +109,13 @@ pub unsafe fn small_sgemm(
         } else {
             return false;
         };
+        // Where it measured no faster (module docs): B's rows strided (it
+        // would need packing) or fewer than 16 columns (masked tails).
+        if csb != 1 || n < 16 || !cpu_has_fma() {
+            return false;
+        }
         // SAFETY: forwarded contract; AVX2 and FMA were detected above.
-        unsafe { x86::gemm(m, k, n, a, rsa, csa, b, rsb, csb, beta == 0.0, c, rsc) };
+        unsafe { x86::gemm(m, k, n, a, rsa, csa, b, rsb, beta == 0.0, c, rsc) };
         true
     }
     #[cfg(not(target_arch = "x86_64"))]
@@ -101,17 +129,11 @@ pub unsafe fn small_sgemm(
 mod x86 {
     use super::KC;
     use std::arch::x86_64::*;
-    use std::cell::RefCell;
 
     /// Rows of C per tile (6 × 16 accumulators: 12 of the 16 ymm registers).
     const MR: usize = 6;
     /// Columns of C per tile (two 8-lane vectors).
     const NR: usize = 16;
-
-    thread_local! {
-        /// Row-major copy of one k-block of `B` when its rows are not contiguous.
-        static PACK: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
-    }
 
     /// `C ← A·B (+ C unless overwrite)`, `C` row-major with row stride `rsc`.
     ///
@@ -128,7 +150,6 @@ mod x86 {
         csa: isize,
         b: *const f32,
         rsb: isize,
-        csb: isize,
         overwrite: bool,
         c: *mut f32,
         rsc: isize,
@@ -140,26 +161,14 @@ mod x86 {
             let first = k0 == 0 && overwrite;
             // SAFETY: offsets stay inside A and B for p < k.
             let (ab, bb) = unsafe { (a.offset(k0 as isize * csa), b.offset(k0 as isize * rsb)) };
-            if csb == 1 {
-                unsafe { blocks(m, kc, n, ab, rsa, csa, bb, rsb, first, c, rsc) };
-            } else {
-                PACK.with(|p| {
-                    let mut p = p.borrow_mut();
-                    p.clear();
-                    p.reserve(kc * n);
-                    for q in 0..kc as isize {
-                        // SAFETY: row q of this block of B, n elements of stride csb.
-                        p.extend((0..n as isize).map(|j| unsafe { *bb.offset(q * rsb + j * csb) }));
-                    }
-                    unsafe { blocks(m, kc, n, ab, rsa, csa, p.as_ptr(), n as isize, first, c, rsc) };
-                });
-            }
+            unsafe { blocks(m, kc, n, ab, rsa, csa, bb, rsb, first, c, rsc) };
             k0 += kc;
         }
     }
 
-    /// One k-block: every tile of C, columns outer (a `[kc, 16]` panel of B
-    /// stays in L1 while the rows of A stream past it).
+    /// One k-block: every tile of C, rows outer. Each `R × kc` block of A is
+    /// first copied p-major into a stack panel (contiguous broadcasts, in L1
+    /// while the rows of B stream past it), whatever A's strides.
     #[allow(clippy::too_many_arguments)]
     #[target_feature(enable = "avx2,fma")]
     unsafe fn blocks(
@@ -175,31 +184,36 @@ mod x86 {
         c: *mut f32,
         rsc: isize,
     ) {
-        let mut j = 0;
-        while j < n {
-            let w = NR.min(n - j);
-            let mut i = 0;
-            while i < m {
-                let h = MR.min(m - i);
+        let mut panel = [0f32; MR * KC];
+        let mut i = 0;
+        while i < m {
+            let h = MR.min(m - i);
+            for p in 0..kc {
+                for r in 0..h {
+                    // SAFETY: row i + r < m, column p < kc of this block of A.
+                    panel[p * MR + r] =
+                        unsafe { *a.offset((i + r) as isize * rsa + p as isize * csa) };
+                }
+            }
+            let ap = panel.as_ptr();
+            let mut j = 0;
+            while j < n {
+                let w = NR.min(n - j);
                 // SAFETY: the tile's rows i..i+h and columns j..j+w are in bounds.
                 unsafe {
-                    let (at, bt, ct) = (
-                        a.offset(i as isize * rsa),
-                        b.add(j),
-                        c.offset(i as isize * rsc).add(j),
-                    );
+                    let (bt, ct) = (b.add(j), c.offset(i as isize * rsc).add(j));
                     match h {
-                        6 => tile::<6>(kc, at, rsa, csa, bt, ldb, first, ct, rsc, w),
-                        5 => tile::<5>(kc, at, rsa, csa, bt, ldb, first, ct, rsc, w),
-                        4 => tile::<4>(kc, at, rsa, csa, bt, ldb, first, ct, rsc, w),
-                        3 => tile::<3>(kc, at, rsa, csa, bt, ldb, first, ct, rsc, w),
-                        2 => tile::<2>(kc, at, rsa, csa, bt, ldb, first, ct, rsc, w),
-                        _ => tile::<1>(kc, at, rsa, csa, bt, ldb, first, ct, rsc, w),
+                        6 => tile::<6>(kc, ap, bt, ldb, first, ct, rsc, w),
+                        5 => tile::<5>(kc, ap, bt, ldb, first, ct, rsc, w),
+                        4 => tile::<4>(kc, ap, bt, ldb, first, ct, rsc, w),
+                        3 => tile::<3>(kc, ap, bt, ldb, first, ct, rsc, w),
+                        2 => tile::<2>(kc, ap, bt, ldb, first, ct, rsc, w),
+                        _ => tile::<1>(kc, ap, bt, ldb, first, ct, rsc, w),
                     }
                 }
-                i += h;
+                j += w;
             }
-            j += w;
+            i += h;
         }
     }
 
@@ -211,16 +225,15 @@ mod x86 {
         _mm256_cmpgt_epi32(_mm256_set1_epi32(w as i32), idx)
     }
 
-    /// An `R × w` tile (`w ≤ 16`) of C: per element an FMA chain over the
-    /// block's `kc` terms from 0, then stored (`first`) or added to C.
+    /// An `R × w` tile (`w ≤ 16`) of C from the A panel (`a[p·MR + r]`): per
+    /// element an FMA chain over the block's `kc` terms from 0, then stored
+    /// (`first`) or added to C.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     #[target_feature(enable = "avx2,fma")]
     unsafe fn tile<const R: usize>(
         kc: usize,
         a: *const f32,
-        rsa: isize,
-        csa: isize,
         b: *const f32,
         ldb: isize,
         first: bool,
@@ -232,18 +245,21 @@ mod x86 {
         let full = w == NR;
         let mut acc0 = [_mm256_setzero_ps(); R];
         let mut acc1 = [_mm256_setzero_ps(); R];
-        // SAFETY (whole body): rows p < kc of the panel, columns < w (masked
-        // loads read no lane at or beyond w), rows r < R of A and C.
+        // SAFETY (whole body): rows p < kc of B, columns < w (masked loads
+        // read no lane at or beyond w), rows r < R of the panel and of C.
         unsafe {
             for p in 0..kc as isize {
                 let bp = b.offset(p * ldb);
                 let (b0, b1) = if full {
                     (_mm256_loadu_ps(bp), _mm256_loadu_ps(bp.add(8)))
                 } else {
-                    (_mm256_maskload_ps(bp, m0), _mm256_maskload_ps(bp.add(8), m1))
+                    (
+                        _mm256_maskload_ps(bp, m0),
+                        _mm256_maskload_ps(bp.add(8), m1),
+                    )
                 };
                 for r in 0..R {
-                    let av = _mm256_broadcast_ss(&*a.offset(r as isize * rsa + p * csa));
+                    let av = _mm256_broadcast_ss(&*a.offset(p * MR as isize + r as isize));
                     acc0[r] = _mm256_fmadd_ps(av, b0, acc0[r]);
                     acc1[r] = _mm256_fmadd_ps(av, b1, acc1[r]);
                 }
