@@ -286,41 +286,31 @@ fn the_small_sgemm_kernel_is_bitwise_matrixmultiply() {
             for beta in [0.0f32, 1.0] {
                 let (mut c_ref, rsc, csc) = operand(&cv, m, n, tc);
                 let mut c_new = c_ref.clone();
-                // SAFETY: every buffer holds its matrix with the strides given.
-                let used = unsafe {
-                    matrixmultiply::sgemm(
-                        m,
-                        k,
-                        n,
-                        1.0,
-                        a.as_ptr(),
-                        rsa,
-                        csa,
-                        b.as_ptr(),
-                        rsb,
-                        csb,
-                        beta,
-                        c_ref.as_mut_ptr(),
-                        rsc,
-                        csc,
-                    );
-                    small_sgemm(
-                        m,
-                        k,
-                        n,
-                        1.0,
-                        a.as_ptr(),
-                        rsa,
-                        csa,
-                        b.as_ptr(),
-                        rsb,
-                        csb,
-                        beta,
-                        c_new.as_mut_ptr(),
-                        rsc,
-                        csc,
-                    )
-                };
+                // Same arguments for both; SAFETY: every buffer holds its matrix with the strides given.
+                macro_rules! call {
+                    ($f:path, $c:expr) => {
+                        unsafe {
+                            $f(
+                                m,
+                                k,
+                                n,
+                                1.0,
+                                a.as_ptr(),
+                                rsa,
+                                csa,
+                                b.as_ptr(),
+                                rsb,
+                                csb,
+                                beta,
+                                $c,
+                                rsc,
+                                csc,
+                            )
+                        }
+                    };
+                }
+                call!(matrixmultiply::sgemm, c_ref.as_mut_ptr());
+                let used = call!(small_sgemm, c_new.as_mut_ptr());
                 // Taken for B row-contiguous and ≥ 16 columns once C is row-major.
                 let (b_cs, cols) = if csc == 1 { (csb, n) } else { (rsa, m) };
                 assert_eq!(
