@@ -1,0 +1,293 @@
+//! Small-matrix f32 gemm for the 16–256-wide layers of the update: no
+//! allocation, no packing of `B` (row-contiguous `B` only), `A` copied per
+//! 6-row block into a stack panel; 6 × 16 tiles of FMA accumulators.
+//!
+//! Bitwise identical to `matrixmultiply::sgemm`'s FMA kernels (AVX2 + FMA and
+//! AVX-512), which compute every `c_ij` as `β·c_ij + Σ_p a_ip·b_pj` with the
+//! sum an FMA chain over `p` in order, started from 0, restarted per block of
+//! [`KC`] = 256 and added to `C` after each block. This kernel does the same
+//! arithmetic per element, so it runs only where those kernels would (AVX2 +
+//! FMA detected at run time), for `α = 1` and `β ∈ {0, 1}`, `B` row-contiguous
+//! and ≥ 16 columns; every other case goes to `matrixmultiply`. Checked
+//! bitwise against it in `tests/tensor_kernels.rs`.
+//!
+//! Opt-in ([`enabled`]): on this project's 2-core Zen 3 the PPO update spent
+//! ≈ 5 % more CPU time with it than with `matrixmultiply` (issue 18,
+//! docs/PERFORMANCE.md), so the default path is unchanged.
+
+/// AVX2 + FMA detected at run time (the kernel's requirement).
+pub fn cpu_has_fma() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Whether [`sgemm`] tries the kernel: opt-in, with the environment variable
+/// `UAVMEC_GEMM=small` (read once). Off by default because it measured ≈ 5 %
+/// more CPU time per PPO update than `matrixmultiply` on a 2-core Zen 3
+/// (docs/PERFORMANCE.md, issue 18); the bits are the same either way.
+pub fn enabled() -> bool {
+    static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *ON.get_or_init(|| std::env::var("UAVMEC_GEMM").is_ok_and(|v| v == "small"))
+}
+
+/// `matrixmultiply`'s k-block for f32 (`S_KC`): sums restart every `KC` terms.
+pub const KC: usize = 256;
+
+/// `C ← α·A·B + β·C` for f32 with any strides (`A [m,k]`, `B [k,n]`,
+/// `C [m,n]`): the small-matrix kernel where it is [`enabled`] and applies
+/// (see the module docs), else `matrixmultiply::sgemm`. Same contract as `matrixmultiply::sgemm`.
+///
+/// # Safety
+/// The pointers and strides must describe valid, in-bounds matrices of the
+/// stated sizes, and `C` must not alias `A` or `B`.
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn sgemm(
+    m: usize,
+    k: usize,
+    n: usize,
+    alpha: f32,
+    a: *const f32,
+    rsa: isize,
+    csa: isize,
+    b: *const f32,
+    rsb: isize,
+    csb: isize,
+    beta: f32,
+    c: *mut f32,
+    rsc: isize,
+    csc: isize,
+) {
+    // SAFETY: forwarded contract.
+    unsafe {
+        if !(enabled() && small_sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc))
+        {
+            matrixmultiply::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc);
+        }
+    }
+}
+
+/// The small-matrix kernel alone: computes `C` and returns `true`, or returns
+/// `false` without touching `C` when it does not apply (no [`cpu_has_fma`],
+/// `α ≠ 1`, `β ∉ {0, 1}`, `C` with neither unit stride, or empty), or where it
+/// is no faster: after orienting C row-major, `B` with strided rows or `n < 16`.
+///
+/// # Safety
+/// As [`sgemm`].
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn small_sgemm(
+    m: usize,
+    k: usize,
+    n: usize,
+    alpha: f32,
+    a: *const f32,
+    rsa: isize,
+    csa: isize,
+    b: *const f32,
+    rsb: isize,
+    csb: isize,
+    beta: f32,
+    c: *mut f32,
+    rsc: isize,
+    csc: isize,
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if alpha != 1.0 || !(beta == 0.0 || beta == 1.0) || m == 0 || n == 0 || k == 0 {
+            return false;
+        }
+        // Make C's columns contiguous: Cᵀ = Bᵀ·Aᵀ has the same products and sums.
+        let (m, n, a, rsa, csa, b, rsb, csb, rsc) = if csc == 1 {
+            (m, n, a, rsa, csa, b, rsb, csb, rsc)
+        } else if rsc == 1 {
+            (n, m, b, csb, rsb, a, csa, rsa, csc)
+        } else {
+            return false;
+        };
+        // Where it measured no faster (module docs): B's rows strided (it
+        // would need packing) or fewer than 16 columns (masked tails).
+        if csb != 1 || n < 16 || !cpu_has_fma() {
+            return false;
+        }
+        // SAFETY: forwarded contract; AVX2 and FMA were detected above.
+        unsafe { x86::gemm(m, k, n, a, rsa, csa, b, rsb, beta == 0.0, c, rsc) };
+        true
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = (m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc);
+        false
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use super::KC;
+    use std::arch::x86_64::*;
+
+    /// Rows of C per tile (6 × 16 accumulators: 12 of the 16 ymm registers).
+    const MR: usize = 6;
+    /// Columns of C per tile (two 8-lane vectors).
+    const NR: usize = 16;
+
+    /// `C ← A·B (+ C unless overwrite)`, `C` row-major with row stride `rsc`.
+    ///
+    /// # Safety
+    /// Valid matrices as in `sgemm`; AVX2 and FMA available.
+    #[allow(clippy::too_many_arguments)]
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn gemm(
+        m: usize,
+        k: usize,
+        n: usize,
+        a: *const f32,
+        rsa: isize,
+        csa: isize,
+        b: *const f32,
+        rsb: isize,
+        overwrite: bool,
+        c: *mut f32,
+        rsc: isize,
+    ) {
+        let mut k0 = 0;
+        while k0 < k {
+            let kc = KC.min(k - k0);
+            // After the first block the sums accumulate into C (β = 1).
+            let first = k0 == 0 && overwrite;
+            // SAFETY: offsets stay inside A and B for p < k.
+            let (ab, bb) = unsafe { (a.offset(k0 as isize * csa), b.offset(k0 as isize * rsb)) };
+            unsafe { blocks(m, kc, n, ab, rsa, csa, bb, rsb, first, c, rsc) };
+            k0 += kc;
+        }
+    }
+
+    /// One k-block: every tile of C, rows outer. Each `R × kc` block of A is
+    /// first copied p-major into a stack panel (contiguous broadcasts, in L1
+    /// while the rows of B stream past it), whatever A's strides.
+    #[allow(clippy::too_many_arguments)]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn blocks(
+        m: usize,
+        kc: usize,
+        n: usize,
+        a: *const f32,
+        rsa: isize,
+        csa: isize,
+        b: *const f32,
+        ldb: isize,
+        first: bool,
+        c: *mut f32,
+        rsc: isize,
+    ) {
+        let mut panel = [0f32; MR * KC];
+        let mut i = 0;
+        while i < m {
+            let h = MR.min(m - i);
+            for p in 0..kc {
+                for r in 0..h {
+                    // SAFETY: row i + r < m, column p < kc of this block of A.
+                    panel[p * MR + r] =
+                        unsafe { *a.offset((i + r) as isize * rsa + p as isize * csa) };
+                }
+            }
+            let ap = panel.as_ptr();
+            let mut j = 0;
+            while j < n {
+                let w = NR.min(n - j);
+                // SAFETY: the tile's rows i..i+h and columns j..j+w are in bounds.
+                unsafe {
+                    let (bt, ct) = (b.add(j), c.offset(i as isize * rsc).add(j));
+                    match h {
+                        6 => tile::<6>(kc, ap, bt, ldb, first, ct, rsc, w),
+                        5 => tile::<5>(kc, ap, bt, ldb, first, ct, rsc, w),
+                        4 => tile::<4>(kc, ap, bt, ldb, first, ct, rsc, w),
+                        3 => tile::<3>(kc, ap, bt, ldb, first, ct, rsc, w),
+                        2 => tile::<2>(kc, ap, bt, ldb, first, ct, rsc, w),
+                        _ => tile::<1>(kc, ap, bt, ldb, first, ct, rsc, w),
+                    }
+                }
+                j += w;
+            }
+            i += h;
+        }
+    }
+
+    /// Lane mask selecting the first `w` of 8 lanes.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn lanes(w: usize) -> __m256i {
+        let idx = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        _mm256_cmpgt_epi32(_mm256_set1_epi32(w as i32), idx)
+    }
+
+    /// An `R × w` tile (`w ≤ 16`) of C from the A panel (`a[p·MR + r]`): per
+    /// element an FMA chain over the block's `kc` terms from 0, then stored
+    /// (`first`) or added to C.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn tile<const R: usize>(
+        kc: usize,
+        a: *const f32,
+        b: *const f32,
+        ldb: isize,
+        first: bool,
+        c: *mut f32,
+        rsc: isize,
+        w: usize,
+    ) {
+        let (m0, m1) = (lanes(w), lanes(w.saturating_sub(8)));
+        let full = w == NR;
+        let mut acc0 = [_mm256_setzero_ps(); R];
+        let mut acc1 = [_mm256_setzero_ps(); R];
+        // SAFETY (whole body): rows p < kc of B, columns < w (masked loads
+        // read no lane at or beyond w), rows r < R of the panel and of C.
+        unsafe {
+            for p in 0..kc as isize {
+                let bp = b.offset(p * ldb);
+                let (b0, b1) = if full {
+                    (_mm256_loadu_ps(bp), _mm256_loadu_ps(bp.add(8)))
+                } else {
+                    (
+                        _mm256_maskload_ps(bp, m0),
+                        _mm256_maskload_ps(bp.add(8), m1),
+                    )
+                };
+                for r in 0..R {
+                    let av = _mm256_broadcast_ss(&*a.offset(p * MR as isize + r as isize));
+                    acc0[r] = _mm256_fmadd_ps(av, b0, acc0[r]);
+                    acc1[r] = _mm256_fmadd_ps(av, b1, acc1[r]);
+                }
+            }
+            for r in 0..R {
+                let cr = c.offset(r as isize * rsc);
+                let (mut v0, mut v1) = (acc0[r], acc1[r]);
+                if first {
+                    // + 0 as matrixmultiply's `fma(1, ab, 0)` does: −0 → +0.
+                    v0 = _mm256_add_ps(v0, _mm256_setzero_ps());
+                    v1 = _mm256_add_ps(v1, _mm256_setzero_ps());
+                }
+                if full {
+                    if !first {
+                        v0 = _mm256_add_ps(_mm256_loadu_ps(cr), v0);
+                        v1 = _mm256_add_ps(_mm256_loadu_ps(cr.add(8)), v1);
+                    }
+                    _mm256_storeu_ps(cr, v0);
+                    _mm256_storeu_ps(cr.add(8), v1);
+                } else {
+                    if !first {
+                        v0 = _mm256_add_ps(_mm256_maskload_ps(cr, m0), v0);
+                        v1 = _mm256_add_ps(_mm256_maskload_ps(cr.add(8), m1), v1);
+                    }
+                    _mm256_maskstore_ps(cr, m0, v0);
+                    _mm256_maskstore_ps(cr.add(8), m1, v1);
+                }
+            }
+        }
+    }
+}
