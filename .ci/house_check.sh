@@ -20,6 +20,12 @@ record)
   for p in random hover greedy voronoi-greedy oracle; do
     "$bin" simulate --policy "$p" --seed 3 --episodes 2 --json >"$dir/simulate-$p.jsonl"
   done
+  # The reproduction plans (point counts and estimates) and two quick figures end to end.
+  for q in "" --quick; do
+    "$bin" reproduce --all --dry-run $q --out "$dir/none" >"$dir/plan$q.txt.jsonl"
+    "$bin" reproduce --fig ablation --sweep-train --dry-run $q --out "$dir/none" >>"$dir/plan$q.txt.jsonl"
+  done
+  "$bin" reproduce --fig 6,9 --quick --jobs 1 --out "$dir/repro" >/dev/null 2>&1
   ;;
 compare)
   a=${2:?BEFORE}; b=${3:?AFTER}; bad=0

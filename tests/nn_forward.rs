@@ -6,7 +6,7 @@
 use ndarray::{ArrayD, IxDyn};
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
-use uavmec::algo::bench::{synthetic_buffer, synthetic_slots, SwarmRollout};
+use uavmec::experiments::bench::{synthetic_buffer, synthetic_slots, SwarmRollout};
 use uavmec::nn::init::normal_array;
 use uavmec::nn::{dist, ActorCritic, ActorCriticConfig, GatForm, GatLayer, ParamStore};
 use uavmec::tensor::{Scalar, Tape};

@@ -4,7 +4,7 @@
 
 use rand::rngs::SmallRng;
 use rand::SeedableRng;
-use uavmec::algo::bench::{synthetic_buffer, update_all, AgentLearner};
+use uavmec::experiments::bench::{synthetic_buffer, update_all, AgentLearner};
 use uavmec::algo::ppo::{ppo_loss_tape, ppo_update, PpoBuffer, PpoConfig, SampleRef};
 use uavmec::nn::{ActorCritic, ActorCriticConfig, Adam};
 use uavmec::tensor::Tape;

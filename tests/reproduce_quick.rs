@@ -4,9 +4,9 @@
 
 use std::fs;
 use std::path::{Path, PathBuf};
-use uavmec::algo::reproduce::merge::{CURVE_COLUMNS, TABLE_COLUMNS};
-use uavmec::algo::reproduce::plan::{self, EXTRA_FIGURES, FIGURES};
-use uavmec::algo::reproduce::{exec, Scale};
+use uavmec::experiments::reproduce::merge::{CURVE_COLUMNS, TABLE_COLUMNS};
+use uavmec::experiments::reproduce::plan::{self, EXTRA_FIGURES, FIGURES};
+use uavmec::experiments::reproduce::{exec, Scale};
 use uavmec::report::csv::CsvTable;
 
 mod common;

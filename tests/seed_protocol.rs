@@ -5,11 +5,11 @@
 use std::fs;
 use std::path::Path;
 use uavmec::algo::config::EvalConfig;
-use uavmec::algo::reproduce::plan::{self, FIGURES};
-use uavmec::algo::reproduce::seeds::{
+use uavmec::experiments::reproduce::plan::{self, FIGURES};
+use uavmec::experiments::reproduce::seeds::{
     evaluation_seed, touches_evaluation, SeedSet, NUM_EVAL_SEEDS, TUNING_SEEDS,
 };
-use uavmec::algo::reproduce::Scale;
+use uavmec::experiments::reproduce::Scale;
 
 #[test]
 fn the_two_sets_are_disjoint_including_their_test_bases() {

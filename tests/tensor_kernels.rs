@@ -191,7 +191,7 @@ fn inplace_kernels_match_tape_ops() {
 /// per sample direct, 142,144 factored, ≈ 1.3646 GFLOP per factored update.
 #[test]
 fn the_update_flop_count_is_the_peers() {
-    use uavmec::algo::bench::{forward_macs, update_gflop};
+    use uavmec::experiments::bench::{forward_macs, update_gflop};
     let c = uavmec::nn::ActorCriticConfig::default();
     // conv 9216 + 18432, fc 16384, mlp 57·64 + 64², heads 2·192·64 + 2·64² + 64·11 + 64
     let common = 9216 + 18432 + 16384 + (57 * 64 + 4096) + (24576 + 8192 + 704 + 64);

@@ -16,7 +16,7 @@
 //! - actor: −mean(Q_m(s, a_1..μ_m(o_m)..a_M)) + `actor_reg`·mean(out²), the
 //!   others' actions as stored.
 //!
-//! Hyper-parameter sources: `docs/ALGORITHMS_CTDE.md`.
+//! Hyper-parameter sources: docs/ALGORITHMS.md, "Centralised-critic baselines", its MADDPG table.
 
 use super::ctde::{self, range_f, range_u, stream};
 use super::learner::{Learner, TrainError, UpdateStats};

@@ -8,13 +8,11 @@
 //! - [`cartpole_ppo`]: PPO on CartPole-v1 as CleanRL's `ppo.py` (sanity bed of the PPO pieces);
 //! - [`mappo`], [`maddpg`], [`replay`], [`ctde`]: the centralised-critic baselines
 //!   (MAPPO; MADDPG with its replay buffer) and their shared pieces (SPEC §4);
-//! - [`bench`]: network, rollout and PPO-update benchmarks (`uavmec bench`);
 //! - [`config`]: [`config::RunConfig`], every hyper-parameter of a run;
 //! - [`eps_ppo`]: decentralised GAT-EPS-PPO (Algorithm 1) and its variants;
 //! - [`train`]: the training loop, run directory, checkpoints;
 //! - [`evaluate`]: test episodes of a learner or a heuristic through one loop.
 
-pub mod bench;
 pub mod cartpole_ppo;
 pub mod config;
 pub mod ctde;
@@ -28,5 +26,4 @@ pub mod mappo;
 pub mod ppo;
 pub mod real;
 pub mod replay;
-pub mod reproduce;
 pub mod train;

@@ -3,7 +3,7 @@
 //! `gemm`), plus the simulator's throughput (`env`).
 
 use super::CliError;
-use uavmec::algo::bench as net_bench;
+use uavmec::experiments::bench as net_bench;
 use uavmec::env::bench as env_bench;
 use uavmec::tensor::bench_gemm;
 

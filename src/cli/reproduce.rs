@@ -3,13 +3,13 @@
 
 use super::CliError;
 use std::path::{Path, PathBuf};
-use uavmec::algo::reproduce::exec::{self, run_points, ExecOptions, Stage};
-use uavmec::algo::reproduce::merge::{merge_figure, redraw_figure};
-use uavmec::algo::reproduce::plan::{
+use uavmec::experiments::reproduce::exec::{self, run_points, ExecOptions, Stage};
+use uavmec::experiments::reproduce::merge::{merge_figure, redraw_figure};
+use uavmec::experiments::reproduce::plan::{
     self, estimate_eval_s, estimate_train_s, Figure, EXTRA_FIGURES, FIGURES,
 };
-use uavmec::algo::reproduce::seeds::{SeedSet, NUM_EVAL_SEEDS};
-use uavmec::algo::reproduce::Scale;
+use uavmec::experiments::reproduce::seeds::{SeedSet, NUM_EVAL_SEEDS};
+use uavmec::experiments::reproduce::Scale;
 
 /// Which figures and at which sizes (shared by `reproduce` and `merge`; a
 /// merge must be given the same sizes as the run).
@@ -275,7 +275,7 @@ fn merge_all(out: &Path, figs: &[Figure], s: &Scale) -> Result<(), CliError> {
             sum.points - sum.missing,
             sum.points,
             sum.files.len(),
-            uavmec::algo::reproduce::merge::figure_dir(out, &f.id).display(),
+            uavmec::experiments::reproduce::merge::figure_dir(out, &f.id).display(),
             sum.point_wall_s
         ))
     })

@@ -19,7 +19,7 @@ pub mod merge;
 pub mod plan;
 pub mod seeds;
 
-use super::config::AlgoName;
+use crate::algo::config::AlgoName;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
