@@ -22,8 +22,8 @@ record)
   done
   # The reproduction plans (point counts and estimates) and two quick figures end to end.
   for q in "" --quick; do
-    "$bin" reproduce --all --dry-run $q --out "$dir/none" >"$dir/plan$q.txt.jsonl"
-    "$bin" reproduce --fig ablation --sweep-train --dry-run $q --out "$dir/none" >>"$dir/plan$q.txt.jsonl"
+    "$bin" reproduce --all --dry-run $q --out "$dir/none" | sed "s|$dir|DIR|g" >"$dir/plan$q.txt"
+    "$bin" reproduce --fig ablation --sweep-train --dry-run $q --out "$dir/none" | sed "s|$dir|DIR|g" >>"$dir/plan$q.txt"
   done
   "$bin" reproduce --fig 6,9 --quick --jobs 1 --out "$dir/repro" >/dev/null 2>&1
   ;;
@@ -31,7 +31,7 @@ compare)
   a=${2:?BEFORE}; b=${3:?AFTER}; bad=0
   # Drops the column named wall_s (by header) from a CSV.
   nowall() { awk -F, -v OFS=, 'NR==1{for(i=1;i<=NF;i++) if($i=="wall_s") w=i} {if(w){$w=""}; print}' "$1"; }
-  for f in $(cd "$a" && find . -name '*.csv' -o -name '*.jsonl' -o -name summary.json -o -name '*.safetensors' | sort); do
+  for f in $(cd "$a" && find . -name '*.csv' -o -name '*.jsonl' -o -name "plan*.txt" -o -name summary.json -o -name '*.safetensors' | sort); do
     case "$f" in
       */summary.json) cmp -s <(grep -v wall_seconds "$a/$f") <(grep -v wall_seconds "$b/$f") ;;
       *.csv) cmp -s <(nowall "$a/$f") <(nowall "$b/$f") ;;

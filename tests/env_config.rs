@@ -1,6 +1,7 @@
 //! Config loading and validation: every error names its field; the CLI exits 2.
 
-use std::process::Command;
+mod common;
+use common::{s, uavmec};
 use uavmec::algo::config::RunConfig;
 use uavmec::env::EnvConfig;
 
@@ -184,23 +185,14 @@ fn cli_exits_2_on_a_bad_config() {
     std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("bad.json");
     std::fs::write(&bad, r#"{"env": {"r_cov_m": -5}}"#).unwrap();
-    let bin = env!("CARGO_BIN_EXE_uavmec");
     for sub in ["config", "simulate"] {
-        let out = Command::new(bin)
-            .args([sub, "--config"])
-            .arg(&bad)
-            .output()
-            .unwrap();
-        assert_eq!(out.status.code(), Some(2), "{sub}");
-        let err = String::from_utf8_lossy(&out.stderr);
+        let (code, _, err) = uavmec(&[sub, "--config", s(&bad)]);
+        assert_eq!(code, 2, "{sub}");
         assert!(err.contains("env.r_cov_m"), "{err}");
     }
-    let out = Command::new(bin)
-        .args(["config", "--print"])
-        .output()
-        .unwrap();
-    assert!(out.status.success());
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (code, out, _) = uavmec(&["config", "--print"]);
+    assert_eq!(code, 0);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["env"]["num_uavs"], 10);
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -1,6 +1,7 @@
 //! Traces: format, byte-for-byte determinism; heuristics' ordering.
 
-use std::process::Command;
+mod common;
+use common::{s, uavmec};
 use uavmec::env::heuristics::Heuristic;
 use uavmec::env::runner::{episode_seed, mean_metrics, run_episode};
 use uavmec::env::trace::{TraceMeta, TraceSource, Tracer};
@@ -145,24 +146,11 @@ fn trace_lines_carry_the_documented_fields() {
 fn cli_trace_is_deterministic() {
     let dir = std::env::temp_dir().join(format!("uavmec-env-trace-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let bin = env!("CARGO_BIN_EXE_uavmec");
     let run = |name: &str| {
         let path = dir.join(name);
-        let st = Command::new(bin)
-            .args([
-                "simulate",
-                "--policy",
-                "oracle",
-                "--seed",
-                "5",
-                "--episodes",
-                "2",
-                "--trace",
-            ])
-            .arg(&path)
-            .output()
-            .unwrap();
-        assert!(st.status.success());
+        let args = ["simulate", "--policy", "oracle", "--seed", "5", "--episodes", "2"];
+        let (code, _, _) = uavmec(&[&args[..], &["--trace", s(&path)]].concat());
+        assert_eq!(code, 0);
         std::fs::read(path).unwrap()
     };
     assert_eq!(run("a.jsonl"), run("b.jsonl"));

@@ -4,8 +4,8 @@
 
 use rand::rngs::SmallRng;
 use rand::SeedableRng;
-use uavmec::experiments::bench::{synthetic_buffer, update_all, AgentLearner};
 use uavmec::algo::ppo::{ppo_loss_tape, ppo_update, PpoBuffer, PpoConfig, SampleRef};
+use uavmec::experiments::bench::{synthetic_buffer, update_all, AgentLearner};
 use uavmec::nn::{ActorCritic, ActorCriticConfig, Adam};
 use uavmec::tensor::Tape;
 

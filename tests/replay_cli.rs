@@ -5,17 +5,10 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 mod common;
-use common::uavmec;
+use common::{s, uavmec};
 
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("uavmec-replay-{name}-{}", std::process::id()));
-    let _ = fs::remove_dir_all(&d);
-    fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
+    common::scratch("replay", name)
 }
 
 fn lines(p: &Path) -> Vec<serde_json::Value> {

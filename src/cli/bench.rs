@@ -3,8 +3,8 @@
 //! `gemm`), plus the simulator's throughput (`env`).
 
 use super::CliError;
-use uavmec::experiments::bench as net_bench;
 use uavmec::env::bench as env_bench;
+use uavmec::experiments::bench as net_bench;
 use uavmec::tensor::bench_gemm;
 
 /// Arguments of `uavmec bench`.

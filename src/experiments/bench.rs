@@ -4,7 +4,9 @@
 //!
 //! Synthetic data are shaped like torch_policy.py's `make_slots` / `make_buffer`.
 
-use crate::algo::ppo::{ppo_loss_tape, ppo_update as ppo_update_fn, PpoBuffer, PpoConfig, SampleRef};
+use crate::algo::ppo::{
+    ppo_loss_tape, ppo_update as ppo_update_fn, PpoBuffer, PpoConfig, SampleRef,
+};
 use crate::nn::{
     init::normal, ActorCritic, ActorCriticConfig, Adam, InferPre, InferWorkspace, ParamStore,
 };

@@ -96,3 +96,16 @@ pub fn uavmec(args: &[&str]) -> (i32, String, String) {
         String::from_utf8_lossy(&o.stderr).into_owned(),
     )
 }
+
+/// A fresh, empty scratch directory `uavmec-<prefix>-<name>-<pid>` under the temp dir.
+pub fn scratch(prefix: &str, name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("uavmec-{prefix}-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A path as `&str` (for `uavmec` arguments).
+pub fn s(p: &std::path::Path) -> &str {
+    p.to_str().unwrap()
+}

@@ -418,376 +418,429 @@ fn fmt_x(x: f64) -> String {
 
 /// The plan of figure `id`, or `None` for an unknown id.
 pub fn figure(id: &str, s: &Scale) -> Option<Figure> {
-    let mut p = Points::default();
-    let gat = [AlgoName::GatEpsPpo];
-    let robust = [AlgoName::GatEpsPpo, AlgoName::Maddpg, AlgoName::Ippo];
-    let fig = match id {
-        "6" | "7" | "8" => {
-            let (m, title, claim) = match id {
-                "6" => (DISCOUNTED, "Fig. 6: sum discounted reward during training",
-                        "GAT-EPS-PPO converges faster than MADDPG and to a higher sum discounted reward"),
-                "7" => (PROCESSED, "Fig. 7: processed tasks during training",
-                        "GAT-EPS-PPO ≈99 % within 100 episodes; MADDPG ≈92–93 %, slower, larger fluctuations"),
-                _ => (COLLISIONS, "Fig. 8: collisions during training",
-                      "collision rate drops to ≈0 after ≈200 episodes"),
-            };
-            let series = headline_runs(&mut p, &HEADLINE, s.headline_seeds, s);
-            let refs = heuristic_refs(&mut p, json!({}), s.seeds, s);
-            p.figure(
-                id,
-                title,
-                claim,
-                Draw::Curves {
-                    metrics: vec![m],
-                    series,
-                    refs,
-                },
-            )
-        }
-        "9" | "10" => {
-            let run = p.train(AlgoName::GatEpsPpo, "default", json!({}), 0, s);
-            let e = p.eval(EvalSpec::new(
-                PlayerSpec::Trained(run),
-                "default",
-                json!({}),
-                0,
-                1,
-                EvalKind::Trace,
-            ));
-            if id == "9" {
-                p.figure(
-                    id,
-                    "Fig. 9 (GAT-EPS-PPO, seed 0, test ep. 0)",
-                    "UAVs spread out and adjust trajectories to minimise overlap",
-                    Draw::Trajectories { eval: e },
-                )
-            } else {
-                p.figure(
-                    id,
-                    "Fig. 10: coverage (GAT-EPS-PPO, seed 0, test ep. 0)",
-                    "the swarm covers the area comprehensively",
-                    Draw::Coverage { eval: e },
-                )
-            }
-        }
-        "11" => {
-            let xs: Vec<f64> = (1..=10).map(|i| 5.0 * i as f64).collect();
-            let series = sweep(
-                &mut p,
-                &gat,
-                &xs,
-                &|x| format!("rcov{}", fmt_x(x)),
-                &|x| json!({"env": {"r_cov_m": x}}),
-                s.sweep_train,
-                s,
-            );
-            p.figure(
-                id,
-                "Fig. 11: processed tasks vs coverage radius",
-                "gains from 5 to 25 m, saturating near 100 % beyond ≈25 m",
-                Draw::Sweep {
-                    x_label: "coverage radius R_cov (m)",
-                    metrics: vec![PROCESSED],
-                    series,
-                },
-            )
-        }
-        "12" => {
-            let xs: Vec<f64> = (0..=10).map(|i| 10.0 * i as f64).collect();
-            let series = sweep(
-                &mut p,
-                &gat,
-                &xs,
-                &|x| format!("rcom{}", fmt_x(x)),
-                &|x| json!({"env": {"r_com_m": x}}),
-                s.sweep_train,
-                s,
-            );
-            p.figure(id, "Fig. 12: processed tasks and collisions vs communication radius",
-                     "collisions drop sharply 0→20 m; processed peaks just over 99 % at ≈60 m, slightly lower beyond",
-                     Draw::Sweep { x_label: "communication radius R_com (m)", metrics: vec![PROCESSED, COLLISIONS], series })
-        }
-        "13" | "14" | "15" => {
-            let xs: Vec<f64> = (1..=10).map(|m| m as f64).collect();
-            let ov = |x: f64| json!({"env": {"num_uavs": x as usize}});
-            let tag = |x: f64| format!("M{}", x as usize);
-            let mut series = Vec::new();
-            let spec: Vec<(f64, Vec<String>)> = xs
-                .iter()
-                .map(|&x| {
-                    let keys = (0..s.seeds as u64)
-                        .map(|seed| {
-                            let run = p.train(AlgoName::GatEpsPpo, &tag(x), ov(x), seed, s);
-                            p.eval_trained(&run, &tag(x), ov(x), s)
-                        })
-                        .collect();
-                    (x, keys)
-                })
-                .collect();
-            series.push(SweepSeries {
-                label: "GAT-EPS-PPO specialised (trained at M)".into(),
-                points: spec,
-            });
-            if id == "13" {
-                let gen: Vec<(f64, Vec<String>)> = xs
-                    .iter()
-                    .map(|&x| {
-                        let keys = (0..s.seeds as u64)
-                            .map(|seed| {
-                                let run = p.train(AlgoName::GatEpsPpo, "M7", ov(7.0), seed, s);
-                                p.eval_trained(&run, &tag(x), ov(x), s)
-                            })
-                            .collect();
-                        (x, keys)
-                    })
-                    .collect();
-                series.push(SweepSeries {
-                    label: "GAT-EPS-PPO general (trained at M=7)".into(),
-                    points: gen,
-                });
-            }
-            for h in REFERENCES {
-                let pts = xs
-                    .iter()
-                    .map(|&x| (x, p.eval_heuristic(h, &tag(x), ov(x), s.seeds, s)))
-                    .collect();
-                series.push(SweepSeries {
-                    label: h.to_string(),
-                    points: pts,
-                });
-            }
-            let (title, claim, m) = match id {
-                "13" => (
-                    "Fig. 13: general (trained at M=7) vs specialised models",
-                    "specialised beats general for small fleets; the gap vanishes for large fleets",
-                    PROCESSED,
-                ),
-                "14" => (
-                    "Fig. 14: energy per processed task vs number of UAVs",
-                    "decreases with M, sharpest drop 1→3 UAVs, variance narrows",
-                    ENERGY_PER_TASK,
-                ),
-                _ => (
-                    "Fig. 15: total energy vs number of UAVs",
-                    "rises to a peak near M=6, then declines; variance narrows",
-                    ENERGY,
-                ),
-            };
-            p.figure(
-                id,
-                title,
-                claim,
-                Draw::Sweep {
-                    x_label: "number of UAVs M",
-                    metrics: vec![m],
-                    series,
-                },
-            )
-        }
-        "robust-ground" => {
-            let xs: Vec<f64> = (0..=5).map(|k| k as f64).collect();
-            let half = 40; // T/2 at Table II's T = 80
-            let series = sweep(
-                &mut p,
-                &robust,
-                &xs,
-                &|x| format!("ground{}", x as usize),
-                &|x| {
-                    let g: Vec<Value> = (0..x as usize)
-                        .map(|u| json!({"uav": u, "slot": half}))
-                        .collect();
-                    json!({"env": {"faults": {"grounded": g}}})
-                },
-                false,
-                s,
-            );
-            p.figure(
-                id,
-                "Robustness: k of 10 UAVs grounded at slot 40",
-                "(paper, unmeasured) robust to UAVs being grounded",
-                Draw::Sweep {
-                    x_label: "UAVs grounded mid-episode k",
-                    metrics: vec![PROCESSED, COLLISIONS],
-                    series,
-                },
-            )
-        }
-        "robust-links" => {
-            let xs: Vec<f64> = (0..=5).map(|i| i as f64 / 10.0).collect();
-            let series = sweep(
-                &mut p,
-                &robust,
-                &xs,
-                &|x| format!("drop{}", fmt_x((x * 10.0).round() / 10.0)),
-                &|x| json!({"env": {"faults": {"link_drop_prob": (x * 10.0).round() / 10.0}}}),
-                false,
-                s,
-            );
-            p.figure(
-                id,
-                "Robustness: each link dropped with probability p per slot",
-                "(paper, unmeasured) robust to failures",
-                Draw::Sweep {
-                    x_label: "link drop probability p",
-                    metrics: vec![PROCESSED, COLLISIONS],
-                    series,
-                },
-            )
-        }
-        "reward-scale" => {
-            let mut series = headline_runs(&mut p, &HEADLINE, s.seeds, s);
-            for c in &mut series {
-                c.label.push_str(" (normalized)");
-            }
-            for a in HEADLINE {
-                series.push(CurveSeries {
-                    label: format!("{} (paper scale)", label(a)),
-                    runs: (0..s.seeds as u64)
-                        .map(|seed| {
-                            p.train(
-                                a,
-                                "paper-scale",
-                                json!({"env": {"reward": {"scale": "paper"}}}),
-                                seed,
-                                s,
-                            )
-                        })
-                        .collect(),
-                });
-            }
-            let refs = heuristic_refs(&mut p, json!({}), s.seeds, s);
-            p.figure(
-                id,
-                "Reward scale: normalized (default) vs the paper's units",
-                "(SPEC §1) in paper units one metre of flight outweighs ten tasks",
-                Draw::Curves {
-                    metrics: vec![PROCESSED, COLLISIONS],
-                    series,
-                    refs,
-                },
-            )
-        }
-        "literal" => {
-            let g = AlgoName::GatEpsPpo;
-            let mut variants = vec![(
-                "defaults (own credit, w 0.2/0.8, ego map)",
-                g,
-                "default",
-                json!({}),
-            )];
-            variants.extend(literal_changes().map(|(l, _, t, ov)| (l, g, t, ov)));
-            variants.push(("paper literal (all three)", g, "literal", literal_overlay()));
-            variant_figure(
-                p,
-                id,
-                "GAT-EPS-PPO: the paper's literal setting vs our defaults, one change at a time",
-                "the paper's setting (team credit, w1=w2=0.5, absolute map) reaches ≈99 %",
-                variants,
-                s,
-            )
-        }
-        "ablation" => {
-            let g = AlgoName::GatEpsPpo;
-            let obs = |o: Value| json!({"env": {"obs": o}});
-            let mut variants = vec![
-                ("defaults", g, "default", json!({})),
-                (
-                    "− gain (unvisited_gain 0)",
-                    g,
-                    "nogain",
-                    obs(json!({"unvisited_gain": 0.0})),
-                ),
-                (
-                    "− Voronoi target (nearest)",
-                    g,
-                    "nearest",
-                    obs(json!({"unvisited_target": "nearest"})),
-                ),
-                (
-                    "− navigation features",
-                    g,
-                    "nonav",
-                    obs(json!({"unvisited_direction": false})),
-                ),
-                (
-                    "− new-cell bonus",
-                    g,
-                    "nobonus",
-                    json!({"env": {"reward": {"new_cell_bonus": 0.0}}}),
-                ),
-                (
-                    "− reward scale 0.1",
-                    g,
-                    "rs1",
-                    json!({"algo": {"ppo": {"reward_scale": 1.0}}}),
-                ),
-                (
-                    "− LR annealing",
-                    g,
-                    "noanneal",
-                    json!({"algo": {"ppo": {"anneal_lr": false}}}),
-                ),
-                (
-                    "− norm move clip (box)",
-                    g,
-                    "boxclip",
-                    json!({"env": {"move_clip": "box"}}),
-                ),
-            ];
-            variants.extend(literal_changes().map(|(_, l, t, ov)| (l, g, t, ov)));
-            variants.push(("− GAT (EPS-PPO)", AlgoName::EpsPpo, "default", json!({})));
-            variant_figure(
-                p,
-                id,
-                "GAT-EPS-PPO: today's defaults with one ingredient removed at a time",
-                "(issue 5, not the paper) every default ingredient earns its place",
-                variants,
-                s,
-            )
-        }
-        "tradeoff" => {
-            let w1s = [0.1, 0.2, 0.35, 0.5, 0.65, 0.8];
-            let ov = |w: f64| json!({"env": {"reward": {"w1": w, "w2": ((1.0 - w) * 100.0f64).round() / 100.0}}});
-            let tag = |w: f64| format!("w1-{}", fmt_x(w));
-            let mut series = Vec::new();
-            for a in [AlgoName::GatEpsPpo, AlgoName::Ippo] {
-                let pts = w1s
-                    .iter()
-                    .map(|&w| {
-                        let keys = (0..s.seeds as u64)
-                            .map(|seed| {
-                                let run = p.train(a, &tag(w), ov(w), seed, s);
-                                p.eval_trained(&run, "default", json!({}), s)
-                            })
-                            .collect();
-                        (w, keys)
-                    })
-                    .collect();
-                series.push(SweepSeries {
-                    label: label(a).to_string(),
-                    points: pts,
-                });
-            }
-            for h in REFERENCES {
-                // Heuristics ignore the reward: one point each (w1 = NaN marks "any").
-                let keys = p.eval_heuristic(h, "default", json!({}), s.seeds, s);
-                series.push(SweepSeries {
-                    label: h.to_string(),
-                    points: vec![(f64::NAN, keys)],
-                });
-            }
-            p.figure(
-                id,
-                "Energy per task vs processed tasks over w1 (w2 = 1 − w1)",
-                "(SPEC §1) the weights decide whether hovering or serving is optimal",
-                Draw::Tradeoff { series },
-            )
-        }
+    let plan: fn(&str, &Scale) -> Figure = match id {
+        "6" | "7" | "8" => fig_training_curves,
+        "9" | "10" => fig_test_episode,
+        "11" => fig_coverage_radius,
+        "12" => fig_comm_radius,
+        "13" | "14" | "15" => fig_fleet_size,
+        "robust-ground" => fig_robust_ground,
+        "robust-links" => fig_robust_links,
+        "reward-scale" => fig_reward_scale,
+        "literal" => fig_literal,
+        "ablation" => fig_ablation,
+        "tradeoff" => fig_tradeoff,
         _ => return None,
     };
-    Some(fig)
+    Some(plan(id, s))
 }
 
+/// Fig. 6–8: the headline learners' training curves (one metric each), heuristics as references.
+fn fig_training_curves(id: &str, s: &Scale) -> Figure {
+    let mut p = Points::default();
+    let (m, title, claim) = match id {
+        "6" => (
+            DISCOUNTED,
+            "Fig. 6: sum discounted reward during training",
+            "GAT-EPS-PPO converges faster than MADDPG and to a higher sum discounted reward",
+        ),
+        "7" => (
+            PROCESSED,
+            "Fig. 7: processed tasks during training",
+            "GAT-EPS-PPO ≈99 % within 100 episodes; MADDPG ≈92–93 %, slower, larger fluctuations",
+        ),
+        _ => (
+            COLLISIONS,
+            "Fig. 8: collisions during training",
+            "collision rate drops to ≈0 after ≈200 episodes",
+        ),
+    };
+    let series = headline_runs(&mut p, &HEADLINE, s.headline_seeds, s);
+    let refs = heuristic_refs(&mut p, json!({}), s.seeds, s);
+    p.figure(
+        id,
+        title,
+        claim,
+        Draw::Curves {
+            metrics: vec![m],
+            series,
+            refs,
+        },
+    )
+}
+
+/// Fig. 9–10: trajectories and coverage of one test episode of GAT-EPS-PPO (seed 0).
+fn fig_test_episode(id: &str, s: &Scale) -> Figure {
+    let mut p = Points::default();
+    let run = p.train(AlgoName::GatEpsPpo, "default", json!({}), 0, s);
+    let e = p.eval(EvalSpec::new(
+        PlayerSpec::Trained(run),
+        "default",
+        json!({}),
+        0,
+        1,
+        EvalKind::Trace,
+    ));
+    if id == "9" {
+        p.figure(
+            id,
+            "Fig. 9 (GAT-EPS-PPO, seed 0, test ep. 0)",
+            "UAVs spread out and adjust trajectories to minimise overlap",
+            Draw::Trajectories { eval: e },
+        )
+    } else {
+        p.figure(
+            id,
+            "Fig. 10: coverage (GAT-EPS-PPO, seed 0, test ep. 0)",
+            "the swarm covers the area comprehensively",
+            Draw::Coverage { eval: e },
+        )
+    }
+}
+
+/// Fig. 11: processed tasks over the coverage radius R_cov.
+fn fig_coverage_radius(id: &str, s: &Scale) -> Figure {
+    let mut p = Points::default();
+    let gat = [AlgoName::GatEpsPpo];
+    let xs: Vec<f64> = (1..=10).map(|i| 5.0 * i as f64).collect();
+    let series = sweep(
+        &mut p,
+        &gat,
+        &xs,
+        &|x| format!("rcov{}", fmt_x(x)),
+        &|x| json!({"env": {"r_cov_m": x}}),
+        s.sweep_train,
+        s,
+    );
+    p.figure(
+        id,
+        "Fig. 11: processed tasks vs coverage radius",
+        "gains from 5 to 25 m, saturating near 100 % beyond ≈25 m",
+        Draw::Sweep {
+            x_label: "coverage radius R_cov (m)",
+            metrics: vec![PROCESSED],
+            series,
+        },
+    )
+}
+
+/// Fig. 12: processed tasks and collisions over the communication radius R_com.
+fn fig_comm_radius(id: &str, s: &Scale) -> Figure {
+    let mut p = Points::default();
+    let gat = [AlgoName::GatEpsPpo];
+    let xs: Vec<f64> = (0..=10).map(|i| 10.0 * i as f64).collect();
+    let series = sweep(
+        &mut p,
+        &gat,
+        &xs,
+        &|x| format!("rcom{}", fmt_x(x)),
+        &|x| json!({"env": {"r_com_m": x}}),
+        s.sweep_train,
+        s,
+    );
+    p.figure(id, "Fig. 12: processed tasks and collisions vs communication radius",
+             "collisions drop sharply 0→20 m; processed peaks just over 99 % at ≈60 m, slightly lower beyond",
+             Draw::Sweep { x_label: "communication radius R_com (m)", metrics: vec![PROCESSED, COLLISIONS], series })
+}
+
+/// Fig. 13–15: specialised (and, Fig. 13, general M = 7) models over the fleet size M.
+fn fig_fleet_size(id: &str, s: &Scale) -> Figure {
+    let mut p = Points::default();
+    let xs: Vec<f64> = (1..=10).map(|m| m as f64).collect();
+    let ov = |x: f64| json!({"env": {"num_uavs": x as usize}});
+    let tag = |x: f64| format!("M{}", x as usize);
+    let mut series = Vec::new();
+    let spec: Vec<(f64, Vec<String>)> = xs
+        .iter()
+        .map(|&x| {
+            let keys = (0..s.seeds as u64)
+                .map(|seed| {
+                    let run = p.train(AlgoName::GatEpsPpo, &tag(x), ov(x), seed, s);
+                    p.eval_trained(&run, &tag(x), ov(x), s)
+                })
+                .collect();
+            (x, keys)
+        })
+        .collect();
+    series.push(SweepSeries {
+        label: "GAT-EPS-PPO specialised (trained at M)".into(),
+        points: spec,
+    });
+    if id == "13" {
+        let gen: Vec<(f64, Vec<String>)> = xs
+            .iter()
+            .map(|&x| {
+                let keys = (0..s.seeds as u64)
+                    .map(|seed| {
+                        let run = p.train(AlgoName::GatEpsPpo, "M7", ov(7.0), seed, s);
+                        p.eval_trained(&run, &tag(x), ov(x), s)
+                    })
+                    .collect();
+                (x, keys)
+            })
+            .collect();
+        series.push(SweepSeries {
+            label: "GAT-EPS-PPO general (trained at M=7)".into(),
+            points: gen,
+        });
+    }
+    for h in REFERENCES {
+        let pts = xs
+            .iter()
+            .map(|&x| (x, p.eval_heuristic(h, &tag(x), ov(x), s.seeds, s)))
+            .collect();
+        series.push(SweepSeries {
+            label: h.to_string(),
+            points: pts,
+        });
+    }
+    let (title, claim, m) = match id {
+        "13" => (
+            "Fig. 13: general (trained at M=7) vs specialised models",
+            "specialised beats general for small fleets; the gap vanishes for large fleets",
+            PROCESSED,
+        ),
+        "14" => (
+            "Fig. 14: energy per processed task vs number of UAVs",
+            "decreases with M, sharpest drop 1→3 UAVs, variance narrows",
+            ENERGY_PER_TASK,
+        ),
+        _ => (
+            "Fig. 15: total energy vs number of UAVs",
+            "rises to a peak near M=6, then declines; variance narrows",
+            ENERGY,
+        ),
+    };
+    p.figure(
+        id,
+        title,
+        claim,
+        Draw::Sweep {
+            x_label: "number of UAVs M",
+            metrics: vec![m],
+            series,
+        },
+    )
+}
+
+/// Robustness: k UAVs grounded at mid-episode.
+fn fig_robust_ground(id: &str, s: &Scale) -> Figure {
+    let mut p = Points::default();
+    let robust = [AlgoName::GatEpsPpo, AlgoName::Maddpg, AlgoName::Ippo];
+    let xs: Vec<f64> = (0..=5).map(|k| k as f64).collect();
+    let half = 40; // T/2 at Table II's T = 80
+    let series = sweep(
+        &mut p,
+        &robust,
+        &xs,
+        &|x| format!("ground{}", x as usize),
+        &|x| {
+            let g: Vec<Value> = (0..x as usize)
+                .map(|u| json!({"uav": u, "slot": half}))
+                .collect();
+            json!({"env": {"faults": {"grounded": g}}})
+        },
+        false,
+        s,
+    );
+    p.figure(
+        id,
+        "Robustness: k of 10 UAVs grounded at slot 40",
+        "(paper, unmeasured) robust to UAVs being grounded",
+        Draw::Sweep {
+            x_label: "UAVs grounded mid-episode k",
+            metrics: vec![PROCESSED, COLLISIONS],
+            series,
+        },
+    )
+}
+
+/// Robustness: each link dropped with probability p per slot.
+fn fig_robust_links(id: &str, s: &Scale) -> Figure {
+    let mut p = Points::default();
+    let robust = [AlgoName::GatEpsPpo, AlgoName::Maddpg, AlgoName::Ippo];
+    let xs: Vec<f64> = (0..=5).map(|i| i as f64 / 10.0).collect();
+    let series = sweep(
+        &mut p,
+        &robust,
+        &xs,
+        &|x| format!("drop{}", fmt_x((x * 10.0).round() / 10.0)),
+        &|x| json!({"env": {"faults": {"link_drop_prob": (x * 10.0).round() / 10.0}}}),
+        false,
+        s,
+    );
+    p.figure(
+        id,
+        "Robustness: each link dropped with probability p per slot",
+        "(paper, unmeasured) robust to failures",
+        Draw::Sweep {
+            x_label: "link drop probability p",
+            metrics: vec![PROCESSED, COLLISIONS],
+            series,
+        },
+    )
+}
+
+/// Reward scale: normalized (default) vs the paper's units (SPEC §1).
+fn fig_reward_scale(id: &str, s: &Scale) -> Figure {
+    let mut p = Points::default();
+    let mut series = headline_runs(&mut p, &HEADLINE, s.seeds, s);
+    for c in &mut series {
+        c.label.push_str(" (normalized)");
+    }
+    for a in HEADLINE {
+        series.push(CurveSeries {
+            label: format!("{} (paper scale)", label(a)),
+            runs: (0..s.seeds as u64)
+                .map(|seed| {
+                    p.train(
+                        a,
+                        "paper-scale",
+                        json!({"env": {"reward": {"scale": "paper"}}}),
+                        seed,
+                        s,
+                    )
+                })
+                .collect(),
+        });
+    }
+    let refs = heuristic_refs(&mut p, json!({}), s.seeds, s);
+    p.figure(
+        id,
+        "Reward scale: normalized (default) vs the paper's units",
+        "(SPEC §1) in paper units one metre of flight outweighs ten tasks",
+        Draw::Curves {
+            metrics: vec![PROCESSED, COLLISIONS],
+            series,
+            refs,
+        },
+    )
+}
+
+/// The paper's literal setting vs our defaults, one change at a time.
+fn fig_literal(id: &str, s: &Scale) -> Figure {
+    let p = Points::default();
+    let g = AlgoName::GatEpsPpo;
+    let mut variants = vec![(
+        "defaults (own credit, w 0.2/0.8, ego map)",
+        g,
+        "default",
+        json!({}),
+    )];
+    variants.extend(literal_changes().map(|(l, _, t, ov)| (l, g, t, ov)));
+    variants.push(("paper literal (all three)", g, "literal", literal_overlay()));
+    variant_figure(
+        p,
+        id,
+        "GAT-EPS-PPO: the paper's literal setting vs our defaults, one change at a time",
+        "the paper's setting (team credit, w1=w2=0.5, absolute map) reaches ≈99 %",
+        variants,
+        s,
+    )
+}
+
+/// Today's defaults with one ingredient removed at a time (docs/TUNING.md).
+fn fig_ablation(id: &str, s: &Scale) -> Figure {
+    let p = Points::default();
+    let g = AlgoName::GatEpsPpo;
+    let obs = |o: Value| json!({"env": {"obs": o}});
+    let mut variants = vec![
+        ("defaults", g, "default", json!({})),
+        (
+            "− gain (unvisited_gain 0)",
+            g,
+            "nogain",
+            obs(json!({"unvisited_gain": 0.0})),
+        ),
+        (
+            "− Voronoi target (nearest)",
+            g,
+            "nearest",
+            obs(json!({"unvisited_target": "nearest"})),
+        ),
+        (
+            "− navigation features",
+            g,
+            "nonav",
+            obs(json!({"unvisited_direction": false})),
+        ),
+        (
+            "− new-cell bonus",
+            g,
+            "nobonus",
+            json!({"env": {"reward": {"new_cell_bonus": 0.0}}}),
+        ),
+        (
+            "− reward scale 0.1",
+            g,
+            "rs1",
+            json!({"algo": {"ppo": {"reward_scale": 1.0}}}),
+        ),
+        (
+            "− LR annealing",
+            g,
+            "noanneal",
+            json!({"algo": {"ppo": {"anneal_lr": false}}}),
+        ),
+        (
+            "− norm move clip (box)",
+            g,
+            "boxclip",
+            json!({"env": {"move_clip": "box"}}),
+        ),
+    ];
+    variants.extend(literal_changes().map(|(_, l, t, ov)| (l, g, t, ov)));
+    variants.push(("− GAT (EPS-PPO)", AlgoName::EpsPpo, "default", json!({})));
+    variant_figure(
+        p,
+        id,
+        "GAT-EPS-PPO: today's defaults with one ingredient removed at a time",
+        "(issue 5, not the paper) every default ingredient earns its place",
+        variants,
+        s,
+    )
+}
+
+/// Energy per task vs processed tasks over w1 (w2 = 1 − w1).
+fn fig_tradeoff(id: &str, s: &Scale) -> Figure {
+    let mut p = Points::default();
+    let w1s = [0.1, 0.2, 0.35, 0.5, 0.65, 0.8];
+    let ov = |w: f64| json!({"env": {"reward": {"w1": w, "w2": ((1.0 - w) * 100.0f64).round() / 100.0}}});
+    let tag = |w: f64| format!("w1-{}", fmt_x(w));
+    let mut series = Vec::new();
+    for a in [AlgoName::GatEpsPpo, AlgoName::Ippo] {
+        let pts = w1s
+            .iter()
+            .map(|&w| {
+                let keys = (0..s.seeds as u64)
+                    .map(|seed| {
+                        let run = p.train(a, &tag(w), ov(w), seed, s);
+                        p.eval_trained(&run, "default", json!({}), s)
+                    })
+                    .collect();
+                (w, keys)
+            })
+            .collect();
+        series.push(SweepSeries {
+            label: label(a).to_string(),
+            points: pts,
+        });
+    }
+    for h in REFERENCES {
+        // Heuristics ignore the reward: one point each (w1 = NaN marks "any").
+        let keys = p.eval_heuristic(h, "default", json!({}), s.seeds, s);
+        series.push(SweepSeries {
+            label: h.to_string(),
+            points: vec![(f64::NAN, keys)],
+        });
+    }
+    p.figure(
+        id,
+        "Energy per task vs processed tasks over w1 (w2 = 1 − w1)",
+        "(SPEC §1) the weights decide whether hovering or serving is optimal",
+        Draw::Tradeoff { series },
+    )
+}
 /// Whether `overlay` resolves to exactly `algo`'s default config.
 fn is_default_overlay(algo: AlgoName, overlay: &Value) -> bool {
     match (
