@@ -367,7 +367,7 @@ fn config_validation_names_the_field() {
         ..MaddpgConfig::default()
     };
     let e = bad.validate().unwrap_err();
-    assert!(e.contains("maddpg.tau"), "{e}");
+    assert_eq!(e.field, "algo.maddpg.tau", "{e}");
     let j: Result<MaddpgConfig, _> = serde_json::from_str(r#"{"tua": 0.1}"#);
     assert!(j.is_err());
     let j: MaddpgConfig = serde_json::from_str(r#"{"tau": 0.05}"#).unwrap();

@@ -205,7 +205,11 @@ fn config_validation_names_the_field() {
         gae_lambda: 1.5,
         ..MappoConfig::default()
     };
-    assert!(bad.validate().unwrap_err().contains("mappo.gae_lambda"));
+    assert!(bad
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("algo.mappo.gae_lambda"));
     assert!(serde_json::from_str::<MappoConfig>(r#"{"epoch": 3}"#).is_err());
     let c: MappoConfig = serde_json::from_str(r#"{"epochs": 3}"#).unwrap();
     assert_eq!((c.epochs, c.minibatches), (3, 4));

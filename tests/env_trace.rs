@@ -148,7 +148,15 @@ fn cli_trace_is_deterministic() {
     std::fs::create_dir_all(&dir).unwrap();
     let run = |name: &str| {
         let path = dir.join(name);
-        let args = ["simulate", "--policy", "oracle", "--seed", "5", "--episodes", "2"];
+        let args = [
+            "simulate",
+            "--policy",
+            "oracle",
+            "--seed",
+            "5",
+            "--episodes",
+            "2",
+        ];
         let (code, _, _) = uavmec(&[&args[..], &["--trace", s(&path)]].concat());
         assert_eq!(code, 0);
         std::fs::read(path).unwrap()

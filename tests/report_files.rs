@@ -13,7 +13,7 @@ use uavmec::report::stats::*;
 use uavmec::report::svg::*;
 
 fn tmp(name: &str) -> PathBuf {
-    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("infra_report_{name}"));
+    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("report_files_{name}"));
     let _ = fs::remove_dir_all(&d);
     fs::create_dir_all(&d).unwrap();
     d

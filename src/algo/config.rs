@@ -34,14 +34,6 @@ fn err(field: &str, message: impl Into<String>) -> ConfigError {
     }
 }
 
-fn check_count(field: &str, v: usize, lo: usize, hi: usize) -> Result<(), ConfigError> {
-    check_usize(field, v, lo, hi)
-}
-
-fn check_range(field: &str, v: f64, lo: f64, hi: f64, lo_open: bool) -> Result<(), ConfigError> {
-    check_f64(field, v, lo, hi, lo_open)
-}
-
 /// The `--algo` names.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -511,35 +503,30 @@ impl RunConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.env.validate()?;
         let a = &self.algo;
-        for r in [a.mappo.validate(), a.maddpg.validate()] {
-            // The learners' messages read `mappo.<field> must be ...`.
-            if let Err(msg) = r {
-                let (field, rest) = msg.split_once(' ').unwrap_or((msg.as_str(), ""));
-                return Err(err(&format!("algo.{field}"), rest.trim_start()));
-            }
-        }
+        a.mappo.validate()?;
+        a.maddpg.validate()?;
         let e = &a.eps;
         if let Some(n) = e.update_every_slots {
-            check_count("algo.eps.update_every_slots", n, 1, 1_000_000)?;
+            check_usize("algo.eps.update_every_slots", n, 1, 1_000_000)?;
         }
-        check_range("algo.eps.anchor_coef", e.anchor_coef, 0.0, 1e6, false)?;
+        check_f64("algo.eps.anchor_coef", e.anchor_coef, 0.0, 1e6, false)?;
         if e.move_dist == MoveDist::Tanh && (e.warm_start_episodes > 0 || e.anchor_coef > 0.0) {
             return Err(err(
                 "algo.eps.move_dist",
                 "must be \"clipped\" with a warm start or an anchor (the teacher's actions are clipped moves)",
             ));
         }
-        check_range("algo.eps.init_log_std", e.init_log_std, -10.0, 2.0, false)?;
+        check_f64("algo.eps.init_log_std", e.init_log_std, -10.0, 2.0, false)?;
         if let Some(v) = e.final_log_std {
-            check_range("algo.eps.final_log_std", v, -10.0, 2.0, false)?;
+            check_f64("algo.eps.final_log_std", v, -10.0, 2.0, false)?;
         }
-        check_count(
+        check_usize(
             "algo.eps.log_std_decay_start",
             e.log_std_decay_start,
             0,
             1_000_000_000,
         )?;
-        check_count(
+        check_usize(
             "algo.eps.anchor_decay_episodes",
             e.anchor_decay_episodes,
             0,
@@ -555,29 +542,29 @@ impl RunConfig {
             ("gat_width", n.gat_width),
             ("hidden", n.hidden),
         ] {
-            check_count(&format!("algo.eps.net.{f}"), v, 1, 65_536)?;
+            check_usize(&format!("algo.eps.net.{f}"), v, 1, 65_536)?;
         }
         let p = &a.ppo;
-        check_count("algo.ppo.epochs", p.epochs, 1, 10_000)?;
-        check_count("algo.ppo.minibatches", p.minibatches, 1, 1_000_000)?;
-        check_range("algo.ppo.clip", p.clip, 0.0, 10.0, true)?;
-        check_range("algo.ppo.ent_coef", p.ent_coef, 0.0, 1e6, false)?;
+        check_usize("algo.ppo.epochs", p.epochs, 1, 10_000)?;
+        check_usize("algo.ppo.minibatches", p.minibatches, 1, 1_000_000)?;
+        check_f64("algo.ppo.clip", p.clip, 0.0, 1.0, true)?;
+        check_f64("algo.ppo.ent_coef", p.ent_coef, 0.0, 1e6, false)?;
         if let Some(c) = p.ent_coef_move {
-            check_range("algo.ppo.ent_coef_move", c, 0.0, 1e6, false)?;
+            check_f64("algo.ppo.ent_coef_move", c, 0.0, 1e6, false)?;
         }
-        check_range("algo.ppo.vf_coef", p.vf_coef, 0.0, 1e6, false)?;
-        check_range("algo.ppo.max_grad_norm", p.max_grad_norm, 0.0, 1e6, true)?;
-        check_range("algo.ppo.lr", p.lr, 0.0, 1.0, true)?;
-        check_range("algo.ppo.adam_eps", p.adam_eps, 0.0, 1.0, true)?;
-        check_range("algo.ppo.reward_scale", p.reward_scale, 0.0, 1e6, true)?;
-        check_range("algo.ppo.gamma", p.gamma, 0.0, 1.0, false)?;
-        check_range("algo.ppo.gae_lambda", p.gae_lambda, 0.0, 1.0, false)?;
+        check_f64("algo.ppo.vf_coef", p.vf_coef, 0.0, 1e6, false)?;
+        check_f64("algo.ppo.max_grad_norm", p.max_grad_norm, 0.0, 1e6, true)?;
+        check_f64("algo.ppo.lr", p.lr, 0.0, 1.0, true)?;
+        check_f64("algo.ppo.adam_eps", p.adam_eps, 0.0, 1.0, true)?;
+        check_f64("algo.ppo.reward_scale", p.reward_scale, 0.0, 1e6, true)?;
+        check_f64("algo.ppo.gamma", p.gamma, 0.0, 1.0, false)?;
+        check_f64("algo.ppo.gae_lambda", p.gae_lambda, 0.0, 1.0, false)?;
         let t = &self.train;
-        check_count("train.episodes", t.episodes, 1, 100_000_000)?;
-        check_count("train.threads", t.threads, 0, 1024)?;
-        check_count("train.checkpoint_every", t.checkpoint_every, 1, 100_000_000)?;
-        check_count("train.log_every", t.log_every, 1, 100_000_000)?;
-        check_count("eval.episodes", self.eval.episodes, 1, 100_000_000)?;
+        check_usize("train.episodes", t.episodes, 1, 100_000_000)?;
+        check_usize("train.threads", t.threads, 0, 1024)?;
+        check_usize("train.checkpoint_every", t.checkpoint_every, 1, 100_000_000)?;
+        check_usize("train.log_every", t.log_every, 1, 100_000_000)?;
+        check_usize("eval.episodes", self.eval.episodes, 1, 100_000_000)?;
         Ok(())
     }
 

@@ -4,7 +4,6 @@
 //! safetensors file, `docs/PARAMS_SCHEMA.md`).
 
 use super::learner::TrainError;
-use crate::env::config::{check_f64, check_usize};
 use crate::env::physics::derive_seed;
 use crate::nn::tensor_file::{load_safetensors, save_safetensors};
 use crate::nn::{Adam, Linear, ParamStore};
@@ -13,17 +12,6 @@ use ndarray::IxDyn;
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 use std::path::Path;
-
-/// `Ok` iff `v` is finite and in `(lo, hi]` (`lo_open`) or `[lo, hi]`; the error
-/// names `field` (e.g. `maddpg.tau`) and the range, numbers in short form.
-pub fn range_f(field: &str, v: f64, lo: f64, hi: f64, lo_open: bool) -> Result<(), String> {
-    check_f64(field, v, lo, hi, lo_open).map_err(|e| format!("{} {}", e.field, e.message))
-}
-
-/// `Ok` iff `lo <= v <= hi`; the error names `field` and the range.
-pub fn range_u(field: &str, v: usize, lo: usize, hi: usize) -> Result<(), String> {
-    check_usize(field, v, lo, hi).map_err(|e| format!("{} {}", e.field, e.message))
-}
 
 /// RNG stream tags (mixed into seeds with [`derive_seed`]).
 pub mod stream {

@@ -18,11 +18,12 @@
 //!
 //! Hyper-parameter sources: docs/ALGORITHMS.md, "Centralised-critic baselines", its MADDPG table.
 
-use super::ctde::{self, range_f, range_u, stream};
+use super::ctde::{self, stream};
 use super::learner::{Learner, TrainError, UpdateStats};
 use super::replay::{ReplayBatch, ReplayBuffer, ReplayLayout, SlotRef};
+use crate::env::config::{check_f64, check_usize};
 use crate::env::physics::derive_seed;
-use crate::env::{Action, Env, EnvConfig, StepOutcome};
+use crate::env::{Action, ConfigError, Env, EnvConfig, StepOutcome};
 use crate::nn::{clip_grad_norm, collect_grads, init::normal, Activation, Adam, AdamConfig};
 use crate::nn::{Linear, Mlp, ParamStore};
 use crate::tensor::{Array, Scalar, Tape, Var};
@@ -102,39 +103,52 @@ impl Default for MaddpgConfig {
 }
 
 impl MaddpgConfig {
-    /// Checks every field; the error names the field and its allowed range.
-    pub fn validate(&self) -> Result<(), String> {
-        range_f("maddpg.lr", self.lr, 0.0, 1.0, true)?;
-        range_f("maddpg.adam_eps", self.adam_eps, 0.0, 1.0, true)?;
-        range_f("maddpg.reward_scale", self.reward_scale, 0.0, 1e6, true)?;
-        range_f("maddpg.gamma", self.gamma, 0.0, 1.0, false)?;
-        range_u("maddpg.batch_size", self.batch_size, 1, 1 << 20)?;
-        range_u("maddpg.num_units", self.num_units, 1, 4096)?;
-        range_f("maddpg.tau", self.tau, 0.0, 1.0, true)?;
-        range_f("maddpg.max_grad_norm", self.max_grad_norm, 0.0, 1e9, true)?;
-        range_u("maddpg.update_every", self.update_every, 1, 1 << 30)?;
-        range_u(
-            "maddpg.buffer_capacity",
+    /// Checks every field; the error names the field (full dotted path,
+    /// `algo.maddpg.<field>`) and its allowed range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_f64("algo.maddpg.lr", self.lr, 0.0, 1.0, true)?;
+        check_f64("algo.maddpg.adam_eps", self.adam_eps, 0.0, 1.0, true)?;
+        check_f64(
+            "algo.maddpg.reward_scale",
+            self.reward_scale,
+            0.0,
+            1e6,
+            true,
+        )?;
+        check_f64("algo.maddpg.gamma", self.gamma, 0.0, 1.0, false)?;
+        check_usize("algo.maddpg.batch_size", self.batch_size, 1, 1 << 20)?;
+        check_usize("algo.maddpg.num_units", self.num_units, 1, 4096)?;
+        check_f64("algo.maddpg.tau", self.tau, 0.0, 1.0, true)?;
+        check_f64(
+            "algo.maddpg.max_grad_norm",
+            self.max_grad_norm,
+            0.0,
+            1e9,
+            true,
+        )?;
+        check_usize("algo.maddpg.update_every", self.update_every, 1, 1 << 30)?;
+        check_usize(
+            "algo.maddpg.buffer_capacity",
             self.buffer_capacity,
             2,
             100_000_000,
         )?;
-        range_u(
-            "maddpg.learning_starts",
+        check_usize(
+            "algo.maddpg.learning_starts",
             self.learning_starts,
             1,
             100_000_000,
         )?;
-        range_f("maddpg.actor_reg", self.actor_reg, 0.0, 1e6, false)?;
-        range_f(
-            "maddpg.gumbel_temperature",
+        check_f64("algo.maddpg.actor_reg", self.actor_reg, 0.0, 1e6, false)?;
+        check_f64(
+            "algo.maddpg.gumbel_temperature",
             self.gumbel_temperature,
             0.0,
             1e6,
             true,
         )?;
-        range_f(
-            "maddpg.move_noise_std",
+        check_f64(
+            "algo.maddpg.move_noise_std",
             self.move_noise_std,
             0.0,
             1e3,
@@ -585,7 +599,8 @@ impl Maddpg {
     /// Builds actors, critics (init from `seed`, agent m from stream (INIT, m)),
     /// target copies and an empty replay buffer for an env of `env_cfg`.
     pub fn new(env_cfg: &EnvConfig, cfg: &MaddpgConfig, seed: u64) -> Result<Self, TrainError> {
-        cfg.validate().map_err(TrainError::Config)?;
+        cfg.validate()
+            .map_err(|e| TrainError::Config(e.to_string()))?;
         env_cfg
             .validate()
             .map_err(|e| TrainError::Config(e.to_string()))?;

@@ -15,11 +15,12 @@
 //! (`reward_scale`) and the step size anneals linearly over the run (`anneal_lr`).
 
 use super::config::MoveDist;
-use super::ctde::{self, range_f, range_u, stream};
+use super::ctde::{self, stream};
 use super::gae::gae;
 use super::learner::{Learner, TrainError, UpdateStats};
 use super::ppo::{annealed_lr, clipped_ppo_objective, permutation, PpoCoefs, PpoLossParts};
-use crate::env::{Action, Env, EnvConfig, StepOutcome};
+use crate::env::config::{check_f64, check_usize};
+use crate::env::{Action, ConfigError, Env, EnvConfig, StepOutcome};
 use crate::nn::actor_critic::{GAIN_HIDDEN, GAIN_POLICY, GAIN_VALUE};
 use crate::nn::kernels::{self, ConvGeom};
 use crate::nn::{clip_grad_norm, collect_grads, dist, Activation, Adam, AdamConfig};
@@ -111,27 +112,34 @@ impl Default for MappoConfig {
 }
 
 impl MappoConfig {
-    /// Checks every field; the error names the field and its allowed range.
-    pub fn validate(&self) -> Result<(), String> {
-        range_u("mappo.epochs", self.epochs, 1, 1000)?;
-        range_u("mappo.minibatches", self.minibatches, 1, 100_000)?;
-        range_f("mappo.clip", self.clip, 0.0, 1.0, true)?;
-        range_f("mappo.ent_coef", self.ent_coef, 0.0, 1e3, false)?;
+    /// Checks every field; the error names the field (full dotted path,
+    /// `algo.mappo.<field>`) and its allowed range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_usize("algo.mappo.epochs", self.epochs, 1, 1000)?;
+        check_usize("algo.mappo.minibatches", self.minibatches, 1, 100_000)?;
+        check_f64("algo.mappo.clip", self.clip, 0.0, 1.0, true)?;
+        check_f64("algo.mappo.ent_coef", self.ent_coef, 0.0, 1e3, false)?;
         if let Some(c) = self.ent_coef_move {
-            range_f("mappo.ent_coef_move", c, 0.0, 1e3, false)?;
+            check_f64("algo.mappo.ent_coef_move", c, 0.0, 1e3, false)?;
         }
-        range_f("mappo.vf_coef", self.vf_coef, 0.0, 1e3, false)?;
-        range_f("mappo.max_grad_norm", self.max_grad_norm, 0.0, 1e9, true)?;
-        range_f("mappo.lr", self.lr, 0.0, 1.0, true)?;
-        range_f("mappo.adam_eps", self.adam_eps, 0.0, 1.0, true)?;
-        range_f("mappo.reward_scale", self.reward_scale, 0.0, 1e6, true)?;
-        range_f("mappo.gamma", self.gamma, 0.0, 1.0, false)?;
-        range_f("mappo.gae_lambda", self.gae_lambda, 0.0, 1.0, false)?;
-        range_u("mappo.hidden", self.hidden, 1, 4096)?;
-        range_u("mappo.conv1", self.conv1, 1, 1024)?;
-        range_u("mappo.conv2", self.conv2, 1, 1024)?;
-        range_u("mappo.cnn_out", self.cnn_out, 1, 4096)?;
-        range_u("mappo.mlp", self.mlp, 1, 4096)?;
+        check_f64("algo.mappo.vf_coef", self.vf_coef, 0.0, 1e3, false)?;
+        check_f64(
+            "algo.mappo.max_grad_norm",
+            self.max_grad_norm,
+            0.0,
+            1e9,
+            true,
+        )?;
+        check_f64("algo.mappo.lr", self.lr, 0.0, 1.0, true)?;
+        check_f64("algo.mappo.adam_eps", self.adam_eps, 0.0, 1.0, true)?;
+        check_f64("algo.mappo.reward_scale", self.reward_scale, 0.0, 1e6, true)?;
+        check_f64("algo.mappo.gamma", self.gamma, 0.0, 1.0, false)?;
+        check_f64("algo.mappo.gae_lambda", self.gae_lambda, 0.0, 1.0, false)?;
+        check_usize("algo.mappo.hidden", self.hidden, 1, 4096)?;
+        check_usize("algo.mappo.conv1", self.conv1, 1, 1024)?;
+        check_usize("algo.mappo.conv2", self.conv2, 1, 1024)?;
+        check_usize("algo.mappo.cnn_out", self.cnn_out, 1, 4096)?;
+        check_usize("algo.mappo.mlp", self.mlp, 1, 4096)?;
         Ok(())
     }
 
@@ -514,7 +522,8 @@ pub struct Mappo {
 impl Mappo {
     /// Builds the shared actor and the centralised critic (init from `seed`).
     pub fn new(env_cfg: &EnvConfig, cfg: &MappoConfig, seed: u64) -> Result<Self, TrainError> {
-        cfg.validate().map_err(TrainError::Config)?;
+        cfg.validate()
+            .map_err(|e| TrainError::Config(e.to_string()))?;
         env_cfg
             .validate()
             .map_err(|e| TrainError::Config(e.to_string()))?;
