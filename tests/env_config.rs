@@ -225,3 +225,25 @@ fn neutral_fields_exist_and_only_they_are_filled_in() {
         vec!["env.obs.unvisited_target = \"voronoi\"".to_string()]
     );
 }
+
+/// The one feature layout sizes the config, the simulator's rows and the
+/// heuristics' reads: its blocks tile `[0, F)` in order under every switch.
+#[test]
+fn feature_layout_tiles_the_feature_vector() {
+    use uavmec::env::{Env, FeatureLayout};
+    for (offset, nav) in [(true, true), (true, false), (false, true), (false, false)] {
+        let mut cfg = EnvConfig::default();
+        cfg.obs.neighbour_offset = offset;
+        cfg.obs.unvisited_direction = nav;
+        let l = cfg.obs.layout();
+        assert_eq!(l.per_neighbour, if offset { 5 } else { 3 });
+        assert_eq!(l.neighbour(0), FeatureLayout::OWN);
+        assert_eq!(l.user(0), l.neighbour(cfg.obs.num_neighbours));
+        assert_eq!(l.nav(), l.user(cfg.obs.max_users));
+        let f = 5 + l.per_neighbour * 4 + 4 * 8 + if nav { 4 } else { 0 };
+        assert_eq!(l.dim(), f);
+        assert_eq!(cfg.feature_dim(), f);
+        let env = Env::new(cfg).unwrap();
+        assert_eq!(env.observations().feats.ncols(), f);
+    }
+}

@@ -231,6 +231,65 @@ pub struct ObsConfig {
     pub map_memory_slots: Option<usize>,
 }
 
+/// Where each block sits in one UAV's feature vector `[F]` (SPEC §2): the own block
+/// (x/L, y/L, battery/B₀, R_cov/L, R_com/L), K neighbour blocks of (dx/R_com,
+/// dy/R_com when `neighbour_offset`,) d/R_com, battery/B₀, present, U_max user slots
+/// of dx/R_cov, dy/R_cov, tasks left/U_n,max, present, and with
+/// `unvisited_direction` the 4 navigation features. The one place these offsets
+/// live: the simulator writes by it, the heuristics read by it, the config sizes by it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FeatureLayout {
+    /// Features per neighbour block: 5 with `neighbour_offset`, else 3.
+    pub per_neighbour: usize,
+    /// K, neighbour blocks.
+    pub num_neighbours: usize,
+    /// U_max, user slots.
+    pub max_users: usize,
+    /// The 4 navigation features are appended.
+    pub navigation: bool,
+}
+
+impl FeatureLayout {
+    /// Length of the own block (first in the vector).
+    pub const OWN: usize = 5;
+    /// Features per user slot.
+    pub const PER_USER: usize = 4;
+    /// Navigation features (last in the vector, when present).
+    pub const NAV: usize = 4;
+
+    /// Offset of neighbour block `s` (`s < K`).
+    pub fn neighbour(&self, s: usize) -> usize {
+        Self::OWN + self.per_neighbour * s
+    }
+
+    /// Offset of user slot `s` (`s < U_max`).
+    pub fn user(&self, s: usize) -> usize {
+        self.neighbour(self.num_neighbours) + Self::PER_USER * s
+    }
+
+    /// Offset of the navigation features (meaningful with `navigation`).
+    pub fn nav(&self) -> usize {
+        self.user(self.max_users)
+    }
+
+    /// F, the vector's length: 5 + (5 or 3)·K + 4·U_max (+ 4).
+    pub fn dim(&self) -> usize {
+        self.nav() + if self.navigation { Self::NAV } else { 0 }
+    }
+}
+
+impl ObsConfig {
+    /// The feature vector's layout under these settings.
+    pub fn layout(&self) -> FeatureLayout {
+        FeatureLayout {
+            per_neighbour: if self.neighbour_offset { 5 } else { 3 },
+            num_neighbours: self.num_neighbours,
+            max_users: self.max_users,
+            navigation: self.unvisited_direction,
+        }
+    }
+}
+
 impl Default for ObsConfig {
     fn default() -> Self {
         ObsConfig {
@@ -706,11 +765,9 @@ impl EnvConfig {
     }
 
     /// F, the length of one UAV's feature vector: 5 + (5 or 3)·K + 4·U_max (SPEC §2),
-    /// plus 4 with `obs.unvisited_direction`.
+    /// plus 4 with `obs.unvisited_direction` ([`FeatureLayout::dim`]).
     pub fn feature_dim(&self) -> usize {
-        let per_nb = if self.obs.neighbour_offset { 5 } else { 3 };
-        let nav = if self.obs.unvisited_direction { 4 } else { 0 };
-        5 + per_nb * self.obs.num_neighbours + 4 * self.obs.max_users + nav
+        self.obs.layout().dim()
     }
 
     /// Length of the global state: 4M + 3N (SPEC §2).

@@ -160,8 +160,7 @@ impl Policy for GreedyPolicy {
         let un_max = cfg.tasks.per_user_max as f64;
         let cell = l / g as f64;
         let step = cfg.v_max_mps * cfg.dt_s;
-        let per_nb = if cfg.obs.neighbour_offset { 5 } else { 3 };
-        let user_base = 5 + per_nb * cfg.obs.num_neighbours;
+        let layout = cfg.obs.layout();
         let obs = env.observations();
         for (m, a) in actions.iter_mut().enumerate() {
             let f = obs.feats.row(m);
@@ -170,7 +169,7 @@ impl Policy for GreedyPolicy {
             // Nearest user slot still holding a task once slot 1 is served.
             let mut target = None;
             for s in 0..present {
-                let o = user_base + 4 * s;
+                let o = layout.user(s);
                 let rem = (f[o + 2] as f64 * un_max).round();
                 let left = if s == 0 { rem - 1.0 } else { rem };
                 if left >= 1.0 {
@@ -183,7 +182,7 @@ impl Policy for GreedyPolicy {
                 self.nbs.clear();
                 if self.voronoi && cfg.obs.neighbour_offset {
                     for s in 0..cfg.obs.num_neighbours {
-                        let o = 5 + per_nb * s;
+                        let o = layout.neighbour(s);
                         if f[o + 4] == 0.0 {
                             break;
                         }

@@ -23,8 +23,9 @@ pub mod trace;
 pub mod types;
 
 pub use config::{
-    ConfigError, EnvConfig, FaultConfig, Grounding, MapFrame, MobilityConfig, MobilityModel,
-    MoveClip, ObsConfig, RewardConfig, RewardCredit, RewardScale, TaskConfig, UnvisitedTarget,
+    ConfigError, EnvConfig, FaultConfig, FeatureLayout, Grounding, MapFrame, MobilityConfig,
+    MobilityModel, MoveClip, ObsConfig, RewardConfig, RewardCredit, RewardScale, TaskConfig,
+    UnvisitedTarget,
 };
 pub use sim::{Env, StateOverride};
 pub use types::*;

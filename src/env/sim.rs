@@ -716,8 +716,8 @@ impl Env {
         let (rcov, rcom, b0) = (cfg.r_cov_m, cfg.r_com_m, cfg.battery_j);
         let un_max = cfg.tasks.per_user_max as f64;
         let offset = cfg.obs.neighbour_offset;
-        let per_nb = if offset { 5 } else { 3 };
-        let user_base = 5 + per_nb * self.k;
+        let layout = cfg.obs.layout();
+        let per_nb = layout.per_neighbour;
         let (ux, uy, rem) = (&self.user_x, &self.user_y, &self.remaining);
         self.user_grid.rebuild(ux, uy, |u| rem[u] > 0);
         for m in 0..self.m {
@@ -737,7 +737,7 @@ impl Env {
                 let j = self.graph.neighbours[[m, s]];
                 let (dx, dy) = (self.uav_x[j] - x, self.uav_y[j] - y);
                 let d = (dx * dx + dy * dy).sqrt();
-                let o = 5 + per_nb * s;
+                let o = layout.neighbour(s);
                 let blk = &mut row[o..o + per_nb];
                 if offset {
                     blk[0] = (dx / rcom) as f32;
@@ -765,7 +765,7 @@ impl Env {
             self.obs.action_mask[[m, 0]] = true;
             for s in 0..self.umax {
                 if let Some(&(_, u)) = self.best.get(s) {
-                    let o = user_base + 4 * s;
+                    let o = layout.user(s);
                     row[o] = ((ux[u] - x) / rcov) as f32;
                     row[o + 1] = ((uy[u] - y) / rcov) as f32;
                     row[o + 2] = (rem[u] as f64 / un_max) as f32;
@@ -862,7 +862,7 @@ impl Env {
                     }
                 }
                 let best = if own.0.is_finite() { own } else { any };
-                let o = user_base + 4 * self.umax;
+                let o = layout.nav();
                 if best.0.is_finite() {
                     let (bx, by) = ((best.2 as f64 + 0.5) * c - x, (best.1 as f64 + 0.5) * c - y);
                     let d = (bx * bx + by * by).sqrt().max(1e-9);
@@ -1304,7 +1304,7 @@ mod tests {
             cfg.area_m,
         );
         let mut env = Env::new(cfg).unwrap();
-        let o = env.feature_dim() - 4;
+        let o = env.config().obs.layout().nav();
         let mut differs = 0;
         for_each_uav_slot(&mut env, 4, 6, |env, m| {
             let (x, y) = (env.uav_x()[m], env.uav_y()[m]);
@@ -1377,7 +1377,7 @@ mod tests {
             2i64,
         );
         let mut env = Env::new(cfg).unwrap();
-        let o = env.feature_dim() - 4;
+        let o = env.config().obs.layout().nav();
         let (mut checked, mut differs) = (0, 0);
         for_each_uav_slot(&mut env, 4, 30, |env, m| {
             let (x, y) = (env.uav_x()[m], env.uav_y()[m]);
@@ -1428,7 +1428,7 @@ mod tests {
         let mut env = Env::new(cfg.clone()).unwrap();
         env.reset(5);
         let (g, c) = (cfg.obs.grid_size, cfg.area_m / cfg.obs.grid_size as f64);
-        let o = env.feature_dim() - 4;
+        let o = env.config().obs.layout().nav();
         for m in 0..env.num_uavs() {
             let f = env.observations().feats.row(m).to_vec();
             let (x, y) = (env.uav_x()[m], env.uav_y()[m]);
