@@ -67,19 +67,24 @@ fn next_value(r: &Rollout, s: usize) -> f64 {
     }
 }
 
+/// [`naive`] where every `done` ends the episode and bootstraps nothing.
+fn naive_dones(r: &Rollout, gamma: f64, lambda: f64) -> Vec<f64> {
+    naive(
+        r,
+        gamma,
+        lambda,
+        |s| next_value(r, s),
+        |s| r.dones[s],
+        |s| r.dones[s],
+    )
+}
+
 #[test]
 fn gae_matches_direct_sum_f64() {
     for seed in 0..5 {
         let r = rollout(seed, 97);
         let (g, l) = (0.99, 0.95);
-        let want = naive(
-            &r,
-            g,
-            l,
-            |s| next_value(&r, s),
-            |s| r.dones[s],
-            |s| r.dones[s],
-        );
+        let want = naive_dones(&r, g, l);
         let mut adv = vec![0.0; 97];
         let mut ret = vec![0.0; 97];
         gae(
@@ -108,14 +113,7 @@ fn gae_matches_direct_sum_f64() {
 fn gae_matches_direct_sum_f32() {
     let r = rollout(11, 200);
     let (g, l) = (0.99, 0.95);
-    let want = naive(
-        &r,
-        g,
-        l,
-        |s| next_value(&r, s),
-        |s| r.dones[s],
-        |s| r.dones[s],
-    );
+    let want = naive_dones(&r, g, l);
     let rw: Vec<f32> = r.rewards.iter().map(|&x| x as f32).collect();
     let vv: Vec<f32> = r.values.iter().map(|&x| x as f32).collect();
     let mut adv = vec![0.0f32; 200];

@@ -17,6 +17,8 @@ use uavmec::nn::{init::normal_array, ParamStore};
 use uavmec::tensor::gradcheck::{check_full_gradients, check_gradients, stop_gradients};
 use uavmec::tensor::{Array, Tape};
 
+mod common;
+
 const B: usize = 5;
 const M: usize = 3;
 const N_MOVE: usize = 2;
@@ -263,23 +265,10 @@ fn tiny_cfg() -> MaddpgConfig {
 
 /// Plays episodes `first..first+n` (env seed 100 + k) and returns the stats.
 fn play(learner: &mut dyn Learner, env: &mut Env, first: u64, n: u64) -> Vec<[f64; 2]> {
-    let mut actions = vec![Action::default(); env.num_uavs()];
-    let mut out = Vec::new();
-    for k in first..first + n {
-        env.reset(100 + k);
-        learner.begin_episode(1000 + k);
-        loop {
-            learner.act(env, &mut actions, true);
-            let o = env.step(&actions);
-            learner.record(env, o);
-            if o.done() {
-                break;
-            }
-        }
-        let st = learner.end_episode().unwrap();
-        out.push([st.policy_loss, st.value_loss]);
-    }
-    out
+    common::play_episodes(learner, env, (100, 1000), first, n)
+        .iter()
+        .map(|st| [st.policy_loss, st.value_loss])
+        .collect()
 }
 
 #[test]

@@ -13,6 +13,8 @@ use uavmec::nn::{dist, init::normal_array};
 use uavmec::tensor::gradcheck::check_full_gradients;
 use uavmec::tensor::{Array, Tape};
 
+mod common;
+
 const B: usize = 4;
 
 fn arr(shape: &[usize], seed: u64) -> Array<f64> {
@@ -113,20 +115,8 @@ fn tiny_cfg() -> MappoConfig {
 }
 
 fn play(l: &mut dyn Learner, env: &mut Env, first: u64, n: u64) -> Vec<[u64; 5]> {
-    let mut actions = vec![Action::default(); env.num_uavs()];
     let mut out = Vec::new();
-    for k in first..first + n {
-        env.reset(200 + k);
-        l.begin_episode(2000 + k);
-        loop {
-            l.act(env, &mut actions, true);
-            let o = env.step(&actions);
-            l.record(env, o);
-            if o.done() {
-                break;
-            }
-        }
-        let st = l.end_episode().unwrap();
+    for st in common::play_episodes(l, env, (200, 2000), first, n) {
         let v = [
             st.policy_loss,
             st.value_loss,

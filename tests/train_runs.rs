@@ -41,6 +41,16 @@ fn quiet() -> impl FnMut(&uavmec::algo::train::EpisodeReport<'_>) {
     |_| {}
 }
 
+/// Trains `tiny(algo, episodes, 1)` into `d` quietly.
+fn run(
+    algo: AlgoName,
+    episodes: usize,
+    d: &Path,
+    start: Start,
+) -> Result<uavmec::algo::train::TrainSummary, RunError> {
+    train(&tiny(algo, episodes, 1), d, start, &mut quiet())
+}
+
 #[test]
 fn same_seed_same_metrics_whatever_the_threads_and_resume_equals_uninterrupted() {
     for algo in [AlgoName::GatEpsPpo, AlgoName::Ippo] {
@@ -108,20 +118,8 @@ fn same_seed_same_metrics_whatever_the_threads_and_resume_equals_uninterrupted()
 #[test]
 fn run_directories_are_not_overwritten_and_resume_checks_the_config() {
     let d = tmp("safety");
-    train(
-        &tiny(AlgoName::GatEpsPpo, 2, 1),
-        &d,
-        Start::Fresh { force: false },
-        &mut quiet(),
-    )
-    .unwrap();
-    let e = train(
-        &tiny(AlgoName::GatEpsPpo, 2, 1),
-        &d,
-        Start::Fresh { force: false },
-        &mut quiet(),
-    )
-    .unwrap_err();
+    run(AlgoName::GatEpsPpo, 2, &d, Start::Fresh { force: false }).unwrap();
+    let e = run(AlgoName::GatEpsPpo, 2, &d, Start::Fresh { force: false }).unwrap_err();
     assert!(
         matches!(&e, RunError::Config(s) if s.contains("--force")),
         "{e}"
@@ -139,35 +137,17 @@ fn run_directories_are_not_overwritten_and_resume_checks_the_config() {
     );
     // corrupt checkpoint
     fs::write(d.join("checkpoint/agent_1.safetensors"), "{not json").unwrap();
-    let e = train(
-        &tiny(AlgoName::GatEpsPpo, 4, 1),
-        &d,
-        Start::Resume,
-        &mut quiet(),
-    )
-    .unwrap_err();
+    let e = run(AlgoName::GatEpsPpo, 4, &d, Start::Resume).unwrap_err();
     assert!(
         matches!(&e, RunError::Train(TrainError::Checkpoint(s)) if s.contains("agent_1.safetensors")),
         "{e}"
     );
     // missing checkpoint
     fs::remove_dir_all(d.join("checkpoint")).unwrap();
-    let e = train(
-        &tiny(AlgoName::GatEpsPpo, 4, 1),
-        &d,
-        Start::Resume,
-        &mut quiet(),
-    )
-    .unwrap_err();
+    let e = run(AlgoName::GatEpsPpo, 4, &d, Start::Resume).unwrap_err();
     assert!(e.to_string().contains("no checkpoint"), "{e}");
     // --force replaces the run
-    train(
-        &tiny(AlgoName::Ippo, 2, 1),
-        &d,
-        Start::Fresh { force: true },
-        &mut quiet(),
-    )
-    .unwrap();
+    run(AlgoName::Ippo, 2, &d, Start::Fresh { force: true }).unwrap();
     assert!(d.join("checkpoint/train_state.json").is_file());
     let _ = fs::remove_dir_all(d);
 }
@@ -175,13 +155,7 @@ fn run_directories_are_not_overwritten_and_resume_checks_the_config() {
 #[test]
 fn non_finite_parameters_stop_training_and_keep_the_last_good_checkpoint() {
     let d = tmp("nan");
-    train(
-        &tiny(AlgoName::GatEpsPpo, 2, 1),
-        &d,
-        Start::Fresh { force: false },
-        &mut quiet(),
-    )
-    .unwrap();
+    run(AlgoName::GatEpsPpo, 2, &d, Start::Fresh { force: false }).unwrap();
     // the run's checkpoint with a blown-up value head (finite, so it loads; its
     // square overflows f32 in the first update), continued for 4 more episodes
     // (a step size large enough to blow up by itself is refused by the config bounds)
@@ -237,14 +211,9 @@ fn runs_older_than_a_config_field_are_not_resumed_and_old_metrics_gain_new_colum
     let cfg = tiny(AlgoName::GatEpsPpo, 2, 1);
     train(&cfg, &d, Start::Fresh { force: false }, &mut quiet()).unwrap();
     drop_config_field(&d.join("manifest.json"), "env.obs.unvisited_target");
-    let e = train(
-        &tiny(AlgoName::GatEpsPpo, 4, 1),
-        &d,
-        Start::Resume,
-        &mut quiet(),
-    )
-    .unwrap_err()
-    .to_string();
+    let e = run(AlgoName::GatEpsPpo, 4, &d, Start::Resume)
+        .unwrap_err()
+        .to_string();
     assert!(
         e.contains("predates") && e.contains("env.obs.unvisited_target = \"voronoi\""),
         "{e}"
@@ -278,13 +247,7 @@ fn runs_older_than_a_config_field_are_not_resumed_and_old_metrics_gain_new_colum
     };
     strip(&d.join("metrics.csv"));
     strip(&d.join("checkpoint/metrics.csv"));
-    train(
-        &tiny(AlgoName::GatEpsPpo, 4, 1),
-        &d,
-        Start::Resume,
-        &mut quiet(),
-    )
-    .unwrap();
+    run(AlgoName::GatEpsPpo, 4, &d, Start::Resume).unwrap();
     let t = uavmec::report::csv::CsvTable::read(&d.join("metrics.csv")).unwrap();
     let col = t.column_f64("unreached_tasks").unwrap();
     assert_eq!(col.len(), 4);

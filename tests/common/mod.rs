@@ -109,3 +109,30 @@ pub fn scratch(prefix: &str, name: &str) -> std::path::PathBuf {
 pub fn s(p: &std::path::Path) -> &str {
     p.to_str().unwrap()
 }
+
+/// Plays episodes `first..first + n` of `learner`, exploring: episode k resets the env
+/// with seed `seeds.0 + k` and the learner with `seeds.1 + k`; returns each update's stats.
+pub fn play_episodes(
+    learner: &mut dyn uavmec::algo::learner::Learner,
+    env: &mut uavmec::env::Env,
+    seeds: (u64, u64),
+    first: u64,
+    n: u64,
+) -> Vec<uavmec::algo::learner::UpdateStats> {
+    let mut actions = vec![uavmec::env::Action::default(); env.num_uavs()];
+    let mut out = Vec::new();
+    for k in first..first + n {
+        env.reset(seeds.0 + k);
+        learner.begin_episode(seeds.1 + k);
+        loop {
+            learner.act(env, &mut actions, true);
+            let o = env.step(&actions);
+            learner.record(env, o);
+            if o.done() {
+                break;
+            }
+        }
+        out.push(learner.end_episode().unwrap());
+    }
+    out
+}
