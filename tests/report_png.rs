@@ -9,15 +9,15 @@ use resvg::tiny_skia::Pixmap;
 use std::collections::BTreeSet;
 use std::fs;
 use std::path::{Path, PathBuf};
-use uavmec::algo::reproduce::merge::redraw_figure;
-use uavmec::algo::reproduce::plan::{self, Draw, EXTRA_FIGURES, FIGURES};
-use uavmec::algo::reproduce::Scale;
+use uavmec::experiments::reproduce::merge::redraw_figure;
+use uavmec::experiments::reproduce::plan::{self, Draw, EXTRA_FIGURES, FIGURES};
+use uavmec::experiments::reproduce::Scale;
 use uavmec::report::raster::{parse_svg, PNG_SCALE};
 use uavmec::report::style::{assign, lookup, Dash};
 use uavmec::report::svg::*;
 
 fn tmp(name: &str) -> PathBuf {
-    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("infra_png_{name}"));
+    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("report_png_{name}"));
     let _ = fs::remove_dir_all(&d);
     fs::create_dir_all(&d).unwrap();
     d
