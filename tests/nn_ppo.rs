@@ -334,3 +334,21 @@ fn ppo_objective_matches_an_independent_formula() {
         assert!(close(parts.loss, want));
     }
 }
+
+/// `PpoConfig::adam` passes the PPO step size and ε on: values unlike Adam's
+/// defaults (a deleted field would silently fall back to them; cargo-mutants).
+#[test]
+fn adam_settings_come_from_the_ppo_config() {
+    let cfg = PpoConfig {
+        lr: 1.25e-3,
+        adam_eps: 3.5e-7,
+        ..PpoConfig::default()
+    };
+    let a = cfg.adam();
+    assert_eq!(a.lr, 1.25e-3);
+    assert_eq!(a.eps, 3.5e-7);
+    let d = uavmec::nn::AdamConfig::default();
+    assert_ne!(d.lr, a.lr);
+    assert_ne!(d.eps, a.eps);
+    assert_eq!((a.beta1, a.beta2), (d.beta1, d.beta2));
+}

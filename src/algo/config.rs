@@ -542,7 +542,7 @@ impl RunConfig {
             100_000_000,
         )?;
         if let Some(k) = e.dagger_start {
-            check_count("algo.eps.dagger_start", k, 0, 100_000_000)?;
+            check_usize("algo.eps.dagger_start", k, 0, 100_000_000)?;
         }
         let n = &e.net;
         for (f, v) in [

@@ -10,6 +10,7 @@
 //!   (MAPPO; MADDPG with its replay buffer) and their shared pieces (SPEC §4);
 //! - [`config`]: [`config::RunConfig`], every hyper-parameter of a run;
 //! - [`eps_ppo`]: decentralised GAT-EPS-PPO (Algorithm 1) and its variants;
+//! - [`distill`]: the warm start's teacher (local greedy, voronoi-greedy, oracle) and DAgger;
 //! - [`train`]: the training loop, run directory, checkpoints;
 //! - [`evaluate`]: test episodes of a learner or a heuristic through one loop.
 
