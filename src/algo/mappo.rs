@@ -22,9 +22,9 @@ use super::ppo::{annealed_lr, clipped_ppo_objective, permutation, PpoCoefs, PpoL
 use crate::env::config::{check_f64, check_usize};
 use crate::env::{Action, ConfigError, Env, EnvConfig, StepOutcome};
 use crate::nn::actor_critic::{GAIN_HIDDEN, GAIN_POLICY, GAIN_VALUE};
-use crate::nn::kernels::{self, ConvGeom};
+use crate::nn::encoder::{EncoderDims, EncoderNames, EncoderWorkspace, MapEncoder};
 use crate::nn::{clip_grad_norm, collect_grads, dist, Activation, Adam, AdamConfig};
-use crate::nn::{Conv2d, Linear, Mlp, ParamId, ParamStore};
+use crate::nn::{Linear, Mlp, ParamId, ParamStore};
 use crate::tensor::{Array, Scalar, Tape, Var};
 use ndarray::{ArrayD, IxDyn};
 use rand::rngs::SmallRng;
@@ -172,10 +172,9 @@ pub struct MappoDims {
 #[derive(Clone, Debug)]
 pub struct MappoNet {
     pub dims: MappoDims,
-    pub conv1: Conv2d,
-    pub conv2: Conv2d,
-    pub cnn_fc: Linear,
-    pub feat_mlp: Mlp,
+    /// Map CNN + feature MLP (`actor.conv1`, `actor.conv2`, `actor.cnn_fc`, `actor.feat.*`),
+    /// the actor-critic's encoder with MAPPO's names.
+    pub enc: MapEncoder,
     pub actor: Mlp,
     pub mu: Linear,
     pub logits: Linear,
@@ -184,9 +183,13 @@ pub struct MappoNet {
     pub value: Linear,
 }
 
-fn conv_side(n: usize) -> usize {
-    kernels::conv_out_size(n, 3, 2, 1)
-}
+/// Tensor names of MAPPO's encoder layers.
+const ENCODER_NAMES: EncoderNames = EncoderNames {
+    conv1: "actor.conv1",
+    conv2: "actor.conv2",
+    cnn_fc: "actor.cnn_fc",
+    feat: "actor.feat",
+};
 
 impl MappoNet {
     /// Builds the layers into a fresh store, orthogonal init from `seed`
@@ -195,35 +198,16 @@ impl MappoNet {
         let mut rng = SmallRng::seed_from_u64(seed);
         let r = &mut rng;
         let mut s = ParamStore::new();
-        let s2 = conv_side(conv_side(dims.grid));
-        let conv1 = Conv2d::new(&mut s, "actor.conv1", 2, cfg.conv1, 3, 2, 1, GAIN_HIDDEN, r);
-        let conv2 = Conv2d::new(
-            &mut s,
-            "actor.conv2",
-            cfg.conv1,
-            cfg.conv2,
-            3,
-            2,
-            1,
-            GAIN_HIDDEN,
-            r,
-        );
-        let cnn_fc = Linear::new(
-            &mut s,
-            "actor.cnn_fc",
-            cfg.conv2 * s2 * s2,
-            cfg.cnn_out,
-            GAIN_HIDDEN,
-            r,
-        );
-        let feat_mlp = Mlp::new(
-            &mut s,
-            "actor.feat",
-            &[dims.n_feat, cfg.mlp, cfg.mlp],
-            Activation::Relu,
-            GAIN_HIDDEN,
-            r,
-        );
+        let enc_dims = EncoderDims {
+            map_channels: 2,
+            grid: dims.grid,
+            conv1: cfg.conv1,
+            conv2: cfg.conv2,
+            cnn_out: cfg.cnn_out,
+            n_feat: dims.n_feat,
+            mlp: cfg.mlp,
+        };
+        let enc = MapEncoder::new(&mut s, ENCODER_NAMES, enc_dims, GAIN_HIDDEN, r);
         let actor = Mlp::new(
             &mut s,
             "actor.pi",
@@ -253,10 +237,7 @@ impl MappoNet {
         let value = Linear::new(&mut s, "critic.v", cfg.hidden, 1, GAIN_VALUE, r);
         let net = MappoNet {
             dims,
-            conv1,
-            conv2,
-            cnn_fc,
-            feat_mlp,
+            enc,
             actor,
             mu,
             logits,
@@ -275,17 +256,7 @@ impl MappoNet {
         maps: Var,
         feats: Var,
     ) -> (Var, Var) {
-        let b = tape.shape(maps)[0];
-        let c = self.conv1.forward_tape(tape, vars, maps);
-        let c = tape.relu(c);
-        let c = self.conv2.forward_tape(tape, vars, c);
-        let c = tape.relu(c);
-        let flat = self.cnn_fc.d_in;
-        let c = tape.reshape(c, &[b, flat]);
-        let c = self.cnn_fc.forward_tape(tape, vars, c);
-        let c = tape.relu(c);
-        let e = self.feat_mlp.forward_tape(tape, vars, feats);
-        let g = tape.concat(&[c, e], 1);
+        let g = self.enc.forward_tape(tape, vars, maps, feats);
         let h = self.actor.forward_tape(tape, vars, g);
         let mu = self.mu.forward_tape(tape, vars, h);
         let logits = self.logits.forward_tape(tape, vars, h);
@@ -302,17 +273,9 @@ impl MappoNet {
 
     /// Inference scratch.
     pub fn workspace<F: Scalar>(&self) -> MappoWorkspace<F> {
-        let g = self.dims.grid;
-        let g1 = self.conv1.geom(g, g);
-        let g2 = self.conv2.geom(conv_side(g), conv_side(g));
         MappoWorkspace {
-            geom1: g1,
-            geom2: g2,
-            cols: vec![F::zero(); g1.cols_len().max(g2.cols_len())],
-            c1: vec![F::zero(); g1.out_len()],
-            c2: vec![F::zero(); g2.out_len()],
-            g: vec![F::zero(); self.cnn_fc.d_out + self.feat_mlp.d_out()],
-            feat: self.feat_mlp.buffers(),
+            enc: self.enc.workspace(),
+            g: vec![F::zero(); self.enc.d_g()],
             actor: self.actor.buffers(),
             critic: self.critic.buffers(),
         }
@@ -328,17 +291,7 @@ impl MappoNet {
         mu: &mut [F],
         logits: &mut [F],
     ) {
-        self.conv1
-            .infer(store, &ws.geom1, map, &mut ws.cols, &mut ws.c1);
-        kernels::relu_inplace(&mut ws.c1);
-        self.conv2
-            .infer(store, &ws.geom2, &ws.c1, &mut ws.cols, &mut ws.c2);
-        kernels::relu_inplace(&mut ws.c2);
-        let (gc, ge) = ws.g.split_at_mut(self.cnn_fc.d_out);
-        self.cnn_fc.infer(store, &ws.c2, gc);
-        kernels::relu_inplace(gc);
-        let e = self.feat_mlp.infer(store, feats, &mut ws.feat);
-        ge.copy_from_slice(e);
+        self.enc.infer(store, &mut ws.enc, map, feats, &mut ws.g);
         let h = self.actor.infer(store, &ws.g, &mut ws.actor);
         self.mu.infer(store, h, mu);
         self.logits.infer(store, h, logits);
@@ -361,13 +314,8 @@ impl MappoNet {
 /// Preallocated inference scratch of [`MappoNet`].
 #[derive(Clone, Debug)]
 pub struct MappoWorkspace<F> {
-    geom1: ConvGeom,
-    geom2: ConvGeom,
-    cols: Vec<F>,
-    c1: Vec<F>,
-    c2: Vec<F>,
+    enc: EncoderWorkspace<F>,
     g: Vec<F>,
-    feat: Vec<Vec<F>>,
     actor: Vec<Vec<F>>,
     critic: Vec<Vec<F>>,
 }

@@ -9,9 +9,9 @@
 //! decentralised message passing.
 
 use super::dist;
+use super::encoder::{EncoderDims, EncoderNames, EncoderWorkspace, MapEncoder};
 use super::gat::{GatForm, GatLayer, GatPre, GatScratch};
-use super::kernels::{self, ConvGeom};
-use super::layers::{Activation, Conv2d, Linear, Mlp};
+use super::layers::{Activation, Linear, Mlp};
 use super::params::{ParamId, ParamStore};
 use crate::tensor::{Array, Scalar, Tape, Var};
 use ndarray::{ArrayD, IxDyn};
@@ -103,19 +103,37 @@ impl ActorCriticConfig {
     }
     /// Map side after conv1 and conv2.
     pub fn conv_sides(&self) -> (usize, usize) {
-        let s1 = kernels::conv_out_size(self.grid, 3, 2, 1);
-        (s1, kernels::conv_out_size(s1, 3, 2, 1))
+        self.encoder_dims().conv_sides()
     }
     /// Flattened CNN feature length (256).
     pub fn cnn_flat(&self) -> usize {
-        let (_, s2) = self.conv_sides();
-        self.conv2 * s2 * s2
+        self.encoder_dims().cnn_flat()
+    }
+    /// The encoder's sizes.
+    pub fn encoder_dims(&self) -> EncoderDims {
+        EncoderDims {
+            map_channels: self.map_channels,
+            grid: self.grid,
+            conv1: self.conv1,
+            conv2: self.conv2,
+            cnn_out: self.cnn_out,
+            n_feat: self.n_feat,
+            mlp: self.mlp,
+        }
     }
     /// Length of one map `[channels, G, G]`.
     pub fn map_len(&self) -> usize {
         self.map_channels * self.grid * self.grid
     }
 }
+
+/// Tensor names of the encoder's layers.
+const ENCODER_NAMES: EncoderNames = EncoderNames {
+    conv1: "enc.conv1",
+    conv2: "enc.conv2",
+    cnn_fc: "enc.fc",
+    feat: "feat",
+};
 
 /// Orthogonal gains (SPEC §3).
 pub const GAIN_HIDDEN: f64 = std::f64::consts::SQRT_2;
@@ -126,10 +144,8 @@ pub const GAIN_VALUE: f64 = 1.0;
 #[derive(Clone, Debug)]
 pub struct ActorCritic {
     pub cfg: ActorCriticConfig,
-    pub conv1: Conv2d,
-    pub conv2: Conv2d,
-    pub cnn_fc: Linear,
-    pub feat_mlp: Mlp,
+    /// Map CNN + feature MLP (`enc.conv1`, `enc.conv2`, `enc.fc`, `feat.*`).
+    pub enc: MapEncoder,
     pub gat1: GatLayer,
     pub gat2: GatLayer,
     pub actor: Mlp,
@@ -179,45 +195,7 @@ impl ActorCritic {
         let mut rng = SmallRng::seed_from_u64(seed);
         let mut s = ParamStore::new();
         let r = &mut rng;
-        let (_, s2) = cfg.conv_sides();
-        let conv1 = Conv2d::new(
-            &mut s,
-            "enc.conv1",
-            cfg.map_channels,
-            cfg.conv1,
-            3,
-            2,
-            1,
-            GAIN_HIDDEN,
-            r,
-        );
-        let conv2 = Conv2d::new(
-            &mut s,
-            "enc.conv2",
-            cfg.conv1,
-            cfg.conv2,
-            3,
-            2,
-            1,
-            GAIN_HIDDEN,
-            r,
-        );
-        let cnn_fc = Linear::new(
-            &mut s,
-            "enc.fc",
-            cfg.conv2 * s2 * s2,
-            cfg.cnn_out,
-            GAIN_HIDDEN,
-            r,
-        );
-        let feat_mlp = Mlp::new(
-            &mut s,
-            "feat",
-            &[cfg.n_feat, cfg.mlp, cfg.mlp],
-            Activation::Relu,
-            GAIN_HIDDEN,
-            r,
-        );
+        let enc = MapEncoder::new(&mut s, ENCODER_NAMES, cfg.encoder_dims(), GAIN_HIDDEN, r);
         let gat1 = GatLayer::new(&mut s, "gat1", cfg.d_g(), cfg.gat_heads, cfg.gat_width, r);
         let gat2 = GatLayer::new(
             &mut s,
@@ -256,10 +234,7 @@ impl ActorCritic {
         let value = Linear::new(&mut s, "critic.v", cfg.hidden, 1, GAIN_VALUE, r);
         let net = ActorCritic {
             cfg,
-            conv1,
-            conv2,
-            cnn_fc,
-            feat_mlp,
+            enc,
             gat1,
             gat2,
             actor,
@@ -287,17 +262,7 @@ impl ActorCritic {
         maps: Var,
         feats: Var,
     ) -> Var {
-        let b = tape.shape(maps)[0];
-        let c = self.conv1.forward_tape(tape, vars, maps);
-        let c = tape.relu(c);
-        let c = self.conv2.forward_tape(tape, vars, c);
-        let c = tape.relu(c);
-        let c = tape.reshape(c, &[b, self.cfg.cnn_flat()]);
-        let c = self
-            .cnn_fc
-            .forward_tape_act(tape, vars, c, Activation::Relu);
-        let e = self.feat_mlp.forward_tape(tape, vars, feats);
-        tape.concat(&[c, e], 1)
+        self.enc.forward_tape(tape, vars, maps, feats)
     }
 
     /// Actor and critic heads on the tape: `z [B, d_z]` -> `(mu [B,2], logits [B,9], value [B])`.
@@ -358,16 +323,8 @@ impl ActorCritic {
     /// Scratch buffers for every inference call of this network (allocate once, reuse).
     pub fn workspace<F: Scalar>(&self) -> InferWorkspace<F> {
         let c = &self.cfg;
-        let (s1, _) = c.conv_sides();
-        let g1 = self.conv1.geom(c.grid, c.grid);
-        let g2 = self.conv2.geom(s1, s1);
         InferWorkspace {
-            geom1: g1,
-            geom2: g2,
-            cols: vec![F::zero(); g1.cols_len().max(g2.cols_len())],
-            c1: vec![F::zero(); g1.out_len()],
-            c2: vec![F::zero(); g2.out_len()],
-            feat: self.feat_mlp.buffers(),
+            enc: self.enc.workspace(),
             gat: self.gat1.scratch(c.k_nb),
             gat2: self.gat2.scratch(c.k_nb),
             z: vec![F::zero(); c.d_z()],
@@ -397,18 +354,7 @@ impl ActorCritic {
         feats: &[F],
         out_g: &mut [F],
     ) {
-        let c = &self.cfg;
-        self.conv1
-            .infer(store, &ws.geom1, map, &mut ws.cols, &mut ws.c1);
-        kernels::relu_inplace(&mut ws.c1);
-        self.conv2
-            .infer(store, &ws.geom2, &ws.c1, &mut ws.cols, &mut ws.c2);
-        kernels::relu_inplace(&mut ws.c2);
-        let (gc, ge) = out_g[..c.d_g()].split_at_mut(c.cnn_out);
-        self.cnn_fc.infer(store, &ws.c2, gc);
-        kernels::relu_inplace(gc);
-        let e = self.feat_mlp.infer(store, feats, &mut ws.feat);
-        ge.copy_from_slice(e);
+        self.enc.infer(store, &mut ws.enc, map, feats, out_g);
     }
 
     /// GAT layer `layer` (1 or 2) of one sample: `x_self [d]`, `x_nb [K*d]`,
@@ -510,12 +456,7 @@ pub struct ActOut<F> {
 /// Preallocated scratch of the inference path (one per thread).
 #[derive(Clone, Debug)]
 pub struct InferWorkspace<F> {
-    geom1: ConvGeom,
-    geom2: ConvGeom,
-    cols: Vec<F>,
-    c1: Vec<F>,
-    c2: Vec<F>,
-    feat: Vec<Vec<F>>,
+    enc: EncoderWorkspace<F>,
     gat: GatScratch<F>,
     gat2: GatScratch<F>,
     z: Vec<F>,

@@ -5,6 +5,7 @@
 pub mod actor_critic;
 pub mod adam;
 pub mod dist;
+pub mod encoder;
 pub mod gat;
 pub mod init;
 pub mod kernels;
@@ -17,6 +18,7 @@ pub use actor_critic::{
 };
 pub use adam::{clip_grad_norm, collect_grads, Adam, AdamConfig};
 pub use dist::MaskedCategoricalTape;
+pub use encoder::{EncoderDims, EncoderNames, MapEncoder};
 pub use gat::{GatForm, GatLayer, GatPre};
 pub use layers::{Activation, Conv2d, Linear, Mlp};
 pub use params::{ParamId, ParamStore, ParamsError};
