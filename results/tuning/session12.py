@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Session 12 scores (docs/TUNING.md): python3 results/tuning/session12.py NAME-sSEED ...
+"""Session 12-13 scores (docs/TUNING.md):
+python3 results/tuning/session12.py [--base NAME] NAME-sSEED ...
 
 Reads results/tuning/evals/NAME-sSEED/eval.csv (`uavmec eval --checkpoint ... --out`) and the
 heuristics' evals on the same test episodes, h_greedy-sSEED, h_voronoi-greedy-sSEED,
@@ -7,7 +8,8 @@ h_oracle-sSEED (`uavmec eval --policy P --seed SEED --out ...`; the test episode
 the seed alone, so every pair is per episode). Prints processed %, collisions, the greedy->oracle
 normalised score (report::stats::normalized_score) and the paired difference against
 voronoi-greedy with its 95 % t interval over the test episodes, and the same against the
-session's baseline run s12_base-sSEED when it is there."""
+session's baseline run NAME-sSEED (--base, default s12_base; session 13's is s13_base900) when
+it is there."""
 import csv, math, os, sys
 
 D = os.path.join(os.path.dirname(os.path.abspath(__file__)), "evals")
@@ -26,15 +28,19 @@ def paired(p, q):
     sd = math.sqrt(sum((x - mean(d)) ** 2 for x in d) / (n - 1))
     return mean(d), 1.966 * sd / math.sqrt(n)
 
-print("run | proc % | coll. | normalised | vs voronoi-greedy (95% CI) | vs s12_base (95% CI) | n")
-for run in sys.argv[1:]:
+args = sys.argv[1:]
+base_name = "s12_base"
+if args[:1] == ["--base"]:
+    base_name, args = args[1], args[2:]
+print(f"run | proc % | coll. | normalised | vs voronoi-greedy (95% CI) | vs {base_name} (95% CI) | n")
+for run in args:
     seed = run.rsplit("-s", 1)[1]
     p = col(run, "processed_pct")
     g = col(f"h_greedy-s{seed}", "processed_pct")[: len(p)]
     v = col(f"h_voronoi-greedy-s{seed}", "processed_pct")[: len(p)]
     o = col(f"h_oracle-s{seed}", "processed_pct")[: len(p)]
     dv, hv = paired(p, v)
-    base = f"s12_base-s{seed}"
+    base = f"{base_name}-s{seed}"
     vb = "-"
     if run != base and os.path.exists(os.path.join(D, base, "eval.csv")):
         db, hb = paired(p, col(base, "processed_pct"))

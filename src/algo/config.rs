@@ -749,6 +749,8 @@ pub const NEUTRAL_FIELDS: &[&str] = &[
     "algo.eps.move_dist",
     "algo.mappo.move_dist",
     "env.obs.map_memory_slots",
+    "env.obs.sensed_users",
+    "env.obs.sensing_radius_m",
 ];
 
 /// Inserts each [`NEUTRAL_FIELDS`] entry a recorded config lacks, with its

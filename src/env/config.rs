@@ -229,13 +229,21 @@ pub struct ObsConfig {
     /// stamp) reads unvisited again from update s + n on, so users that walk into
     /// searched ground get searched for again. `null` = the whole episode (SPEC).
     pub map_memory_slots: Option<usize>,
+    /// S, sensed-user slots (docs/TUNING.md, session 13; 0 = SPEC, none): the S
+    /// nearest users with tasks left that lie outside R_cov but within
+    /// `sensing_radius_m`, each as (dx, dy)/R_sense, tasks left/U_n,max, present,
+    /// appended last. Seen, not servable: the action's user slots stay the covered ones.
+    pub sensed_users: usize,
+    /// R_sense, m (≥ R_cov): how far a UAV sees users when `sensed_users` > 0.
+    pub sensing_radius_m: f64,
 }
 
 /// Where each block sits in one UAV's feature vector `[F]` (SPEC §2): the own block
 /// (x/L, y/L, battery/B₀, R_cov/L, R_com/L), K neighbour blocks of (dx/R_com,
 /// dy/R_com when `neighbour_offset`,) d/R_com, battery/B₀, present, U_max user slots
 /// of dx/R_cov, dy/R_cov, tasks left/U_n,max, present, and with
-/// `unvisited_direction` the 4 navigation features. The one place these offsets
+/// `unvisited_direction` the 4 navigation features, then `sensed_users` slots of
+/// dx/R_sense, dy/R_sense, tasks left/U_n,max, present. The one place these offsets
 /// live: the simulator writes by it, the heuristics read by it, the config sizes by it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FeatureLayout {
@@ -247,6 +255,8 @@ pub struct FeatureLayout {
     pub max_users: usize,
     /// The 4 navigation features are appended.
     pub navigation: bool,
+    /// S, sensed-user slots after them.
+    pub sensed_users: usize,
 }
 
 impl FeatureLayout {
@@ -272,9 +282,14 @@ impl FeatureLayout {
         self.user(self.max_users)
     }
 
-    /// F, the vector's length: 5 + (5 or 3)·K + 4·U_max (+ 4).
+    /// Offset of sensed-user slot `s` (`s < S`).
+    pub fn sensed(&self, s: usize) -> usize {
+        self.nav() + if self.navigation { Self::NAV } else { 0 } + Self::PER_USER * s
+    }
+
+    /// F, the vector's length: 5 + (5 or 3)·K + 4·U_max (+ 4) + 4·S.
     pub fn dim(&self) -> usize {
-        self.nav() + if self.navigation { Self::NAV } else { 0 }
+        self.sensed(self.sensed_users)
     }
 }
 
@@ -286,6 +301,7 @@ impl ObsConfig {
             num_neighbours: self.num_neighbours,
             max_users: self.max_users,
             navigation: self.unvisited_direction,
+            sensed_users: self.sensed_users,
         }
     }
 }
@@ -303,6 +319,8 @@ impl Default for ObsConfig {
             unvisited_gain: 0.15,
             unvisited_gain_radius: 2,
             map_memory_slots: None,
+            sensed_users: 0,
+            sensing_radius_m: 40.0,
         }
     }
 }
@@ -685,6 +703,16 @@ impl EnvConfig {
         )?;
         if let Some(n) = o.map_memory_slots {
             check_count("obs.map_memory_slots", n, 1, 100_000)?;
+        }
+        check_count("obs.sensed_users", o.sensed_users, 0, 256)?;
+        if o.sensed_users > 0 {
+            check_range(
+                "obs.sensing_radius_m",
+                o.sensing_radius_m,
+                self.r_cov_m,
+                1e6,
+                false,
+            )?;
         }
         if !o.grid_size.is_multiple_of(2) {
             return Err(err(

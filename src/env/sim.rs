@@ -193,7 +193,7 @@ impl Env {
             claim_rate: vec![0.0; n],
             touched: Vec::with_capacity(m),
             psi: vec![0.0; m],
-            best: Vec::with_capacity(k.max(umax) + 1),
+            best: Vec::with_capacity(k.max(umax).max(cfg.obs.sensed_users) + 1),
             nb_offsets: Vec::with_capacity(k),
             acc_return: 0.0,
             acc_disc: 0.0,

@@ -269,6 +269,26 @@ impl Env {
                     row[o + 3] = 1.0;
                 }
             }
+            let sensed = cfg.obs.sensed_users;
+            if sensed > 0 && self.active[m] {
+                // The S nearest users with tasks left outside R_cov, within R_sense.
+                let rs = cfg.obs.sensing_radius_m;
+                let best = &mut self.best;
+                best.clear();
+                self.user_grid.for_each_near(x, y, rs, |u| {
+                    let (dx, dy) = (ux[u] - x, uy[u] - y);
+                    if !ph::covered(dx, dy, rcov) && ph::covered(dx, dy, rs) {
+                        insert_top(best, sensed, (dx * dx + dy * dy, u));
+                    }
+                });
+                for (s, &(_, u)) in best.iter().enumerate() {
+                    let o = layout.sensed(s);
+                    row[o] = ((ux[u] - x) / rs) as f32;
+                    row[o + 1] = ((uy[u] - y) / rs) as f32;
+                    row[o + 2] = (rem[u] as f64 / un_max) as f32;
+                    row[o + 3] = 1.0;
+                }
+            }
         }
         // Global state (SPEC §2).
         let gs = self.obs.global_state.as_slice_mut().expect("contiguous");
