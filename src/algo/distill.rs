@@ -23,7 +23,6 @@
 //! `configs/distill_oracle_dagger.json`).
 
 use crate::env::heuristics::Heuristic;
-use crate::env::{Action, Env};
 use serde::{Deserialize, Serialize};
 
 /// The heuristic whose actions the warm start clones and the anchor pulls
@@ -48,11 +47,6 @@ impl Teacher {
             Teacher::VoronoiGreedy => Heuristic::VoronoiGreedy,
             Teacher::Oracle => Heuristic::Oracle,
         }
-    }
-
-    /// Writes the teacher's action for every UAV of `env` (`out` is `[M]`).
-    pub fn act(self, env: &Env, out: &mut [Action]) {
-        self.heuristic().build().act(env, out);
     }
 }
 

@@ -38,6 +38,7 @@ use super::learner::{Learner, TrainError, UpdateStats};
 use super::ppo::{
     update_with_loss, LossKind, PpoBuffer, PpoConfig, PpoStats, SampleRef, TeacherActions,
 };
+use crate::env::heuristics::Policy;
 use crate::env::physics::derive_seed;
 use crate::env::{Action, Env, EnvConfig, StepOutcome};
 use crate::nn::tensor_file::{load_safetensors, save_safetensors, store_like};
@@ -187,8 +188,10 @@ pub struct EpsPpo {
     profile: Profile,
     /// Training episodes finished (for the warm start).
     episodes_done: usize,
-    /// The greedy teacher's actions of the slot (warm start).
+    /// The teacher's actions of the slot (warm start, anchor).
     teacher: Vec<Action>,
+    /// `cfg.teacher`'s heuristic, built once (its buffers are reused).
+    teacher_policy: Box<dyn Policy + Send>,
     /// A training (exploring) slot was played since the last `end_episode`.
     explored: bool,
     /// `[n_cat]` scratch: masked log-probs of the teacher's choice.
@@ -282,6 +285,7 @@ impl EpsPpo {
             profile: Profile::default(),
             episodes_done: 0,
             teacher: vec![Action::default(); m],
+            teacher_policy: cfg.teacher.heuristic().build(),
             explored: false,
             teacher_lp: vec![0.0; d.n_cat],
             lr_horizon: 0,
@@ -855,7 +859,7 @@ impl Learner for EpsPpo {
         let warm = explore && self.warming();
         let anchor = explore && !warm && self.cfg.anchor_coef > 0.0;
         if warm || anchor {
-            self.cfg.teacher.act(env, &mut self.teacher);
+            self.teacher_policy.act(env, &mut self.teacher);
         }
         // DAgger: the student flies its deterministic action, the teacher labels.
         let student = warm && distill::student_flies(self.episodes_done, self.cfg.dagger_start);

@@ -54,7 +54,7 @@ impl Heuristic {
         }
     }
     /// A fresh policy of this kind.
-    pub fn build(&self) -> Box<dyn Policy> {
+    pub fn build(&self) -> Box<dyn Policy + Send> {
         match self {
             Heuristic::Random => Box::new(RandomPolicy::new(0)),
             Heuristic::Hover => Box::new(HoverPolicy),
