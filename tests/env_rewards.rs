@@ -260,3 +260,51 @@ fn abandon_penalty_is_charged_once_per_walk_off() {
     let (a, b) = (with.metrics(), without.metrics());
     assert!((a.return_sum - (b.return_sum - 2.0 * pen)).abs() < 1e-9);
 }
+
+/// `return_eq19_discounted` is Fig. 6's quantity in the paper's reward: the
+/// discounted return with every shaping term taken out again, slot by slot
+/// from the UAVs' infos (reward − bonus · new cells + abandon charge); with
+/// both shaping terms off it is the discounted return itself.
+#[test]
+fn eq19_return_is_the_discounted_return_without_shaping() {
+    for (bonus, abandon) in [(2.0, 0.5), (0.0, 0.0)] {
+        let mut c = EnvConfig::default();
+        c.reward.new_cell_bonus = bonus;
+        c.reward.abandon_penalty = abandon;
+        let gamma = c.gamma;
+        let mut env = Env::new(c).unwrap();
+        env.reset(5);
+        let (mut shaped, mut eq19, mut paid) = (0.0, 0.0, 0.0);
+        let mut t = 0;
+        loop {
+            // Fly outwards and serve when possible: new cells get marked.
+            let a: Vec<Action> = (0..10)
+                .map(|m| Action {
+                    mv: [if m % 2 == 0 { 0.7 } else { -0.7 }, 0.3],
+                    serve: usize::from(env.observations().action_mask[[m, 1]]),
+                })
+                .collect();
+            let done = env.step(&a).done();
+            let g = gamma.powi(t);
+            for i in env.infos() {
+                let shaping = bonus * i.new_cells as f64 - i.abandon_charge.unwrap_or(0.0);
+                shaped += g * i.reward;
+                eq19 += g * (i.reward - shaping);
+                paid += shaping.abs();
+            }
+            t += 1;
+            if done {
+                break;
+            }
+        }
+        let m = env.metrics();
+        assert!((m.return_discounted - shaped).abs() < 1e-9 * shaped.abs().max(1.0));
+        assert!((m.return_eq19_discounted - eq19).abs() < 1e-9 * eq19.abs().max(1.0));
+        if bonus > 0.0 {
+            assert!(paid > 1.0, "the episode paid shaping terms: {paid}");
+            assert!(m.return_discounted - m.return_eq19_discounted > 1.0);
+        } else {
+            assert_eq!(m.return_eq19_discounted, m.return_discounted);
+        }
+    }
+}

@@ -6,6 +6,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use uavmec::experiments::reproduce::merge::{CURVE_COLUMNS, TABLE_COLUMNS};
 use uavmec::experiments::reproduce::plan::{self, EXTRA_FIGURES, FIGURES};
+use uavmec::experiments::reproduce::seeds::SeedSet;
 use uavmec::experiments::reproduce::{exec, Scale};
 use uavmec::report::csv::CsvTable;
 
@@ -110,11 +111,15 @@ fn quick_figures_write_documented_files_and_shards_merge_to_the_same_table() {
     let first = run(&args);
     assert!(first.contains("0 failed"), "{first}");
 
-    // Fig. 7: learning curves of the four learners + heuristic references.
+    // Fig. 7: learning curves of the five learners + heuristic references,
+    // and every learner's models on their seeds' test episodes.
     let d7 = out.join("fig7");
     let t7 = check_table(&d7);
     for s in [
         "GAT-EPS-PPO",
+        "EPS-PPO",
+        "GAT-EPS-PPO (test)",
+        "MAPPO (test)",
         "MADDPG",
         "IPPO",
         "MAPPO",
@@ -139,7 +144,7 @@ fn quick_figures_write_documented_files_and_shards_merge_to_the_same_table() {
     );
     let c7 = CsvTable::read(&d7.join("curves.csv")).unwrap();
     assert_eq!(header(&c7), CURVE_COLUMNS);
-    assert_eq!(c7.rows.len(), 4, "4 learners × 1 episode");
+    assert_eq!(c7.rows.len(), 5, "5 learners × 1 episode");
     for v in c7.column_f64("mean").unwrap() {
         assert!(v.is_finite());
     }
@@ -328,7 +333,7 @@ fn plans_are_consistent_at_full_size() {
         .chain(EXTRA_FIGURES.iter())
         .map(|id| plan::figure(id, &s).unwrap())
         .collect();
-    assert_eq!(figs[1].trains.len(), 4 * 5, "Fig. 7: 4 learners × 5 seeds");
+    assert_eq!(figs[1].trains.len(), 5 * 5, "Fig. 7: 5 learners × 5 seeds");
     assert_eq!(figs[7].trains.len(), 10 * 3, "Fig. 13: M = 1..10 × 3 seeds");
     let (ts, es) = plan::points_of(&figs);
     let keys: std::collections::BTreeSet<&str> = ts.iter().map(|t| t.key.as_str()).collect();
@@ -360,7 +365,7 @@ fn plans_are_consistent_at_full_size() {
     // The ablation removes literal's three choices with literal's own points,
     // and only `--fig ablation` plans it.
     let ablation: std::collections::BTreeSet<&str> =
-        figs[15].trains.iter().map(|t| t.key.as_str()).collect();
+        figs[16].trains.iter().map(|t| t.key.as_str()).collect();
     assert_eq!(
         ablation.len(),
         12 * 3,
@@ -389,4 +394,156 @@ fn plans_are_consistent_at_full_size() {
     let c = exec::shard(&es, 2, 3);
     assert_eq!(a.len() + b.len() + c.len(), es.len());
     assert!(plan::figure("nope", &s).is_none());
+}
+
+/// The test base (`train.seed`, `eval.seed_offset`) an evaluation point of
+/// `figs` plays, from the config it resolves to.
+fn test_base(figs: &[plan::Figure], key: &str) -> (u64, u64) {
+    let (ts, es) = plan::points_of(figs);
+    let e = es.iter().find(|e| e.key == key).expect("planned");
+    let model = e
+        .needs()
+        .map(|k| ts.iter().find(|t| t.key == k).expect("trained"));
+    let c = exec::eval_fingerprint(e, model).unwrap();
+    let u = |p: &str| c.pointer(p).and_then(serde_json::Value::as_u64).unwrap();
+    (u("/train/seed"), u("/eval/seed_offset"))
+}
+
+/// Every model a figure trains or uses is tested (Fig. 11 and robustness: all
+/// headline seeds, not the first `--seeds`), and every heuristic reference
+/// plays the same seeds' test episodes as the learners beside it, so the
+/// differences are paired; the GAT 2×2 reuses the headline and ablation points.
+#[test]
+fn every_model_is_tested_beside_heuristics_on_the_same_test_episodes() {
+    use plan::Draw;
+    for set in [SeedSet::Tuning, SeedSet::Evaluation] {
+        let s = Scale {
+            seeds: 5,
+            headline_seeds: 10,
+            seed_set: set,
+            ..Scale::full()
+        };
+        let fig = |id: &str| plan::figure(id, &s).unwrap();
+        let (f7, f11, fr, g, ab) = (
+            fig("7"),
+            fig("11"),
+            fig("robust-links"),
+            fig("gat2x2"),
+            fig("ablation"),
+        );
+        let Draw::Curves {
+            series,
+            refs,
+            tests,
+            ..
+        } = &f7.draw
+        else {
+            panic!("Fig. 7 draws curves")
+        };
+        let runs = |label: &str| -> Vec<String> {
+            series
+                .iter()
+                .find(|c| c.label == label)
+                .unwrap()
+                .runs
+                .clone()
+        };
+        assert_eq!(series.len(), 5, "GAT-EPS-PPO, EPS-PPO, MADDPG, IPPO, MAPPO");
+        let figs = [f7.clone()];
+        for (c, (label, keys)) in series.iter().zip(tests) {
+            assert_eq!(&c.label, label);
+            assert_eq!(keys.len(), 10, "{label}: every seed tested");
+            for (i, (run, k)) in c.runs.iter().zip(keys).enumerate() {
+                let e = f7.evals.iter().find(|e| &e.key == k).unwrap();
+                assert_eq!(e.needs(), Some(run.as_str()));
+                for (h, hk) in refs {
+                    assert_eq!(hk.len(), 10, "{h}: as many seeds as the learners");
+                    assert_eq!(
+                        test_base(&figs, k),
+                        test_base(&figs, &hk[i]),
+                        "{label}/{h} {i}"
+                    );
+                }
+            }
+        }
+        // Sweeps of the headline models evaluate all of them, heuristics alike.
+        for (f, algos) in [
+            (&f11, vec!["GAT-EPS-PPO"]),
+            (&fr, vec!["GAT-EPS-PPO", "MADDPG", "IPPO"]),
+        ] {
+            let Draw::Sweep { series: sw, .. } = &f.draw else {
+                panic!("a sweep")
+            };
+            for ss in sw {
+                for (x, keys) in &ss.points {
+                    assert_eq!(keys.len(), 10, "fig {} {} at {x}", f.id, ss.label);
+                }
+            }
+            for a in algos {
+                let ss = sw.iter().find(|ss| ss.label == a).unwrap();
+                let used: Vec<&str> = ss.points[0]
+                    .1
+                    .iter()
+                    .map(|k| {
+                        f.evals
+                            .iter()
+                            .find(|e| &e.key == k)
+                            .unwrap()
+                            .needs()
+                            .unwrap()
+                    })
+                    .collect();
+                assert_eq!(used, runs(a), "fig {}: {a} = the headline models", f.id);
+            }
+        }
+        // The 2×2: x = 0 nav off, 1 nav on; GAT on = GAT-EPS-PPO, off = EPS-PPO.
+        assert!(FIGURES.contains(&"gat2x2"), "--all includes the 2×2");
+        let Draw::Sweep { series: sw, .. } = &g.draw else {
+            panic!("the 2×2 is a sweep over nav off/on")
+        };
+        let all = [g.clone()];
+        let greedy = sw.iter().find(|ss| ss.label == "greedy").unwrap();
+        let models = |label: &str, x: usize| -> Vec<String> {
+            let ss = sw.iter().find(|ss| ss.label == label).unwrap();
+            assert_eq!(ss.points[x].0, x as f64);
+            ss.points[x]
+                .1
+                .iter()
+                .enumerate()
+                .map(|(i, k)| {
+                    assert_eq!(test_base(&all, k), test_base(&all, &greedy.points[x].1[i]));
+                    let e = g.evals.iter().find(|e| &e.key == k).unwrap();
+                    e.needs().unwrap().to_string()
+                })
+                .collect()
+        };
+        assert_eq!(models("GAT-EPS-PPO", 1), runs("GAT-EPS-PPO"));
+        assert_eq!(models("EPS-PPO", 1), runs("EPS-PPO"));
+        let ablation: std::collections::BTreeSet<&str> =
+            ab.trains.iter().map(|t| t.key.as_str()).collect();
+        let nonav = models("GAT-EPS-PPO", 0);
+        assert_eq!(nonav.len(), 10);
+        assert!(nonav.iter().all(|k| k.contains("__nonav__")));
+        assert!(nonav[..5].iter().all(|k| ablation.contains(k.as_str())));
+        // Only the nav-off cells are the 2×2's own: trained by no other figure
+        // (the ablation's GAT on + nav off has `--seeds` of the 10).
+        let others: Vec<plan::Figure> = FIGURES
+            .iter()
+            .chain(EXTRA_FIGURES.iter())
+            .filter(|id| **id != "gat2x2")
+            .map(|id| fig(id))
+            .collect();
+        let (ts, _) = plan::points_of(&others);
+        let own: Vec<&str> = g
+            .trains
+            .iter()
+            .map(|t| t.key.as_str())
+            .filter(|k| !ts.iter().any(|t| t.key == *k))
+            .collect();
+        // (the ablation has `--seeds` of the GAT-on, nav-off models)
+        let mut want = models("EPS-PPO", 0);
+        want.extend(nonav[5..].iter().cloned());
+        want.sort();
+        assert_eq!(own, want);
+    }
 }

@@ -47,7 +47,7 @@ crate::csv_record! {
         pub episode: usize,
         /// Σ_t Σ_m r_m(t).
         pub return_sum: f64,
-        /// Σ_t γ^t Σ_m r_m(t) (Fig. 6).
+        /// Σ_t γ^t Σ_m r_m(t) (Fig. 6, shaped: with the new-cell bonus).
         pub return_discounted: f64,
         /// Processed tasks / L_total · 100 (Fig. 7).
         pub processed_pct: f64,
@@ -71,6 +71,9 @@ crate::csv_record! {
         pub value_loss: f64,
         pub entropy: f64,
         pub approx_kl: f64,
+        /// Σ_t γ^t Σ_m of eq. 19's reward without the shaping terms (Fig. 6 in
+        /// the paper's reward; NaN in rows of a run made before it existed).
+        pub return_eq19_discounted: f64,
         /// Wall seconds since the run started (the only non-reproducible column).
         pub wall_s: f64,
     }
@@ -97,6 +100,7 @@ impl MetricsRow {
             value_loss: st.value_loss,
             entropy: st.entropy,
             approx_kl: st.approx_kl,
+            return_eq19_discounted: m.return_eq19_discounted,
             wall_s,
         }
     }

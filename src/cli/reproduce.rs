@@ -16,7 +16,7 @@ use uavmec::experiments::reproduce::Scale;
 #[derive(clap::Args, Clone)]
 pub struct FigArgs {
     /// Figure ids, comma-separated or repeated: 6..15, robust-ground, robust-links,
-    /// reward-scale, literal, tradeoff; and ablation, which --all leaves out.
+    /// reward-scale, literal, tradeoff, gat2x2; and ablation, which --all leaves out.
     #[arg(long, value_delimiter = ',')]
     pub fig: Vec<String>,
     /// Every figure but the extras (ablation).
@@ -28,7 +28,8 @@ pub struct FigArgs {
     /// Seeds of every figure but the headline curves (default 3; quick 2).
     #[arg(long)]
     pub seeds: Option<usize>,
-    /// Seeds of the headline curves, Fig. 6–8 (default 5; quick 2).
+    /// Seeds of the headline curves, Fig. 6–8, the GAT 2×2, and of the sweeps of the headline
+    /// models (Fig. 11–12, robustness) (default 5; quick 2).
     #[arg(long)]
     pub headline_seeds: Option<usize>,
     /// Training episodes (default 900; quick 6).

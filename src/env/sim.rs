@@ -108,6 +108,8 @@ pub struct Env {
     // Episode accumulators.
     acc_return: f64,
     acc_disc: f64,
+    /// Σ_t γ^t Σ_m of eq. 19's reward alone (no shaping terms).
+    acc_disc_eq19: f64,
     acc_processed: usize,
     acc_collisions: usize,
     acc_border: usize,
@@ -197,6 +199,7 @@ impl Env {
             nb_offsets: Vec::with_capacity(k),
             acc_return: 0.0,
             acc_disc: 0.0,
+            acc_disc_eq19: 0.0,
             acc_processed: 0,
             acc_collisions: 0,
             acc_border: 0,
@@ -287,6 +290,7 @@ impl Env {
         self.truncations.iter_mut().for_each(|x| *x = false);
         self.acc_return = 0.0;
         self.acc_disc = 0.0;
+        self.acc_disc_eq19 = 0.0;
         self.acc_processed = 0;
         self.acc_collisions = 0;
         self.acc_border = 0;
@@ -470,6 +474,7 @@ impl Env {
         // 6. Book-keeping.
         self.acc_return += r_sum;
         self.acc_disc += cfg.gamma.powi(self.t as i32) * r_sum;
+        self.acc_disc_eq19 += cfg.gamma.powi(self.t as i32) * r_sum;
         self.acc_processed += processed;
         self.acc_collisions += collisions;
         self.acc_border += border;
@@ -763,6 +768,7 @@ impl Env {
             slots: self.t,
             return_sum: self.acc_return,
             return_discounted: self.acc_disc,
+            return_eq19_discounted: self.acc_disc_eq19,
             return_per_uav: self.acc_return / self.m as f64,
             processed: self.acc_processed,
             tasks_total: self.tasks_total,

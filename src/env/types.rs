@@ -141,6 +141,10 @@ pub struct EpisodeMetrics {
     pub return_sum: f64,
     /// Σ_t γ^t Σ_m r_m(t).
     pub return_discounted: f64,
+    /// Σ_t γ^t Σ_m of eq. 19's reward alone (under `reward.scale` and
+    /// `reward.credit`), without the shaping terms `reward.new_cell_bonus` and
+    /// `reward.abandon_penalty`: the paper's Fig. 6 quantity.
+    pub return_eq19_discounted: f64,
     /// return_sum / M.
     pub return_per_uav: f64,
     /// Tasks processed.

@@ -28,7 +28,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 /// Columns kept per test episode (docs/RUNS.md names).
-pub const EVAL_COLUMNS: [&str; 7] = [
+pub const EVAL_COLUMNS: [&str; 8] = [
     "processed_pct",
     "collisions",
     "border_violations",
@@ -36,6 +36,7 @@ pub const EVAL_COLUMNS: [&str; 7] = [
     "energy_per_task_j",
     "return_sum",
     "return_discounted",
+    "return_eq19_discounted",
 ];
 
 /// `points/train/<key>.json`: a finished training point.
@@ -414,7 +415,7 @@ fn eval_setup(
     }
 }
 
-fn metric_values(m: &EpisodeMetrics) -> [Option<f64>; 7] {
+fn metric_values(m: &EpisodeMetrics) -> [Option<f64>; EVAL_COLUMNS.len()] {
     [
         Some(m.processed_pct),
         Some(m.collisions as f64),
@@ -423,6 +424,7 @@ fn metric_values(m: &EpisodeMetrics) -> [Option<f64>; 7] {
         m.energy_per_task_j,
         Some(m.return_sum),
         Some(m.return_discounted),
+        Some(m.return_eq19_discounted),
     ]
 }
 
@@ -447,6 +449,7 @@ fn summarise(ms: &[EpisodeMetrics]) -> Summary {
         mm.energy_per_task_j.unwrap_or(f64::NAN),
         mm.return_sum,
         mm.return_discounted,
+        mm.return_eq19_discounted,
     ];
     let mean = EVAL_COLUMNS
         .iter()

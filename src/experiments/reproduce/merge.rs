@@ -10,7 +10,7 @@
 use super::exec::{
     eval_point_path, read_json, train_curve, train_point_path, EvalPoint, TrainPoint,
 };
-use super::plan::{CurveSeries, Draw, Figure, Metric, SweepSeries, PROCESSED};
+use super::plan::{CurveSeries, Draw, Figure, Metric, SweepSeries, PROCESSED, TEST_SUFFIX};
 use super::{PlayerSpec, Scale};
 use crate::report::csv::{format_f64, CsvTable};
 use crate::report::files::atomic_write;
@@ -284,7 +284,8 @@ pub fn merge_figure(out: &Path, fig: &Figure, scale: &Scale) -> Result<MergeSumm
             metrics,
             series,
             refs,
-        } => curves(&mut cx, &dir, fig, metrics, series, refs, scale)?,
+            tests,
+        } => curves(&mut cx, &dir, fig, metrics, series, (refs, tests), scale)?,
         Draw::Sweep {
             x_label,
             metrics,
@@ -353,15 +354,21 @@ pub struct Curve {
     pub n: usize,
 }
 
+/// `(label, eval keys per seed)` of a curve figure's evaluated series.
+type Evals = [(String, Vec<String>)];
+
+/// Merges a learning-curve figure; `evals` = (heuristic references, the
+/// learners' test evaluations), tabulated in that order after the curves.
 fn curves(
     cx: &mut Ctx<'_>,
     dir: &Path,
     fig: &Figure,
     metrics: &[Metric],
     series: &[CurveSeries],
-    refs: &[(String, Vec<String>)],
+    evals: (&Evals, &Evals),
     scale: &Scale,
 ) -> Result<(), String> {
+    let (refs, tests) = evals;
     let mut rows = Vec::new();
     let mut drawn = Vec::new();
     for m in metrics {
@@ -401,14 +408,15 @@ fn curves(
                 n: smooth.len(),
             });
         }
-        for (label, keys) in refs {
+        let tested = tests.iter().map(|(l, k)| (format!("{l}{TEST_SUFFIX}"), k));
+        for (label, keys) in refs.iter().map(|(l, k)| (l.clone(), k)).chain(tested) {
             let scores: Vec<f64> = keys
                 .iter()
                 .filter_map(|k| cx.eval_score(k, m.column))
                 .collect();
             cx.sum
                 .rows
-                .push(TableRow::of(m.column, label, f64::NAN, &scores));
+                .push(TableRow::of(m.column, &label, f64::NAN, &scores));
         }
     }
     let files = draw_curves(dir, fig, metrics, &drawn, &cx.sum.rows, scale)?;
@@ -450,7 +458,8 @@ fn draw_curves(
         }
         let mut refs = Vec::new();
         for r in rows.iter().filter(|r| r.metric == m.column) {
-            if mine.iter().any(|c| c.label == r.series) || !r.mean.is_finite() || max_ep == 0 {
+            let curve = mine.iter().any(|c| c.label == r.series);
+            if curve || r.series.ends_with(TEST_SUFFIX) || !r.mean.is_finite() || max_ep == 0 {
                 continue;
             }
             let x = vec![0.0, (max_ep - 1) as f64];

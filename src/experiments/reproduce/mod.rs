@@ -30,7 +30,8 @@ pub struct Scale {
     pub episodes: usize,
     /// Seeds of every figure except the headline curves (issue: ≥ 3).
     pub seeds: usize,
-    /// Seeds of the headline learning curves, Fig. 6–8 (issue: 5).
+    /// Seeds of the headline learning curves, Fig. 6–8, and of the GAT 2×2; the
+    /// sweeps of the headline models evaluate them all (default 5; issue 20 asks 10).
     pub headline_seeds: usize,
     /// Test episodes per evaluation point and seed (paper: 400).
     pub eval_episodes: usize,

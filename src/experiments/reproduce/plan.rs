@@ -9,7 +9,7 @@ use serde_json::{json, Value};
 use std::collections::BTreeMap;
 
 /// Every figure id, in `--all` order.
-pub const FIGURES: [&str; 15] = [
+pub const FIGURES: [&str; 16] = [
     "6",
     "7",
     "8",
@@ -25,19 +25,34 @@ pub const FIGURES: [&str; 15] = [
     "reward-scale",
     "literal",
     "tradeoff",
+    "gat2x2",
 ];
 
 /// Figures `--fig` accepts that `--all` leaves out: `ablation` (issue 5's
 /// one-ingredient-at-a-time check of the defaults, docs/TUNING.md).
 pub const EXTRA_FIGURES: [&str; 1] = ["ablation"];
 
-/// The four learners of the headline curves.
-pub const HEADLINE: [AlgoName; 4] = [
+/// The learners of the headline curves (Fig. 6–8), each also tested on its
+/// seeds' test episodes; EPS-PPO (no GAT) is also the 2×2's GAT-off, nav-on cell.
+pub const HEADLINE: [AlgoName; 5] = [
+    AlgoName::GatEpsPpo,
+    AlgoName::EpsPpo,
+    AlgoName::Maddpg,
+    AlgoName::Ippo,
+    AlgoName::Mappo,
+];
+
+/// The learners of the reward-scale figure (session 7's four).
+pub const REWARD_SCALE_LEARNERS: [AlgoName; 4] = [
     AlgoName::GatEpsPpo,
     AlgoName::Maddpg,
     AlgoName::Ippo,
     AlgoName::Mappo,
 ];
+
+/// Suffix of a learner's test-episode row in a learning-curve figure's table
+/// (`GAT-EPS-PPO (test)`): tabulated, not drawn.
+pub const TEST_SUFFIX: &str = " (test)";
 
 /// The heuristic references (SPEC §4, and `voronoi-greedy`: greedy with the
 /// default navigation target, docs/ENVIRONMENT.md).
@@ -80,10 +95,17 @@ const COUNT: (f64, f64) = (0.0, f64::INFINITY);
 pub const PROCESSED: Metric = metric("processed_pct", "processed tasks (%)", (0.0, 100.0));
 /// Collisions per episode (Fig. 8, 12).
 pub const COLLISIONS: Metric = metric("collisions", "collisions per episode", COUNT);
-/// Sum discounted reward (Fig. 6).
+/// Sum discounted reward as trained on (Fig. 6, panel b): eq. 19 plus the
+/// shaping terms (new-cell bonus; abandon charge, 0 by default).
 pub const DISCOUNTED: Metric = metric(
     "return_discounted",
-    "sum discounted reward",
+    "shaped return (eq. 19 + new-cell bonus)",
+    (f64::NEG_INFINITY, f64::INFINITY),
+);
+/// Sum discounted reward of eq. 19 alone, the paper's Fig. 6 (panel a).
+pub const DISCOUNTED_EQ19: Metric = metric(
+    "return_eq19_discounted",
+    "sum discounted reward (eq. 19, no shaping)",
     (f64::NEG_INFINITY, f64::INFINITY),
 );
 /// Energy per processed task (Fig. 14).
@@ -122,6 +144,10 @@ pub enum Draw {
         series: Vec<CurveSeries>,
         /// `(label, eval keys per seed)` of the heuristics.
         refs: Vec<(String, Vec<String>)>,
+        /// `(label, eval keys per seed)`: the learners' final models on their
+        /// seeds' test episodes (the heuristics' seeds, so paired), tabulated
+        /// as `<label> (test)` ([`TEST_SUFFIX`]); empty where not planned.
+        tests: Vec<(String, Vec<String>)>,
     },
     /// y(x) over a sweep (mean over seeds of the test mean, ± std shaded).
     Sweep {
@@ -318,6 +344,7 @@ fn variant_figure(
             metrics: vec![PROCESSED, COLLISIONS],
             series,
             refs,
+            tests: Vec::new(),
         },
     )
 }
@@ -366,8 +393,9 @@ fn heuristic_refs(
         .collect()
 }
 
-/// A sweep over `xs` of the headline models of `algos` (or, with
-/// `s.sweep_train`, of models trained at each x), plus the heuristics.
+/// A sweep over `xs` of the headline models of `algos`, all `s.headline_seeds`
+/// of them (or, with `retrain`, of `s.seeds` models trained at each x), plus
+/// the heuristics on the same seeds' test episodes.
 fn sweep(
     p: &mut Points,
     algos: &[AlgoName],
@@ -378,10 +406,11 @@ fn sweep(
     s: &Scale,
 ) -> Vec<SweepSeries> {
     let mut out = Vec::new();
+    let seeds = if retrain { s.seeds } else { s.headline_seeds };
     for &a in algos {
         let mut pts = Vec::new();
         for &x in xs {
-            let keys = (0..s.seeds as u64)
+            let keys = (0..seeds as u64)
                 .map(|seed| {
                     let run = if retrain {
                         p.train(a, &tag(x), overlay(x), seed, s)
@@ -401,7 +430,7 @@ fn sweep(
     for h in REFERENCES {
         let pts = xs
             .iter()
-            .map(|&x| (x, p.eval_heuristic(h, &tag(x), overlay(x), s.seeds, s)))
+            .map(|&x| (x, p.eval_heuristic(h, &tag(x), overlay(x), seeds, s)))
             .collect();
         out.push(SweepSeries {
             label: h.to_string(),
@@ -430,6 +459,7 @@ pub fn figure(id: &str, s: &Scale) -> Option<Figure> {
         "literal" => fig_literal,
         "ablation" => fig_ablation,
         "tradeoff" => fig_tradeoff,
+        "gat2x2" => fig_gat_2x2,
         _ => return None,
     };
     Some(plan(id, s))
@@ -440,31 +470,44 @@ fn fig_training_curves(id: &str, s: &Scale) -> Figure {
     let mut p = Points::default();
     let (m, title, claim) = match id {
         "6" => (
-            DISCOUNTED,
+            vec![DISCOUNTED_EQ19, DISCOUNTED],
             "Fig. 6: sum discounted reward during training",
             "GAT-EPS-PPO converges faster than MADDPG and to a higher sum discounted reward",
         ),
         "7" => (
-            PROCESSED,
+            vec![PROCESSED],
             "Fig. 7: processed tasks during training",
             "GAT-EPS-PPO ≈99 % within 100 episodes; MADDPG ≈92–93 %, slower, larger fluctuations",
         ),
         _ => (
-            COLLISIONS,
+            vec![COLLISIONS],
             "Fig. 8: collisions during training",
             "collision rate drops to ≈0 after ≈200 episodes",
         ),
     };
     let series = headline_runs(&mut p, &HEADLINE, s.headline_seeds, s);
-    let refs = heuristic_refs(&mut p, json!({}), s.seeds, s);
+    // Every model on its seed's test episodes, the heuristics on the same seeds'.
+    let tests = series
+        .iter()
+        .map(|c| {
+            let keys = c
+                .runs
+                .iter()
+                .map(|r| p.eval_trained(r, "default", json!({}), s))
+                .collect();
+            (c.label.clone(), keys)
+        })
+        .collect();
+    let refs = heuristic_refs(&mut p, json!({}), s.headline_seeds, s);
     p.figure(
         id,
         title,
         claim,
         Draw::Curves {
-            metrics: vec![m],
+            metrics: m,
             series,
             refs,
+            tests,
         },
     )
 }
@@ -684,11 +727,11 @@ fn fig_robust_links(id: &str, s: &Scale) -> Figure {
 /// Reward scale: normalized (default) vs the paper's units (SPEC §1).
 fn fig_reward_scale(id: &str, s: &Scale) -> Figure {
     let mut p = Points::default();
-    let mut series = headline_runs(&mut p, &HEADLINE, s.seeds, s);
+    let mut series = headline_runs(&mut p, &REWARD_SCALE_LEARNERS, s.seeds, s);
     for c in &mut series {
         c.label.push_str(" (normalized)");
     }
-    for a in HEADLINE {
+    for a in REWARD_SCALE_LEARNERS {
         series.push(CurveSeries {
             label: format!("{} (paper scale)", label(a)),
             runs: (0..s.seeds as u64)
@@ -713,6 +756,7 @@ fn fig_reward_scale(id: &str, s: &Scale) -> Figure {
             metrics: vec![PROCESSED, COLLISIONS],
             series,
             refs,
+            tests: Vec::new(),
         },
     )
 }
@@ -809,22 +853,14 @@ fn fig_tradeoff(id: &str, s: &Scale) -> Figure {
     let tag = |w: f64| format!("w1-{}", fmt_x(w));
     let mut series = Vec::new();
     for a in [AlgoName::GatEpsPpo, AlgoName::Ippo] {
-        let pts = w1s
-            .iter()
-            .map(|&w| {
-                let keys = (0..s.seeds as u64)
-                    .map(|seed| {
-                        let run = p.train(a, &tag(w), ov(w), seed, s);
-                        p.eval_trained(&run, "default", json!({}), s)
-                    })
-                    .collect();
-                (w, keys)
-            })
-            .collect();
-        series.push(SweepSeries {
-            label: label(a).to_string(),
-            points: pts,
-        });
+        series.push(trained_series(
+            &mut p,
+            a,
+            &w1s,
+            s.seeds,
+            &|w| (tag(w), ov(w)),
+            s,
+        ));
     }
     for h in REFERENCES {
         // Heuristics ignore the reward: one point each (w1 = NaN marks "any").
@@ -841,6 +877,84 @@ fn fig_tradeoff(id: &str, s: &Scale) -> Figure {
         Draw::Tradeoff { series },
     )
 }
+/// A series of `algo` trained at every x of `xs` with the `(tag, overlay)` of
+/// `cell(x)`, `seeds` seeds each, every model evaluated on its seed's test episodes.
+fn trained_series(
+    p: &mut Points,
+    algo: AlgoName,
+    xs: &[f64],
+    seeds: usize,
+    cell: &dyn Fn(f64) -> (String, Value),
+    s: &Scale,
+) -> SweepSeries {
+    let points = xs
+        .iter()
+        .map(|&x| {
+            let (tag, ov) = cell(x);
+            let keys = (0..seeds as u64)
+                .map(|seed| {
+                    let run = p.train(algo, &tag, ov.clone(), seed, s);
+                    p.eval_trained(&run, "default", json!({}), s)
+                })
+                .collect();
+            (x, keys)
+        })
+        .collect();
+    SweepSeries {
+        label: label(algo).to_string(),
+        points,
+    }
+}
+
+/// The navigation-features overlay of the GAT 2×2 at x = 0 (off) and 1 (on):
+/// `(tag, overlay)`; "on" is the default (`env.obs.unvisited_direction`).
+fn nav_cell(x: f64) -> (&'static str, Value) {
+    if x == 0.0 {
+        (
+            "nonav",
+            json!({"env": {"obs": {"unvisited_direction": false}}}),
+        )
+    } else {
+        ("default", json!({}))
+    }
+}
+
+/// The GAT question as a 2×2: GAT on (GAT-EPS-PPO) / off (EPS-PPO, `algo.eps.gat`
+/// false) × navigation features off (x = 0) / on (x = 1), each cell
+/// `s.headline_seeds` models evaluated on their seeds' test episodes, the
+/// heuristics (default world) on the same seeds'. GAT on + nav on is the
+/// headline GAT-EPS-PPO, GAT off + nav on the headline EPS-PPO, nav off the
+/// ablation's `nonav` points: only GAT off + nav off is trained for it alone.
+fn fig_gat_2x2(id: &str, s: &Scale) -> Figure {
+    let mut p = Points::default();
+    let xs = [0.0, 1.0];
+    let mut series = Vec::new();
+    for a in [AlgoName::GatEpsPpo, AlgoName::EpsPpo] {
+        let cell = |x: f64| {
+            let (tag, ov) = nav_cell(x);
+            (tag.to_string(), ov)
+        };
+        series.push(trained_series(&mut p, a, &xs, s.headline_seeds, &cell, s));
+    }
+    for h in REFERENCES {
+        let keys = p.eval_heuristic(h, "default", json!({}), s.headline_seeds, s);
+        series.push(SweepSeries {
+            label: h.to_string(),
+            points: xs.iter().map(|&x| (x, keys.clone())).collect(),
+        });
+    }
+    p.figure(
+        id,
+        "The GAT question: GAT on/off × navigation features on/off (GAT-EPS-PPO's learner)",
+        "(paper) the GAT is the method's central component: GAT-based EPS-PPO coordinates the swarm",
+        Draw::Sweep {
+            x_label: "navigation features (0 = off, 1 = on: env.obs.unvisited_direction)",
+            metrics: vec![PROCESSED, COLLISIONS],
+            series,
+        },
+    )
+}
+
 /// Whether `overlay` resolves to exactly `algo`'s default config.
 fn is_default_overlay(algo: AlgoName, overlay: &Value) -> bool {
     match (
@@ -885,8 +999,8 @@ pub fn train_episode_s(a: AlgoName) -> f64 {
 
 /// Seconds per test episode on one core at M = 10 (deterministic policy): medians of
 /// session 9's `--all` evaluation points after the checkpoint load (GAT-EPS-PPO 0.022
-/// over 175, IPPO 0.012, MADDPG 0.003); EPS-/PS-PPO and MAPPO, which no figure
-/// evaluates, as IPPO (no GAT).
+/// over 175, IPPO 0.012, MADDPG 0.003); EPS-/PS-PPO and MAPPO, which session 9
+/// evaluated nowhere, as IPPO (no GAT).
 pub fn eval_episode_s(a: AlgoName) -> f64 {
     match a {
         AlgoName::GatEpsPpo => 0.022,
