@@ -333,6 +333,7 @@ fn plans_are_consistent_at_full_size() {
         .chain(EXTRA_FIGURES.iter())
         .map(|id| plan::figure(id, &s).unwrap())
         .collect();
+    let by_id = |id: &str| figs.iter().find(|f| f.id == id).unwrap();
     assert_eq!(figs[1].trains.len(), 5 * 5, "Fig. 7: 5 learners × 5 seeds");
     assert_eq!(figs[7].trains.len(), 10 * 3, "Fig. 13: M = 1..10 × 3 seeds");
     let (ts, es) = plan::points_of(&figs);
@@ -364,8 +365,11 @@ fn plans_are_consistent_at_full_size() {
     );
     // The ablation removes literal's three choices with literal's own points,
     // and only `--fig ablation` plans it.
-    let ablation: std::collections::BTreeSet<&str> =
-        figs[16].trains.iter().map(|t| t.key.as_str()).collect();
+    let ablation: std::collections::BTreeSet<&str> = by_id("ablation")
+        .trains
+        .iter()
+        .map(|t| t.key.as_str())
+        .collect();
     assert_eq!(
         ablation.len(),
         12 * 3,
@@ -545,5 +549,65 @@ fn every_model_is_tested_beside_heuristics_on_the_same_test_episodes() {
         want.extend(nonav[5..].iter().cloned());
         want.sort();
         assert_eq!(own, want);
+    }
+}
+
+/// The `sensing` figure (docs/TUNING.md, session 13): at x = 25 m (= R_cov, SPEC's
+/// observation) its GAT-EPS-PPO and EPS-PPO models are the headline ones; at 40 m
+/// they are trained with 4 sensed-user slots within 40 m, and only those are its
+/// own; every model and heuristic of a seed is tested on that seed's episodes.
+#[test]
+fn sensing_figure_reuses_the_headline_models_and_trains_the_sensed_cell() {
+    use uavmec::experiments::reproduce::plan::Draw;
+    let s = Scale {
+        seeds: 5,
+        headline_seeds: 10,
+        seed_set: SeedSet::Evaluation,
+        ..Scale::full()
+    };
+    assert!(FIGURES.contains(&"sensing"), "--all includes it");
+    let f = plan::figure("sensing", &s).unwrap();
+    let f7 = plan::figure("7", &s).unwrap();
+    let Draw::Sweep { series, .. } = &f.draw else {
+        panic!("a sweep over the sensing radius")
+    };
+    let run_of = |k: &String| {
+        f.evals
+            .iter()
+            .find(|e| &e.key == k)
+            .unwrap()
+            .needs()
+            .unwrap()
+            .to_string()
+    };
+    let greedy = series.iter().find(|ss| ss.label == "greedy").unwrap();
+    for label in ["GAT-EPS-PPO", "EPS-PPO"] {
+        let ss = series.iter().find(|ss| ss.label == label).unwrap();
+        let xs: Vec<f64> = ss.points.iter().map(|p| p.0).collect();
+        assert_eq!(xs, vec![25.0, 40.0]);
+        for (i, (x, keys)) in ss.points.iter().enumerate() {
+            assert_eq!(keys.len(), 10, "{label} at {x}: every headline seed");
+            for (j, k) in keys.iter().enumerate() {
+                let run = run_of(k);
+                let t = f.trains.iter().find(|t| t.key == run).unwrap();
+                let headline = f7.trains.iter().any(|t7| t7.key == run);
+                assert_eq!(headline, *x == 25.0, "{label} at {x}: {run}");
+                let sensed = t.overlay.pointer("/env/obs/sensed_users");
+                let radius = t.overlay.pointer("/env/obs/sensing_radius_m");
+                if *x == 25.0 {
+                    assert_eq!((sensed, radius), (None, None));
+                } else {
+                    assert_eq!(sensed.and_then(|v| v.as_u64()), Some(4));
+                    assert_eq!(radius.and_then(|v| v.as_f64()), Some(40.0));
+                }
+                // Paired with greedy on the same seed's test episodes.
+                let all = [f.clone()];
+                assert_eq!(
+                    test_base(&all, k),
+                    test_base(&all, &greedy.points[i].1[j]),
+                    "{label} at {x}, seed index {j}"
+                );
+            }
+        }
     }
 }

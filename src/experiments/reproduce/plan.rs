@@ -9,7 +9,7 @@ use serde_json::{json, Value};
 use std::collections::BTreeMap;
 
 /// Every figure id, in `--all` order.
-pub const FIGURES: [&str; 16] = [
+pub const FIGURES: [&str; 17] = [
     "6",
     "7",
     "8",
@@ -26,6 +26,7 @@ pub const FIGURES: [&str; 16] = [
     "literal",
     "tradeoff",
     "gat2x2",
+    "sensing",
 ];
 
 /// Figures `--fig` accepts that `--all` leaves out: `ablation` (issue 5's
@@ -460,6 +461,7 @@ pub fn figure(id: &str, s: &Scale) -> Option<Figure> {
         "ablation" => fig_ablation,
         "tradeoff" => fig_tradeoff,
         "gat2x2" => fig_gat_2x2,
+        "sensing" => fig_sensing,
         _ => return None,
     };
     Some(plan(id, s))
@@ -949,6 +951,60 @@ fn fig_gat_2x2(id: &str, s: &Scale) -> Figure {
         "(paper) the GAT is the method's central component: GAT-based EPS-PPO coordinates the swarm",
         Draw::Sweep {
             x_label: "navigation features (0 = off, 1 = on: env.obs.unvisited_direction)",
+            metrics: vec![PROCESSED, COLLISIONS],
+            series,
+        },
+    )
+}
+
+/// Sensed-user slots of the `sensing` figure's non-default cell.
+pub const SENSED_USERS: usize = 4;
+
+/// The sensing overlay at x = R_sense (m): the default (no sensed users, SPEC)
+/// at x ≤ R_cov = 25 m, else [`SENSED_USERS`] slots within x metres.
+fn sensing_cell(x: f64) -> (String, Value) {
+    if x <= 25.0 {
+        ("default".to_string(), json!({}))
+    } else {
+        (
+            format!("sense{}", fmt_x(x)),
+            json!({"env": {"obs": {"sensed_users": SENSED_USERS, "sensing_radius_m": x}}}),
+        )
+    }
+}
+
+/// Beyond the paper (docs/TUNING.md, session 13): users seen beyond R_cov.
+/// GAT on / off × sensing radius 25 m (= R_cov: SPEC's observation, the
+/// headline models) / 40 m (`env.obs.sensed_users` = 4, `sensing_radius_m` =
+/// 40), `s.headline_seeds` models per cell, the heuristics (which do not read
+/// the sensed slots) on the same seeds' test episodes.
+fn fig_sensing(id: &str, s: &Scale) -> Figure {
+    let mut p = Points::default();
+    let xs = [25.0, 40.0];
+    let mut series = Vec::new();
+    for a in [AlgoName::GatEpsPpo, AlgoName::EpsPpo] {
+        series.push(trained_series(
+            &mut p,
+            a,
+            &xs,
+            s.headline_seeds,
+            &sensing_cell,
+            s,
+        ));
+    }
+    for h in REFERENCES {
+        let keys = p.eval_heuristic(h, "default", json!({}), s.headline_seeds, s);
+        series.push(SweepSeries {
+            label: h.to_string(),
+            points: xs.iter().map(|&x| (x, keys.clone())).collect(),
+        });
+    }
+    p.figure(
+        id,
+        "Beyond the paper: users sensed beyond R_cov (GAT on/off × sensing radius)",
+        "(ours, docs/TUNING.md session 13) seeing users at 40 m lifts the learner past voronoi-greedy",
+        Draw::Sweep {
+            x_label: "sensing radius R_sense, m (25 = R_cov: SPEC's observation)",
             metrics: vec![PROCESSED, COLLISIONS],
             series,
         },
