@@ -33,6 +33,8 @@ enum Command {
     Replay(cli::replay::Args),
     /// Merge reproduce point files (e.g. from --shard workers) into figures and tables.
     Merge(cli::reproduce::MergeArgs),
+    /// Recompute every number of a claims file (docs/claims.json) from the committed scores.csv files.
+    Claims(cli::claims::Args),
 }
 
 /// True for the panic `println!` raises when stdout is a closed pipe (`| head`).
@@ -56,6 +58,7 @@ fn dispatch(command: Command) -> Result<(), cli::CliError> {
         Command::Reproduce(a) => cli::reproduce::run(a),
         Command::Merge(a) => cli::reproduce::run_merge(a),
         Command::Replay(a) => cli::replay::run(a),
+        Command::Claims(a) => cli::claims::run(a),
     }
 }
 

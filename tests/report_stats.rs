@@ -206,3 +206,82 @@ fn paired_differences_and_the_normalised_score() {
     assert!((normalized_score(98.8, 89.2, 98.8) - 1.0).abs() < 1e-12);
     assert!((normalized_score(94.0, 89.2, 98.8) - 0.5).abs() < 1e-12);
 }
+
+/// `report::claims::compute` recomputes each statistic a claim may name,
+/// checked against hand values on a small sample.
+#[test]
+fn claim_statistics_by_hand() {
+    use uavmec::report::claims::{compute, paired_by_seed, select, Claim, Score};
+    let row = |series: &str, seed: u64, value: f64| Score {
+        figure: "7".into(),
+        series: series.into(),
+        x: f64::NAN,
+        seed,
+        metric: "processed_pct".into(),
+        value,
+    };
+    let a = [90.0, 92.0, 91.0, 95.0];
+    let mut sc: Vec<Score> = a
+        .iter()
+        .enumerate()
+        .map(|(i, v)| row("A", i as u64, *v))
+        .collect();
+    // B lacks seed 3; greedy and oracle are the normalisation's ends.
+    sc.extend(
+        [89.0, 93.0, 90.0]
+            .iter()
+            .enumerate()
+            .map(|(i, v)| row("B", i as u64, *v)),
+    );
+    sc.extend(
+        [88.0, 88.0]
+            .iter()
+            .enumerate()
+            .map(|(i, v)| row("greedy", i as u64, *v)),
+    );
+    sc.push(row("oracle", 0, 98.0));
+    let claim = |statistic: &str| Claim {
+        doc: String::new(),
+        text: String::new(),
+        figure: "7".into(),
+        series: "A".into(),
+        x: None,
+        metric: "processed_pct".into(),
+        statistic: statistic.into(),
+        decimals: 2,
+        value: String::new(),
+    };
+    let get = |s: &str| compute(&sc, &claim(s)).unwrap();
+    assert_eq!(get("mean"), 92.0);
+    assert_eq!(
+        get("iqm"),
+        91.5,
+        "n = 4 drops one from each end: mean(91, 92)"
+    );
+    assert_eq!(
+        (get("min"), get("max"), get("n"), get("median")),
+        (90.0, 95.0, 4.0, 91.5)
+    );
+    // Sample std: deviations −2, 0, −1, 3 → √(14/3).
+    assert!((get("std") - (14.0f64 / 3.0).sqrt()).abs() < 1e-12);
+    // t interval, n = 4: 92 ± t(0.975, 3) · s / 2, t = 3.182446305284263.
+    let half = 3.182446305284263 * (14.0f64 / 3.0).sqrt() / 2.0;
+    assert!((get("mean_ci_lo") - (92.0 - half)).abs() < 1e-9);
+    assert!((get("mean_ci_hi") - (92.0 + half)).abs() < 1e-9);
+    // Paired by seed over seeds 0–2 only: (1 − 1 + 1) / 3.
+    assert!((get("paired_mean:B") - 1.0 / 3.0).abs() < 1e-12);
+    assert_eq!(
+        paired_by_seed(
+            &select(&sc, "A", f64::NAN, "processed_pct"),
+            &select(&sc, "B", f64::NAN, "processed_pct")
+        ),
+        vec![1.0, -1.0, 1.0]
+    );
+    // P(A > B) over the 4 × 3 pairs, ties ½: 90 beats 89 and ties 90 (1.5);
+    // 92 and 91 beat 89, 90 (2 each); 95 beats all 3 → 8.5 / 12.
+    assert!((get("poi:B") - 8.5 / 12.0).abs() < 1e-12);
+    // (92 − 88) / (98 − 88).
+    assert!((get("normalized") - 0.4).abs() < 1e-12);
+    assert!(compute(&sc, &claim("nope")).is_err());
+    assert!(compute(&sc, &claim("paired_mean:C")).is_err());
+}

@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod cartpole;
+pub mod claims;
 pub mod config;
 pub mod eval;
 pub mod replay;

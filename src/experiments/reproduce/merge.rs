@@ -1,32 +1,39 @@
 //! Aggregates a figure's point files into `out/fig<id>/`: `table.csv` and
-//! `table.md` (mean, std, IQM and 95 % stratified-bootstrap CIs over seeds),
-//! the figure's data CSV and its SVG(s). Missing points are counted and left
-//! out (a partial figure says so in `table.md`).
+//! `table.md` (mean with its interval, std, IQM with its interval or range,
+//! the score normalised between local greedy and the oracle), the per-seed
+//! evidence of [`super::evidence`] (`scores.csv`, paired differences,
+//! probability of improvement, …), the figure's data CSV and its SVG(s).
+//! Missing points are counted and left out (a partial figure says so in
+//! `table.md`).
 //!
 //! Per-seed score: a learning curve's mean over its last `window` episodes; an
 //! evaluation's mean over its test episodes. Curves are drawn as the mean over
 //! seeds of the trailing `window`-episode mean, ± the std over seeds shaded.
 
+use super::evidence::{self, EpisodeValues, MarlRun};
 use super::exec::{
     eval_point_path, read_json, train_curve, train_point_path, EvalPoint, TrainPoint,
 };
 use super::plan::{CurveSeries, Draw, Figure, Metric, SweepSeries, PROCESSED, TEST_SUFFIX};
 use super::{PlayerSpec, Scale};
+use crate::report::claims::{same_x, scores_table, Score};
 use crate::report::csv::{format_f64, CsvTable};
 use crate::report::files::atomic_write;
 use crate::report::stats::{
-    iqm, iqm_in_place, mean, mean_std_across, moving_average, std, stratified_bootstrap_ci,
+    interval_of_mean, iqm, iqm_in_place, mean, mean_std_across, moving_average, normalized_score,
+    std, stratified_bootstrap_ci, IntervalKind, BOOTSTRAP_RESAMPLES, T_INTERVAL_MAX_N,
 };
 use crate::report::style::lookup;
 use crate::report::svg::{
     heat_map, line_chart, scatter_chart, Chart, HeatMap, PointSet, Polyline, ScatterChart, Series,
 };
 use ndarray::Array2;
+use serde_json::Value;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
 /// Columns of every figure's `table.csv`.
-pub const TABLE_COLUMNS: [&str; 11] = [
+pub const TABLE_COLUMNS: [&str; 14] = [
     "metric",
     "series",
     "x",
@@ -36,15 +43,15 @@ pub const TABLE_COLUMNS: [&str; 11] = [
     "iqm",
     "mean_ci_lo",
     "mean_ci_hi",
+    "mean_ci_kind",
     "iqm_ci_lo",
     "iqm_ci_hi",
+    "iqm_ci_kind",
+    "normalized",
 ];
 
 /// Columns of a learning-curve figure's `curves.csv`.
 pub const CURVE_COLUMNS: [&str; 6] = ["metric", "series", "episode", "mean", "std", "n_seeds"];
-
-/// Bootstrap replicates of the CIs.
-pub const BOOTSTRAP_REPS: usize = 2000;
 
 /// One row of `table.csv`: statistics of per-seed scores.
 #[derive(Clone, Debug, PartialEq)]
@@ -62,10 +69,23 @@ pub struct TableRow {
     pub std: f64,
     /// Interquartile mean (= mean for n < 4).
     pub iqm: f64,
-    /// 95 % stratified-bootstrap CIs of the mean and of the IQM.
+    /// 95 % interval of the mean ([`interval_of_mean`]: Student's t for n ≤ 5,
+    /// a percentile bootstrap of [`BOOTSTRAP_RESAMPLES`] resamples above).
     pub mean_ci: (f64, f64),
+    /// `t` or `bootstrap` ([`IntervalKind::label`]).
+    pub mean_ci_kind: String,
+    /// 95 % stratified-bootstrap CI of the IQM for n > 5; for n ≤ 5 the
+    /// range [min, max] of the seeds (no interval is claimed).
     pub iqm_ci: (f64, f64),
+    /// `bootstrap` or `range`.
+    pub iqm_ci_kind: String,
+    /// The mean with local greedy = 0 and the oracle = 1 at the same metric
+    /// and x (`report::stats::normalized_score`); processed % only, else NaN.
+    pub normalized: f64,
 }
+
+/// `iqm_ci_kind` of n ≤ [`T_INTERVAL_MAX_N`] seeds.
+pub const RANGE: &str = "range";
 
 impl TableRow {
     /// Statistics of `scores` (non-finite scores dropped).
@@ -82,12 +102,29 @@ impl TableRow {
                 std: nan,
                 iqm: nan,
                 mean_ci: (nan, nan),
+                mean_ci_kind: IntervalKind::StudentT.label().into(),
                 iqm_ci: (nan, nan),
+                iqm_ci_kind: RANGE.into(),
+                normalized: nan,
             };
         }
-        let strata = [v.clone()];
-        let m = stratified_bootstrap_ci(&strata, |b| mean(b), BOOTSTRAP_REPS, 0.95, 0);
-        let q = stratified_bootstrap_ci(&strata, iqm_in_place, BOOTSTRAP_REPS, 0.95, 0);
+        let (m, kind) = interval_of_mean(&v, BOOTSTRAP_RESAMPLES, 0.95, 0);
+        let (q, q_kind) = if v.len() > T_INTERVAL_MAX_N {
+            let q = stratified_bootstrap_ci(
+                std::slice::from_ref(&v),
+                iqm_in_place,
+                BOOTSTRAP_RESAMPLES,
+                0.95,
+                0,
+            );
+            ((q.lo, q.hi), "bootstrap")
+        } else {
+            let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+            (
+                (lo, v.iter().copied().fold(f64::NEG_INFINITY, f64::max)),
+                RANGE,
+            )
+        };
         TableRow {
             metric: metric.into(),
             series: series.into(),
@@ -97,7 +134,10 @@ impl TableRow {
             std: std(&v),
             iqm: iqm(&v),
             mean_ci: (m.lo, m.hi),
-            iqm_ci: (q.lo, q.hi),
+            mean_ci_kind: kind.label().into(),
+            iqm_ci: q,
+            iqm_ci_kind: q_kind.into(),
+            normalized: f64::NAN,
         }
     }
 
@@ -117,8 +157,11 @@ impl TableRow {
             f(self.iqm),
             f(self.mean_ci.0),
             f(self.mean_ci.1),
+            self.mean_ci_kind.clone(),
             f(self.iqm_ci.0),
             f(self.iqm_ci.1),
+            self.iqm_ci_kind.clone(),
+            f(self.normalized),
         ]
     }
 }
@@ -137,6 +180,12 @@ pub struct MergeSummary {
     pub point_wall_s: f64,
     /// The table.
     pub rows: Vec<TableRow>,
+    /// Per-seed scores (`scores.csv`).
+    pub scores: Vec<Score>,
+    /// Paired differences against the heuristics (`paired.csv`).
+    pub paired: Vec<evidence::PairedRow>,
+    /// Probability of improvement of GAT-EPS-PPO (`improvement.csv`).
+    pub improvement: Vec<evidence::ImprovementRow>,
 }
 
 /// The directory of figure `id`: `out/fig<id>` (`fig7`, `figrobust-ground`).
@@ -149,6 +198,12 @@ struct Ctx<'a> {
     sum: MergeSummary,
     /// Keys looked up so far (a point used by several series or metrics counts once).
     seen: BTreeSet<String>,
+    /// Figure id.
+    fig: String,
+    /// Per-test-episode values, kept for [`evidence::EPISODE_FIGURES`].
+    episodes: Option<Vec<EpisodeValues>>,
+    /// Series scored on test episodes (pairable).
+    tested: BTreeSet<String>,
 }
 
 impl Ctx<'_> {
@@ -174,19 +229,87 @@ impl Ctx<'_> {
         p
     }
 
-    fn eval_score(&mut self, key: &str, column: &str) -> Option<f64> {
-        self.eval(key)
-            .and_then(|p| p.mean.get(column).copied().flatten())
+    /// The test-mean scores of evaluations `keys` of `series` at `x`, recorded
+    /// per seed (and, where kept, per episode).
+    fn eval_scores(&mut self, series: &str, x: f64, keys: &[String], column: &str) -> Vec<f64> {
+        self.tested.insert(series.to_string());
+        let mut out = Vec::new();
+        for k in keys {
+            let Some(p) = self.eval(k) else { continue };
+            let Some(v) = p.mean.get(column).copied().flatten() else {
+                continue;
+            };
+            let seed = test_seed(&p);
+            self.score(series, x, seed, column, v);
+            if let (Some(eps), Some(vals)) = (self.episodes.as_mut(), p.episodes.get(column)) {
+                eps.push(EpisodeValues {
+                    series: series.to_string(),
+                    x,
+                    seed,
+                    metric: column.to_string(),
+                    values: vals.iter().map(|v| v.unwrap_or(f64::NAN)).collect(),
+                });
+            }
+            out.push(v);
+        }
+        out
     }
 
-    fn curve(&mut self, key: &str, column: &str) -> Option<Vec<f64>> {
+    fn score(&mut self, series: &str, x: f64, seed: u64, metric: &str, value: f64) {
+        self.sum.scores.push(Score {
+            figure: self.fig.clone(),
+            series: series.to_string(),
+            x,
+            seed,
+            metric: metric.to_string(),
+            value,
+        });
+    }
+
+    /// A training point's seed and per-episode `column`.
+    fn curve(&mut self, key: &str, column: &str) -> Option<(u64, Vec<f64>)> {
         let p = read_json::<TrainPoint>(&train_point_path(self.out, key)).ok();
         let c = p
             .as_ref()
             .and_then(|_| train_curve(self.out, key, column).ok());
+        let seed = p.as_ref().map(|p| p.spec.seed);
         self.count(key, c.as_ref().and(p.map(|p| p.wall_s)));
-        c
+        seed.zip(c)
     }
+}
+
+/// The base seed whose test episodes an evaluation played: its config's
+/// `train.seed` (a trained model's own), else its spec's.
+fn test_seed(p: &EvalPoint) -> u64 {
+    p.config
+        .as_ref()
+        .and_then(|c| c.pointer("/train/seed"))
+        .and_then(Value::as_u64)
+        .unwrap_or(p.spec.seed)
+}
+
+/// Fills [`TableRow::normalized`] of every processed-% row from the local
+/// greedy and oracle rows at the same x.
+fn fill_normalized(rows: &mut [TableRow]) {
+    let refs: Vec<(f64, f64, f64)> = rows
+        .iter()
+        .filter(|r| r.metric == PROCESSED.column && r.series == "greedy")
+        .filter_map(|g| {
+            rows.iter()
+                .find(|o| o.metric == g.metric && o.series == "oracle" && same_x(o.x, g.x))
+                .map(|o| (g.x, g.mean, o.mean))
+        })
+        .collect();
+    for r in rows.iter_mut().filter(|r| r.metric == PROCESSED.column) {
+        if let Some((_, g, o)) = refs.iter().find(|(x, _, _)| same_x(*x, r.x)) {
+            r.normalized = normalized_score(r.mean, *g, *o);
+        }
+    }
+}
+
+fn write_csv(path: &Path, t: &CsvTable) -> Result<(), String> {
+    t.write(path)
+        .map_err(|e| format!("{}: {e}", path.display()))
 }
 
 fn write_table(path: &Path, header: &[&str], rows: Vec<Vec<String>>) -> Result<(), String> {
@@ -207,6 +330,7 @@ fn num(v: f64) -> String {
 }
 
 fn table_md(fig: &Figure, scale: &Scale, sum: &MergeSummary) -> String {
+    let reps = evidence::resamples_text();
     let mut s = format!("# {}\n\nPaper's claim: {}\n\n", fig.title, fig.claim);
     s.push_str(&format!(
         "Scale: {} ({} episodes, {} seeds / {} headline, {} test episodes, window {}). \
@@ -225,28 +349,111 @@ fn table_md(fig: &Figure, scale: &Scale, sum: &MergeSummary) -> String {
         sum.points,
         sum.point_wall_s
     ));
-    s.push_str("| metric | series | x | n | mean ± std | IQM | 95 % CI (mean) | 95 % CI (IQM) |\n|---|---|---|---|---|---|---|---|\n");
+    s.push_str(&format!(
+        "Per seed: a learner's score is the mean of its last {w} training episodes, or, in a \
+         `(test)` row and every sweep, the mean over its model's test episodes; a heuristic's the \
+         mean over the same seeds' test episodes. Mean's interval: 95 % Student's t for n ≤ \
+         {T_INTERVAL_MAX_N} seeds, a 95 % percentile bootstrap of {reps} \
+         resamples above. IQM: a 95 % stratified bootstrap ({reps}) for n > \
+         {T_INTERVAL_MAX_N}, else the range [min, max] of the seeds (no interval). Normalised: \
+         (mean − local greedy) / (oracle − local greedy) at the same x. Per-seed scores: \
+         `scores.csv`.\n\n",
+        w = scale.window
+    ));
+    s.push_str("| metric | series | x | n | mean ± std | mean's interval | IQM | IQM's interval / range | normalised |\n|---|---|---|---|---|---|---|---|---|\n");
     for r in &sum.rows {
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} ± {} | {} | [{}, {}] | [{}, {}] |\n",
+            "| {} | {} | {} | {} | {} ± {} | [{}, {}] {} | {} | [{}, {}] {} | {} |\n",
             r.metric,
             r.series,
-            if r.x.is_finite() {
-                format!("{}", r.x)
-            } else {
-                "final".into()
-            },
+            x_text(r.x),
             r.n,
             num(r.mean),
             num(r.std),
-            num(r.iqm),
             num(r.mean_ci.0),
             num(r.mean_ci.1),
+            kind_text(&r.mean_ci_kind),
+            num(r.iqm),
             num(r.iqm_ci.0),
-            num(r.iqm_ci.1)
+            num(r.iqm_ci.1),
+            kind_text(&r.iqm_ci_kind),
+            num(r.normalized)
         ));
     }
+    if !sum.paired.is_empty() {
+        s.push_str(&format!(
+            "\n## Paired differences on the same test episodes (`paired.csv`)\n\n\
+             Series − heuristic, per seed (the same seed's test episodes), then over seeds: mean \
+             with its 95 % interval (t for n ≤ {T_INTERVAL_MAX_N}, bootstrap ({reps}) \
+             above). Pooled: every test episode's difference over all seeds, 95 % t (treats \
+             episodes as independent; narrower than the seed interval).\n\n\
+             | metric | series | x | − baseline | n seeds | mean diff | interval | n episodes | pooled diff | pooled 95 % t |\n\
+             |---|---|---|---|---|---|---|---|---|---|\n"
+        ));
+        for r in &sum.paired {
+            s.push_str(&format!(
+                "| {} | {} | {} | {} | {} | {} | [{}, {}] {} | {} | {} | [{}, {}] |\n",
+                r.metric,
+                r.series,
+                x_text(r.x),
+                r.baseline,
+                r.n_seeds,
+                num(r.mean_diff),
+                num(r.ci.0),
+                num(r.ci.1),
+                kind_text(r.ci_kind.label()),
+                r.n_episodes,
+                num(r.episode_mean_diff),
+                num(r.episode_ci.0),
+                num(r.episode_ci.1)
+            ));
+        }
+    }
+    if !sum.improvement.is_empty() {
+        s.push_str(&format!(
+            "\n## Probability of improvement (`improvement.csv`)\n\n\
+             P(X better than Y) over seeds (rliable: X > Y for processed % and returns, X < Y for \
+             counts and energies; ties ½), with a 95 % two-sample stratified bootstrap CI \
+             ({reps}) when both have more than {T_INTERVAL_MAX_N} seeds.\n\n\
+             | metric | x | X | Y | n (X, Y) | P(X better) | 95 % CI |\n|---|---|---|---|---|---|---|\n"
+        ));
+        for r in &sum.improvement {
+            let ci = if r.ci.0.is_finite() {
+                format!("[{}, {}]", num(r.ci.0), num(r.ci.1))
+            } else {
+                format!("– (n ≤ {T_INTERVAL_MAX_N})")
+            };
+            s.push_str(&format!(
+                "| {} | {} | {} | {} | {}, {} | {} | {ci} |\n",
+                r.metric,
+                x_text(r.x),
+                r.series,
+                r.baseline,
+                r.n.0,
+                r.n.1,
+                num(r.poi)
+            ));
+        }
+    }
     s
+}
+
+fn x_text(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x}")
+    } else {
+        "final".into()
+    }
+}
+
+/// A table's name of an interval kind.
+fn kind_text(kind: &str) -> String {
+    let reps = evidence::resamples_text();
+    match kind {
+        "t" => "95 % t".into(),
+        "bootstrap" => format!("95 % bootstrap ({reps})"),
+        other => other.to_string(),
+    }
 }
 
 /// Merges figure `fig` from the point files under `out`.
@@ -278,6 +485,11 @@ pub fn merge_figure(out: &Path, fig: &Figure, scale: &Scale) -> Result<MergeSumm
             ..MergeSummary::default()
         },
         seen: BTreeSet::new(),
+        fig: fig.id.clone(),
+        episodes: evidence::EPISODE_FIGURES
+            .contains(&fig.id.as_str())
+            .then(Vec::new),
+        tested: BTreeSet::new(),
     };
     match &fig.draw {
         Draw::Curves {
@@ -295,6 +507,25 @@ pub fn merge_figure(out: &Path, fig: &Figure, scale: &Scale) -> Result<MergeSumm
         Draw::Trajectories { eval } => trajectories(&mut cx, &dir, fig, eval, scale)?,
         Draw::Coverage { eval } => coverage(&mut cx, &dir, fig, eval, scale)?,
     }
+    fill_normalized(&mut cx.sum.rows);
+    let tested = |s: &str| cx.tested.contains(s);
+    let episodes = cx.episodes.as_deref().unwrap_or(&[]);
+    cx.sum.paired = evidence::paired_rows(&cx.sum.scores, &tested, episodes);
+    cx.sum.improvement = evidence::improvement_rows(&cx.sum.scores, &tested);
+    let p = dir.join("scores.csv");
+    write_csv(&p, &scores_table(&cx.sum.scores))?;
+    cx.sum.files.push(p);
+    if let Some(eps) = &cx.episodes {
+        let p = dir.join("episodes.csv");
+        write_csv(&p, &evidence::episodes_table(&fig.id, eps))?;
+        cx.sum.files.push(p);
+    }
+    let p = dir.join("paired.csv");
+    write_csv(&p, &evidence::paired_table(&cx.sum.paired))?;
+    cx.sum.files.push(p);
+    let p = dir.join("improvement.csv");
+    write_csv(&p, &evidence::improvement_table(&cx.sum.improvement))?;
+    cx.sum.files.push(p);
     let rows: Vec<Vec<String>> = cx.sum.rows.iter().map(TableRow::fields).collect();
     let p = dir.join("table.csv");
     write_table(&p, &TABLE_COLUMNS, rows)?;
@@ -371,13 +602,15 @@ fn curves(
     let (refs, tests) = evals;
     let mut rows = Vec::new();
     let mut drawn = Vec::new();
+    let mut marl: Vec<(String, Vec<MarlRun>)> = Vec::new();
     for m in metrics {
         for s in series {
-            let raw: Vec<Vec<f64>> = s
+            let seeded: Vec<(u64, Vec<f64>)> = s
                 .runs
                 .iter()
                 .filter_map(|k| cx.curve(k, m.column))
                 .collect();
+            let raw: Vec<Vec<f64>> = seeded.iter().map(|c| c.1.clone()).collect();
             let smooth: Vec<Vec<f64>> = raw
                 .iter()
                 .map(|c| moving_average(c, scale.window))
@@ -397,6 +630,18 @@ fn curves(
                 .iter()
                 .map(|c| mean(&c[c.len().saturating_sub(scale.window)..]))
                 .collect();
+            for ((seed, _), v) in seeded.iter().zip(&finals) {
+                cx.score(&s.label, f64::NAN, *seed, m.column, *v);
+            }
+            if fig.id == "7" && m.column == PROCESSED.column {
+                marl.push((
+                    s.label.clone(),
+                    seeded
+                        .iter()
+                        .map(|(sd, c)| (*sd, c.clone(), Vec::new()))
+                        .collect(),
+                ));
+            }
             cx.sum
                 .rows
                 .push(TableRow::of(m.column, &s.label, f64::NAN, &finals));
@@ -410,14 +655,32 @@ fn curves(
         }
         let tested = tests.iter().map(|(l, k)| (format!("{l}{TEST_SUFFIX}"), k));
         for (label, keys) in refs.iter().map(|(l, k)| (l.clone(), k)).chain(tested) {
-            let scores: Vec<f64> = keys
-                .iter()
-                .filter_map(|k| cx.eval_score(k, m.column))
-                .collect();
+            let scores = cx.eval_scores(&label, f64::NAN, keys, m.column);
             cx.sum
                 .rows
                 .push(TableRow::of(m.column, &label, f64::NAN, &scores));
         }
+    }
+    if !marl.is_empty() {
+        // The test episodes of each run: its `(test)` row's, same seed.
+        let eps = cx.episodes.as_deref().unwrap_or(&[]);
+        for (label, runs) in &mut marl {
+            let name = format!("{label}{TEST_SUFFIX}");
+            for (seed, _, test) in runs.iter_mut() {
+                if let Some(e) = eps
+                    .iter()
+                    .find(|e| e.series == name && e.seed == *seed && e.metric == PROCESSED.column)
+                {
+                    *test = e.values.clone();
+                }
+            }
+        }
+        let task = format!("table2-M{}", fleet_of_defaults());
+        let j = evidence::marl_eval_json(&task, PROCESSED.column, scale.window, &marl);
+        let p = dir.join("marl_eval.json");
+        let text = serde_json::to_string(&j).map_err(|e| e.to_string())?;
+        atomic_write(&p, text.as_bytes()).map_err(|e| figure_err(&p, e))?;
+        cx.sum.files.push(p);
     }
     let files = draw_curves(dir, fig, metrics, &drawn, &cx.sum.rows, scale)?;
     cx.sum.files.extend(files);
@@ -493,6 +756,11 @@ fn draw_curves(
     Ok(files)
 }
 
+/// M of the default config (the task name of Fig. 7's marl-eval JSON).
+fn fleet_of_defaults() -> usize {
+    crate::algo::config::RunConfig::resolve(None, None).map_or(0, |c| c.env.num_uavs)
+}
+
 fn fstr(v: f64) -> String {
     let mut s = String::new();
     format_f64(v, &mut s);
@@ -511,10 +779,7 @@ fn sweeps(
     for m in metrics {
         for s in series {
             for (x, keys) in &s.points {
-                let scores: Vec<f64> = keys
-                    .iter()
-                    .filter_map(|k| cx.eval_score(k, m.column))
-                    .collect();
+                let scores = cx.eval_scores(&s.label, *x, keys, m.column);
                 cx.sum
                     .rows
                     .push(TableRow::of(m.column, &s.label, *x, &scores));
@@ -615,14 +880,8 @@ fn tradeoff(
 ) -> Result<(), String> {
     for s in series {
         for (x, keys) in &s.points {
-            let p: Vec<f64> = keys
-                .iter()
-                .filter_map(|k| cx.eval_score(k, "processed_pct"))
-                .collect();
-            let e: Vec<f64> = keys
-                .iter()
-                .filter_map(|k| cx.eval_score(k, "energy_per_task_j"))
-                .collect();
+            let p = cx.eval_scores(&s.label, *x, keys, "processed_pct");
+            let e = cx.eval_scores(&s.label, *x, keys, "energy_per_task_j");
             cx.sum
                 .rows
                 .push(TableRow::of("processed_pct", &s.label, *x, &p));
@@ -1032,7 +1291,10 @@ pub fn table_rows(t: &CsvTable) -> Result<Vec<TableRow>, String> {
                 std: num(r, 5)?,
                 iqm: num(r, 6)?,
                 mean_ci: (num(r, 7)?, num(r, 8)?),
-                iqm_ci: (num(r, 9)?, num(r, 10)?),
+                mean_ci_kind: r[idx[9]].clone(),
+                iqm_ci: (num(r, 10)?, num(r, 11)?),
+                iqm_ci_kind: r[idx[12]].clone(),
+                normalized: num(r, 13)?,
             })
         })
         .collect()
@@ -1091,12 +1353,24 @@ mod tests {
         // IQM of 5 drops one from each end: mean(2, 3, 4).
         assert!((r.iqm - 3.0).abs() < 1e-12);
         assert!(r.mean_ci.0 <= r.mean && r.mean <= r.mean_ci.1);
-        assert!(r.iqm_ci.0 <= r.iqm && r.iqm <= r.iqm_ci.1);
-        // The bootstrap is deterministic (seed 0).
+        // n = 5: Student's t for the mean, the range for the IQM.
+        let t = crate::report::stats::t_interval(&[1.0, 2.0, 3.0, 4.0, 100.0], 0.95);
+        assert_eq!((r.mean_ci, r.mean_ci_kind.as_str()), ((t.lo, t.hi), "t"));
+        assert_eq!((r.iqm_ci, r.iqm_ci_kind.as_str()), ((1.0, 100.0), RANGE));
+        // n = 6: bootstraps of 50 000 resamples for both.
+        let six = TableRow::of("m", "s", 0.0, &[1.0, 2.0, 3.0, 4.0, 5.0, 9.0]);
         assert_eq!(
-            r,
-            TableRow::of("processed_pct", "x", 1.0, &[1.0, 2.0, 3.0, 4.0, 100.0])
+            (six.mean_ci_kind.as_str(), six.iqm_ci_kind.as_str()),
+            ("bootstrap", "bootstrap")
         );
+        assert!(six.iqm_ci.0 <= six.iqm && six.iqm <= six.iqm_ci.1 && six.iqm_ci.1 < 9.0);
+        // Deterministic (the bootstrap has seed 0); `normalized` is NaN, so compare fields.
+        assert_eq!(
+            r.fields(),
+            TableRow::of("processed_pct", "x", 1.0, &[1.0, 2.0, 3.0, 4.0, 100.0]).fields()
+        );
+        let again = TableRow::of("m", "s", 0.0, &[1.0, 2.0, 3.0, 4.0, 5.0, 9.0]);
+        assert_eq!(six.fields(), again.fields());
         let e = TableRow::of("m", "s", 0.0, &[]);
         assert_eq!(e.n, 0);
         assert!(e.mean.is_nan());

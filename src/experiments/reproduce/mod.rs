@@ -8,12 +8,15 @@
 //! - [`exec`]: runs points in parallel (`--jobs`), one result file per point
 //!   under `--out`, skips points already done, `--shard i/n`;
 //! - [`merge`]: reads the point files of a figure and writes its CSV, SVG(s)
-//!   and a table of mean, std, IQM and 95 % stratified-bootstrap CI over seeds.
+//!   and a table of mean, std, IQM and their intervals over seeds;
+//! - [`evidence`]: the per-seed scores, paired differences and probability of
+//!   improvement written beside each table.
 //!
 //! Layout of `--out` (docs/REPRODUCTION.md):
 //! `runs/<train key>/` (a normal run directory, docs/RUNS.md),
 //! `points/train/<key>.json`, `points/eval/<key>.json`, `fig<id>/…`.
 
+pub mod evidence;
 pub mod exec;
 pub mod merge;
 pub mod plan;

@@ -1,0 +1,254 @@
+//! Per-seed score files (`scores.csv`) and the claims checker: every number
+//! a document states is listed in a claims file (`docs/claims.json`) with the
+//! figure, series, x, metric and statistic it comes from, and is recomputed
+//! here from the committed `scores.csv` files, rounded as written.
+//!
+//! `scores.csv`: `figure,series,x,seed,metric,value`, one row per seed of
+//! every series (and x) of a figure; `x` is `NaN` for a learning curve's final
+//! score and a heuristic reference (as in `table.csv`); `seed` is the base seed
+//! (`train.seed`) whose test episodes an evaluation played, so two evaluated
+//! series with the same seed played the same test episodes.
+
+use super::csv::{format_f64, CsvTable};
+use super::stats::{
+    interval_of_mean, iqm, mean, median, normalized_score, probability_of_improvement, std,
+    BOOTSTRAP_RESAMPLES,
+};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Columns of `scores.csv`.
+pub const SCORE_COLUMNS: [&str; 6] = ["figure", "series", "x", "seed", "metric", "value"];
+
+/// One per-seed score of a figure (a row of `scores.csv`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Score {
+    /// Figure id (`7`, `gat2x2`, …).
+    pub figure: String,
+    /// Series label as in `table.csv`.
+    pub series: String,
+    /// Sweep x (NaN: a curve's final score or a reference).
+    pub x: f64,
+    /// Base seed (`train.seed`).
+    pub seed: u64,
+    /// Metric column.
+    pub metric: String,
+    /// The seed's score.
+    pub value: f64,
+}
+
+fn f(v: f64) -> String {
+    let mut s = String::new();
+    format_f64(v, &mut s);
+    s
+}
+
+/// `scores` as a `scores.csv` table ([`SCORE_COLUMNS`]).
+pub fn scores_table(scores: &[Score]) -> CsvTable {
+    CsvTable {
+        header: SCORE_COLUMNS.iter().map(|s| s.to_string()).collect(),
+        rows: scores
+            .iter()
+            .map(|s| {
+                vec![
+                    s.figure.clone(),
+                    s.series.clone(),
+                    f(s.x),
+                    s.seed.to_string(),
+                    s.metric.clone(),
+                    f(s.value),
+                ]
+            })
+            .collect(),
+    }
+}
+
+/// The rows of a `scores.csv` table.
+pub fn parse_scores(t: &CsvTable) -> Result<Vec<Score>, String> {
+    let idx: Vec<usize> = SCORE_COLUMNS
+        .iter()
+        .map(|c| {
+            t.column_index(c)
+                .ok_or_else(|| format!("scores.csv: no column `{c}`"))
+        })
+        .collect::<Result<_, _>>()?;
+    t.rows
+        .iter()
+        .map(|r| {
+            let num = |k: usize| {
+                r[idx[k]]
+                    .parse::<f64>()
+                    .map_err(|_| format!("scores.csv: `{}` is not a number", r[idx[k]]))
+            };
+            Ok(Score {
+                figure: r[idx[0]].clone(),
+                series: r[idx[1]].clone(),
+                x: num(2)?,
+                seed: r[idx[3]]
+                    .parse()
+                    .map_err(|_| format!("scores.csv: seed `{}`", r[idx[3]]))?,
+                metric: r[idx[4]].clone(),
+                value: num(5)?,
+            })
+        })
+        .collect()
+}
+
+/// Same sweep x: equal, or both NaN.
+pub fn same_x(a: f64, b: f64) -> bool {
+    a == b || (a.is_nan() && b.is_nan())
+}
+
+/// The `(seed, value)` scores of `series` at `x` for `metric`, by seed.
+pub fn select(scores: &[Score], series: &str, x: f64, metric: &str) -> Vec<(u64, f64)> {
+    let mut v: Vec<(u64, f64)> = scores
+        .iter()
+        .filter(|s| s.series == series && s.metric == metric && same_x(s.x, x))
+        .map(|s| (s.seed, s.value))
+        .collect();
+    v.sort_by_key(|p| p.0);
+    v
+}
+
+/// Differences `a − b` `[pairs]` over the seeds both have, in seed order
+/// (the same seed's test episodes: a paired difference).
+pub fn paired_by_seed(a: &[(u64, f64)], b: &[(u64, f64)]) -> Vec<f64> {
+    a.iter()
+        .filter_map(|(s, x)| b.iter().find(|(t, _)| t == s).map(|(_, y)| x - y))
+        .collect()
+}
+
+/// One number a document states, and where it comes from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Claim {
+    /// The document (relative to the repository root) that states it.
+    pub doc: String,
+    /// The words around the number, verbatim from `doc` (they must contain `value`).
+    pub text: String,
+    /// Figure id: its scores are `<root>/fig<figure>/scores.csv`.
+    pub figure: String,
+    /// Series label.
+    pub series: String,
+    /// Sweep x; absent for a curve's final score or a reference (NaN).
+    #[serde(default)]
+    pub x: Option<f64>,
+    /// Metric column.
+    pub metric: String,
+    /// `mean`, `iqm`, `std`, `median`, `min`, `max`, `n`, `mean_ci_lo`,
+    /// `mean_ci_hi` (the tables' interval of the mean), `normalized` (mean with
+    /// local greedy = 0, oracle = 1 at the same x), `paired_mean:<series>` (the
+    /// mean over seeds of the seed-paired difference to `<series>`) or
+    /// `poi:<series>` (probability of improvement P(series > `<series>`)).
+    pub statistic: String,
+    /// Decimals the number is written with.
+    pub decimals: usize,
+    /// The number as written.
+    pub value: String,
+}
+
+/// A claims file: the score files' root (relative to the repository root) and the claims.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ClaimsFile {
+    /// Directory holding `fig<id>/scores.csv` (e.g. `results/full`).
+    pub root: String,
+    /// The claims.
+    pub claims: Vec<Claim>,
+}
+
+/// The statistic of `claim` recomputed from `scores` (the figure's rows).
+pub fn compute(scores: &[Score], claim: &Claim) -> Result<f64, String> {
+    let x = claim.x.unwrap_or(f64::NAN);
+    let pick = |series: &str| select(scores, series, x, &claim.metric);
+    let own = pick(&claim.series);
+    if own.is_empty() {
+        return Err(format!(
+            "fig {}: no scores of `{}` / {} at x = {x}",
+            claim.figure, claim.series, claim.metric
+        ));
+    }
+    let v: Vec<f64> = own.iter().map(|p| p.1).collect();
+    let other = |name: &str| {
+        let o = pick(name);
+        if o.is_empty() {
+            Err(format!("fig {}: no scores of `{name}`", claim.figure))
+        } else {
+            Ok(o)
+        }
+    };
+    let stat = claim.statistic.as_str();
+    Ok(match stat {
+        "mean" => mean(&v),
+        "iqm" => iqm(&v),
+        "std" => std(&v),
+        "median" => median(&v),
+        "min" => v.iter().copied().fold(f64::INFINITY, f64::min),
+        "max" => v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        "n" => v.len() as f64,
+        "mean_ci_lo" | "mean_ci_hi" => {
+            let (ci, _) = interval_of_mean(&v, BOOTSTRAP_RESAMPLES, 0.95, 0);
+            if stat == "mean_ci_lo" {
+                ci.lo
+            } else {
+                ci.hi
+            }
+        }
+        "normalized" => {
+            let m =
+                |name: &str| other(name).map(|o| mean(&o.iter().map(|p| p.1).collect::<Vec<_>>()));
+            normalized_score(mean(&v), m("greedy")?, m("oracle")?)
+        }
+        _ => {
+            if let Some(base) = stat.strip_prefix("paired_mean:") {
+                let d = paired_by_seed(&own, &other(base)?);
+                if d.is_empty() {
+                    return Err(format!("`{}` and `{base}` share no seed", claim.series));
+                }
+                mean(&d)
+            } else if let Some(base) = stat.strip_prefix("poi:") {
+                let y: Vec<f64> = other(base)?.iter().map(|p| p.1).collect();
+                probability_of_improvement(&[v], &[y])
+            } else {
+                return Err(format!("unknown statistic `{stat}`"));
+            }
+        }
+    })
+}
+
+/// The outcome of checking one claim.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClaimCheck {
+    /// The claim.
+    pub claim: Claim,
+    /// The recomputed number rounded to the claim's decimals, or why it could not be.
+    pub computed: Result<String, String>,
+    /// Whether the doc holds the text, the text the value, and the value is the recomputed one.
+    pub ok: bool,
+}
+
+/// Checks every claim of `file` against `<repo>/<root>/fig<id>/scores.csv` and
+/// `<repo>/<doc>` (the doc must contain the claim's text verbatim).
+pub fn check_claims(repo: &Path, file: &ClaimsFile) -> Vec<ClaimCheck> {
+    file.claims
+        .iter()
+        .map(|c| {
+            let path = repo
+                .join(&file.root)
+                .join(format!("fig{}", c.figure))
+                .join("scores.csv");
+            let computed = CsvTable::read(&path)
+                .map_err(|e| format!("{}: {e}", path.display()))
+                .and_then(|t| parse_scores(&t))
+                .and_then(|s| compute(&s, c))
+                .map(|v| format!("{v:.*}", c.decimals));
+            let in_doc = std::fs::read_to_string(repo.join(&c.doc))
+                .map(|d| d.contains(&c.text))
+                .unwrap_or(false);
+            let ok = in_doc && c.text.contains(&c.value) && computed.as_deref() == Ok(&c.value);
+            ClaimCheck {
+                claim: c.clone(),
+                computed,
+                ok,
+            }
+        })
+        .collect()
+}
