@@ -11,7 +11,7 @@ use uavmec::report::claims::{check_claims, Claim, ClaimsFile};
 use uavmec::report::stats::{mean, normalized_score};
 
 mod common;
-use common::{s, scratch, uavmec};
+use common::{reproduce_tiny, s, scratch, uavmec};
 
 fn repo() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -48,26 +48,7 @@ fn point_mean(out: &Path, key: &str) -> f64 {
 #[test]
 fn the_checker_recomputes_quick_figures_and_catches_a_wrong_number() {
     let out = scratch("claims", "quick");
-    let args = [
-        "reproduce",
-        "--fig",
-        "7",
-        "--out",
-        s(&out),
-        "--jobs",
-        "2",
-        "--quick",
-        "--episodes",
-        "1",
-        "--seeds",
-        "2",
-        "--headline-seeds",
-        "2",
-        "--eval-episodes",
-        "2",
-    ];
-    let (c, so, se) = uavmec(&args);
-    assert_eq!(c, 0, "{so}\n{se}");
+    reproduce_tiny("7", &out);
     // Independently, from the point files: GAT-EPS-PPO's test mean, its
     // paired difference to greedy, and the normalised score.
     let seeds = [0u64, 10000];
@@ -76,14 +57,14 @@ fn the_checker_recomputes_quick_figures_and_catches_a_wrong_number() {
         .map(|s| {
             point_mean(
                 &out,
-                &format!("gat-eps-ppo__default__s{s}__e1__default__k2"),
+                &format!("gat-eps-ppo__default__s{s}__e1__default__k1"),
             )
         })
         .collect();
     let h = |name: &str| -> Vec<f64> {
         seeds
             .iter()
-            .map(|s| point_mean(&out, &format!("{name}__s{s}__default__k2")))
+            .map(|s| point_mean(&out, &format!("{name}__s{s}__default__k1")))
             .collect()
     };
     let (greedy, oracle) = (h("greedy"), h("oracle"));

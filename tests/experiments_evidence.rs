@@ -16,7 +16,7 @@ use uavmec::report::csv::CsvTable;
 use uavmec::report::stats::{mean, t_interval, IntervalKind};
 
 mod common;
-use common::{s, scratch, uavmec};
+use common::{reproduce_tiny, scratch};
 
 fn score(series: &str, seed: u64, metric: &str, value: f64) -> Score {
     Score {
@@ -31,18 +31,10 @@ fn score(series: &str, seed: u64, metric: &str, value: f64) -> Score {
 
 /// P(X > Y) by enumeration of every pair, ties ½.
 fn poi_by_hand(x: &[f64], y: &[f64]) -> f64 {
-    let mut wins = 0.0;
-    for a in x {
-        for b in y {
-            wins += if a > b {
-                1.0
-            } else if a == b {
-                0.5
-            } else {
-                0.0
-            };
-        }
-    }
+    let pairs = x.iter().flat_map(|a| y.iter().map(move |b| (a, b)));
+    let wins: f64 = pairs
+        .map(|(a, b)| f64::from(u8::from(a > b)) + 0.5 * f64::from(u8::from(a == b)))
+        .sum();
     wins / (x.len() * y.len()) as f64
 }
 
@@ -180,35 +172,15 @@ fn header(t: &CsvTable) -> Vec<&str> {
 #[test]
 fn quick_figures_write_scores_episodes_pairs_and_marl_eval_json() {
     let out = scratch("evidence", "quick");
-    let o = s(&out);
-    let args = [
-        "reproduce",
-        "--fig",
-        "7,gat2x2",
-        "--out",
-        o,
-        "--jobs",
-        "2",
-        "--quick",
-        "--episodes",
-        "1",
-        "--seeds",
-        "2",
-        "--headline-seeds",
-        "2",
-        "--eval-episodes",
-        "2",
-    ];
-    let (c, so, se) = uavmec(&args);
-    assert_eq!(c, 0, "{so}\n{se}");
+    reproduce_tiny("7,gat2x2", &out);
     let d7 = out.join("fig7");
     let scores = read(&d7.join("scores.csv"));
     assert_eq!(header(&scores), SCORE_COLUMNS);
     let sc = parse_scores(&scores).unwrap();
     // processed %: 5 learners' training finals + their 5 test rows + 4 heuristics, 2 seeds each.
     assert_eq!(sc.len(), (5 + 5 + 4) * 2);
-    let test_key = |algo: &str, seed: u64| format!("{algo}__default__s{seed}__e1__default__k2");
-    let heur_key = |h: &str, seed: u64| format!("{h}__s{seed}__default__k2");
+    let test_key = |algo: &str, seed: u64| format!("{algo}__default__s{seed}__e1__default__k1");
+    let heur_key = |h: &str, seed: u64| format!("{h}__s{seed}__default__k1");
     let mean_of = |p: &Value| p["mean"]["processed_pct"].as_f64().unwrap();
     let mut diffs = Vec::new();
     let mut pooled = Vec::new();
@@ -246,8 +218,8 @@ fn quick_figures_write_scores_episodes_pairs_and_marl_eval_json() {
     assert_eq!(header(&eps), EPISODE_COLUMNS);
     assert_eq!(
         eps.rows.len(),
-        (5 + 4) * 2 * 2,
-        "tested series × seeds × episodes"
+        (5 + 4) * 2,
+        "tested series × seeds × 1 episode"
     );
     let paired = read(&d7.join("paired.csv"));
     assert_eq!(header(&paired), PAIRED_COLUMNS);
@@ -263,7 +235,7 @@ fn quick_figures_write_scores_episodes_pairs_and_marl_eval_json() {
     let num = |r: &[String], t: &CsvTable, c: &str| r[col(t, c)].parse::<f64>().unwrap();
     assert!((num(r, &paired, "mean_diff") - mean(&diffs)).abs() < 1e-9);
     assert_eq!(r[col(&paired, "ci_kind")], "t");
-    assert_eq!(num(r, &paired, "n_episodes"), 4.0);
+    assert_eq!(num(r, &paired, "n_episodes"), 2.0);
     assert!((num(r, &paired, "episode_mean_diff") - mean(&pooled)).abs() < 1e-9);
     // table.csv: t interval and range at 2 seeds, the normalised score from greedy and oracle.
     let t = read(&d7.join("table.csv"));

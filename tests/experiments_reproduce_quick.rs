@@ -11,20 +11,7 @@ use uavmec::experiments::reproduce::{exec, Scale};
 use uavmec::report::csv::CsvTable;
 
 mod common;
-use common::uavmec;
-
-/// Tiny sizes: 1 training episode, 2 seeds, 1 test episode per point and seed.
-const TINY: [&str; 9] = [
-    "--quick",
-    "--episodes",
-    "1",
-    "--seeds",
-    "2",
-    "--headline-seeds",
-    "2",
-    "--eval-episodes",
-    "1",
-];
+use common::{uavmec, TINY};
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("uavmec-repro-{name}-{}", std::process::id()));

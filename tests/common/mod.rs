@@ -84,6 +84,27 @@ pub fn small_net() -> uavmec::algo::config::NetConfig {
     }
 }
 
+/// `reproduce` / `merge` at tiny sizes: 1 training episode, 2 seeds, 1 test episode per point and seed.
+pub const TINY: [&str; 9] = [
+    "--quick",
+    "--episodes",
+    "1",
+    "--seeds",
+    "2",
+    "--headline-seeds",
+    "2",
+    "--eval-episodes",
+    "1",
+];
+
+/// Runs `uavmec reproduce --fig <figs> --out <out> --jobs 2` at [`TINY`] sizes; panics if it fails.
+pub fn reproduce_tiny(figs: &str, out: &std::path::Path) {
+    let mut args = vec!["reproduce", "--fig", figs, "--out", s(out), "--jobs", "2"];
+    args.extend(TINY);
+    let (c, so, se) = uavmec(&args);
+    assert_eq!(c, 0, "{so}\n{se}");
+}
+
 /// Runs the `uavmec` binary: (exit code, stdout, stderr).
 pub fn uavmec(args: &[&str]) -> (i32, String, String) {
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_uavmec"))

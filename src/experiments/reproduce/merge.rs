@@ -363,20 +363,16 @@ fn table_md(fig: &Figure, scale: &Scale, sum: &MergeSummary) -> String {
     s.push_str("| metric | series | x | n | mean ± std | mean's interval | IQM | IQM's interval / range | normalised |\n|---|---|---|---|---|---|---|---|---|\n");
     for r in &sum.rows {
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} ± {} | [{}, {}] {} | {} | [{}, {}] {} | {} |\n",
+            "| {} | {} | {} | {} | {} ± {} | {} | {} | {} | {} |\n",
             r.metric,
             r.series,
             x_text(r.x),
             r.n,
             num(r.mean),
             num(r.std),
-            num(r.mean_ci.0),
-            num(r.mean_ci.1),
-            kind_text(&r.mean_ci_kind),
+            interval_text(r.mean_ci, &r.mean_ci_kind),
             num(r.iqm),
-            num(r.iqm_ci.0),
-            num(r.iqm_ci.1),
-            kind_text(&r.iqm_ci_kind),
+            interval_text(r.iqm_ci, &r.iqm_ci_kind),
             num(r.normalized)
         ));
     }
@@ -392,16 +388,14 @@ fn table_md(fig: &Figure, scale: &Scale, sum: &MergeSummary) -> String {
         ));
         for r in &sum.paired {
             s.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} | [{}, {}] {} | {} | {} | [{}, {}] |\n",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | [{}, {}] |\n",
                 r.metric,
                 r.series,
                 x_text(r.x),
                 r.baseline,
                 r.n_seeds,
                 num(r.mean_diff),
-                num(r.ci.0),
-                num(r.ci.1),
-                kind_text(r.ci_kind.label()),
+                interval_text(r.ci, r.ci_kind.label()),
                 r.n_episodes,
                 num(r.episode_mean_diff),
                 num(r.episode_ci.0),
@@ -436,6 +430,11 @@ fn table_md(fig: &Figure, scale: &Scale, sum: &MergeSummary) -> String {
         }
     }
     s
+}
+
+/// `[lo, hi] <kind>` of a table cell.
+fn interval_text(ci: (f64, f64), kind: &str) -> String {
+    format!("[{}, {}] {}", num(ci.0), num(ci.1), kind_text(kind))
 }
 
 fn x_text(x: f64) -> String {
@@ -1268,32 +1267,44 @@ fn col(t: &CsvTable, name: &str) -> Result<usize, String> {
         .ok_or_else(|| format!("no column `{name}`"))
 }
 
-/// The rows of a `table.csv` ([`TABLE_COLUMNS`]).
+/// Kind of the intervals of a `table.csv` written before the kinds were recorded.
+pub const OLDER_KIND: &str = "bootstrap (2 000, older table)";
+
+/// The rows of a `table.csv` ([`TABLE_COLUMNS`]; a table written before
+/// `mean_ci_kind`, `iqm_ci_kind` and `normalized` existed gets [`OLDER_KIND`]
+/// and NaN, so committed figures still redraw).
 pub fn table_rows(t: &CsvTable) -> Result<Vec<TableRow>, String> {
-    let idx: Vec<usize> = TABLE_COLUMNS
+    let added = ["mean_ci_kind", "iqm_ci_kind", "normalized"];
+    let idx: Vec<Option<usize>> = TABLE_COLUMNS
         .iter()
-        .map(|c| col(t, c))
+        .map(|c| match t.column_index(c) {
+            None if added.contains(c) => Ok(None),
+            _ => col(t, c).map(Some),
+        })
         .collect::<Result<_, _>>()?;
+    let text = |r: &[String], k: usize| idx[k].map_or(OLDER_KIND.to_string(), |i| r[i].clone());
     let num = |r: &[String], k: usize| -> Result<f64, String> {
-        r[idx[k]]
-            .parse::<f64>()
-            .map_err(|_| format!("table.csv: `{}` is not a number", r[idx[k]]))
+        let Some(i) = idx[k] else {
+            return Ok(f64::NAN);
+        };
+        r[i].parse::<f64>()
+            .map_err(|_| format!("table.csv: `{}` is not a number", r[i]))
     };
     t.rows
         .iter()
         .map(|r| {
             Ok(TableRow {
-                metric: r[idx[0]].clone(),
-                series: r[idx[1]].clone(),
+                metric: text(r, 0),
+                series: text(r, 1),
                 x: num(r, 2)?,
                 n: num(r, 3)? as usize,
                 mean: num(r, 4)?,
                 std: num(r, 5)?,
                 iqm: num(r, 6)?,
                 mean_ci: (num(r, 7)?, num(r, 8)?),
-                mean_ci_kind: r[idx[9]].clone(),
+                mean_ci_kind: text(r, 9),
                 iqm_ci: (num(r, 10)?, num(r, 11)?),
-                iqm_ci_kind: r[idx[12]].clone(),
+                iqm_ci_kind: text(r, 12),
                 normalized: num(r, 13)?,
             })
         })
