@@ -150,6 +150,10 @@ fn quick_figures_write_documented_files_and_shards_merge_to_the_same_table() {
             .all(|v| (0.0..=250.0).contains(v)));
     }
     svg(&d9.join("start.svg"));
+    // Its per-seed scores: the traced episode's metrics, of the seed-0 model.
+    let s9 = CsvTable::read(&d9.join("scores.csv")).unwrap();
+    let seed = s9.column_index("seed").unwrap();
+    assert!(s9.rows.len() >= 7 && s9.rows.iter().all(|r| r[seed] == "0"));
     svg(&d9.join("trajectories.svg"));
     let d10 = out.join("fig10");
     let cov = CsvTable::read(&d10.join("coverage.csv")).unwrap();

@@ -981,6 +981,9 @@ fn draw_tradeoff(
     Ok(files)
 }
 
+/// Series of Fig. 9–10's one traced episode.
+const TRACE_SERIES: &str = "GAT-EPS-PPO (1 test episode)";
+
 fn trace_of(cx: &mut Ctx<'_>, key: &str) -> Option<EvalPoint> {
     cx.eval(key).filter(|p| p.trace.is_some())
 }
@@ -1009,9 +1012,12 @@ fn trajectories(
     };
     let tr = p.trace.as_ref().expect("filtered");
     for (k, r) in p.mean.iter() {
+        if let Some(v) = r {
+            cx.score(TRACE_SERIES, f64::NAN, test_seed(&p), k, *v);
+        }
         cx.sum.rows.push(TableRow::of(
             k,
-            "GAT-EPS-PPO (1 test episode)",
+            TRACE_SERIES,
             f64::NAN,
             &r.iter().copied().collect::<Vec<_>>(),
         ));
@@ -1150,12 +1156,11 @@ fn coverage(
             ]);
         }
     }
-    cx.sum.rows.push(TableRow::of(
-        "area_ever_covered_pct",
-        "GAT-EPS-PPO (1 test episode)",
-        f64::NAN,
-        &[mean(&all)],
-    ));
+    let area = "area_ever_covered_pct";
+    cx.score(TRACE_SERIES, f64::NAN, test_seed(&p), area, mean(&all));
+    cx.sum
+        .rows
+        .push(TableRow::of(area, TRACE_SERIES, f64::NAN, &[mean(&all)]));
     let pcsv = dir.join("coverage.csv");
     write_table(&pcsv, &["ix", "iy", "x_m", "y_m", "covered_frac"], rows)?;
     let psvg = draw_coverage(dir, fig, values, tr.area_m, scale)?;
