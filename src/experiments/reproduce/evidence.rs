@@ -54,10 +54,10 @@ pub const IMPROVEMENT_COLUMNS: [&str; 10] = [
 /// The references every evaluated series is paired with.
 pub const PAIRED_BASELINES: [&str; 2] = ["greedy", "voronoi-greedy"];
 
-/// Figures whose `episodes.csv` is written (the headline figures and the GAT
-/// 2×2; a sweep's would be ≈ 10–20 MB, and its paired differences over seeds
+/// Figures whose `episodes.csv` is written (the headline figures, the GAT
+/// 2×2 and the sensing figure; a sweep's would be ≈ 10–20 MB, and its paired differences over seeds
 /// are recomputed from `scores.csv` alone).
-pub const EPISODE_FIGURES: [&str; 4] = ["6", "7", "8", "gat2x2"];
+pub const EPISODE_FIGURES: [&str; 5] = ["6", "7", "8", "gat2x2", "sensing"];
 
 /// The series whose probability of improvement over the others is reported.
 pub const FOCUS: &str = "GAT-EPS-PPO";
