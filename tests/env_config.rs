@@ -258,19 +258,15 @@ fn feature_layout_tiles_the_feature_vector() {
 fn sensed_users_are_the_nearest_beyond_coverage() {
     use uavmec::env::{Env, StateOverride};
     let mut cfg = EnvConfig::default();
-    cfg.obs.sensed_users = 2;
     cfg.obs.sensing_radius_m = 40.0;
     let (rcov, rs) = (cfg.r_cov_m, 40.0);
     assert_eq!(rcov, 25.0, "the offsets below assume R_cov = 25 m");
     let (m, n) = (cfg.num_uavs, cfg.num_users);
     let un_max = cfg.tasks.per_user_max as f64;
-    let mut env = Env::new(cfg.clone()).unwrap();
-    env.reset(3);
     // UAV 0 at (100, 100); the others in a far corner.
     let mut ax = vec![450.0; m];
     let mut ay: Vec<f64> = (0..m).map(|i| 20.0 + 8.0 * i as f64).collect();
-    ax[0] = 100.0;
-    ay[0] = 100.0;
+    (ax[0], ay[0]) = (100.0, 100.0);
     // Users: covered (20 m), at 39 m, 30 m, 36 m, 41 m (outside R_sense); the rest far.
     let mut ux = vec![300.0; n];
     let mut uy = vec![400.0; n];
@@ -282,17 +278,27 @@ fn sensed_users_are_the_nearest_beyond_coverage() {
         (41.0, 0.0),
     ];
     for (u, (dx, dy)) in offsets.iter().enumerate() {
-        ux[u] = 100.0 + dx;
-        uy[u] = 100.0 + dy;
+        (ux[u], uy[u]) = (100.0 + dx, 100.0 + dy);
     }
-    env.set_state(&StateOverride {
-        uavs: Some((&ax, &ay)),
-        users: Some((&ux, &uy)),
-        ..Default::default()
-    });
-    let l = cfg.obs.layout();
-    let row = env.observations().feats.row(0).to_vec();
-    let rem = env.remaining();
+    // UAV 0's feature row, tasks left per user and allowed serve slots with S slots.
+    let observe = |sensed: usize| {
+        let mut c = cfg.clone();
+        c.obs.sensed_users = sensed;
+        let mut env = Env::new(c).unwrap();
+        env.reset(3);
+        env.set_state(&StateOverride {
+            uavs: Some((&ax, &ay)),
+            users: Some((&ux, &uy)),
+            ..Default::default()
+        });
+        let o = env.observations();
+        let allowed = o.action_mask.row(0).iter().filter(|&&b| b).count();
+        (o.feats.row(0).to_vec(), env.remaining().to_vec(), allowed)
+    };
+    let (row, rem, allowed) = observe(2);
+    let mut c2 = cfg.clone();
+    c2.obs.sensed_users = 2;
+    let l = c2.obs.layout();
     // Nearest first: user 2 (30 m), then user 3 (36 m); user 1 (39 m) is the third.
     for (s, (u, dx, dy)) in [(2usize, -18.0, 24.0), (3, 36.0, 0.0)].iter().enumerate() {
         let o = l.sensed(s);
@@ -308,46 +314,19 @@ fn sensed_users_are_the_nearest_beyond_coverage() {
     }
     assert_eq!(row.len(), l.sensed(2));
     // The covered user is slot 0 of the servable block and the only one.
-    let o = l.user(0);
-    assert!((row[o] as f64 - 20.0 / rcov).abs() < 1e-6);
-    assert_eq!(
-        env.observations()
-            .action_mask
-            .row(0)
-            .iter()
-            .filter(|&&b| b)
-            .count(),
-        2
-    );
+    assert!((row[l.user(0)] as f64 - 20.0 / rcov).abs() < 1e-6);
+    assert_eq!(allowed, 2, "serve nobody, or the one covered user");
     // With S = 3, the 39 m user joins; the 41 m one never does.
-    let mut cfg3 = cfg.clone();
-    cfg3.obs.sensed_users = 3;
-    let mut env3 = Env::new(cfg3.clone()).unwrap();
-    env3.reset(3);
-    env3.set_state(&StateOverride {
-        uavs: Some((&ax, &ay)),
-        users: Some((&ux, &uy)),
-        ..Default::default()
-    });
-    let l3 = cfg3.obs.layout();
-    let row3 = env3.observations().feats.row(0).to_vec();
-    let o = l3.sensed(2);
+    let (row3, _, _) = observe(3);
+    let o = l.sensed(2);
+    assert_eq!(row3.len(), o + 4);
     assert!((row3[o + 1] as f64 + 39.0 / rs).abs() < 1e-6);
     assert_eq!(row3[o + 3], 1.0);
     // The rest of the vector is what S = 0 writes.
-    let mut cfg0 = cfg.clone();
-    cfg0.obs.sensed_users = 0;
-    let mut env0 = Env::new(cfg0).unwrap();
-    env0.reset(3);
-    env0.set_state(&StateOverride {
-        uavs: Some((&ax, &ay)),
-        users: Some((&ux, &uy)),
-        ..Default::default()
-    });
-    let row0 = env0.observations().feats.row(0).to_vec();
+    let (row0, _, _) = observe(0);
     assert_eq!(&row[..row0.len()], &row0[..]);
     // A sensing radius under R_cov is refused, naming the field.
-    let mut bad = cfg.clone();
+    let mut bad = c2.clone();
     bad.obs.sensing_radius_m = 10.0;
     let e = bad.validate().unwrap_err().to_string();
     assert!(e.contains("env.obs.sensing_radius_m"), "{e}");

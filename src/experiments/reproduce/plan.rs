@@ -910,15 +910,38 @@ fn trained_series(
 
 /// The navigation-features overlay of the GAT 2×2 at x = 0 (off) and 1 (on):
 /// `(tag, overlay)`; "on" is the default (`env.obs.unvisited_direction`).
-fn nav_cell(x: f64) -> (&'static str, Value) {
+fn nav_cell(x: f64) -> (String, Value) {
     if x == 0.0 {
         (
-            "nonav",
+            "nonav".to_string(),
             json!({"env": {"obs": {"unvisited_direction": false}}}),
         )
     } else {
-        ("default", json!({}))
+        ("default".to_string(), json!({}))
     }
+}
+
+/// GAT on (GAT-EPS-PPO) and off (EPS-PPO) at every x of `xs` with the
+/// `(tag, overlay)` of `cell(x)`, `s.headline_seeds` models each, then the
+/// heuristics (default world) on the same seeds' test episodes at every x.
+fn gat_on_off(
+    p: &mut Points,
+    xs: &[f64],
+    cell: &dyn Fn(f64) -> (String, Value),
+    s: &Scale,
+) -> Vec<SweepSeries> {
+    let mut series: Vec<SweepSeries> = [AlgoName::GatEpsPpo, AlgoName::EpsPpo]
+        .into_iter()
+        .map(|a| trained_series(p, a, xs, s.headline_seeds, cell, s))
+        .collect();
+    for h in REFERENCES {
+        let keys = p.eval_heuristic(h, "default", json!({}), s.headline_seeds, s);
+        series.push(SweepSeries {
+            label: h.to_string(),
+            points: xs.iter().map(|&x| (x, keys.clone())).collect(),
+        });
+    }
+    series
 }
 
 /// The GAT question as a 2×2: GAT on (GAT-EPS-PPO) / off (EPS-PPO, `algo.eps.gat`
@@ -929,22 +952,7 @@ fn nav_cell(x: f64) -> (&'static str, Value) {
 /// ablation's `nonav` points: only GAT off + nav off is trained for it alone.
 fn fig_gat_2x2(id: &str, s: &Scale) -> Figure {
     let mut p = Points::default();
-    let xs = [0.0, 1.0];
-    let mut series = Vec::new();
-    for a in [AlgoName::GatEpsPpo, AlgoName::EpsPpo] {
-        let cell = |x: f64| {
-            let (tag, ov) = nav_cell(x);
-            (tag.to_string(), ov)
-        };
-        series.push(trained_series(&mut p, a, &xs, s.headline_seeds, &cell, s));
-    }
-    for h in REFERENCES {
-        let keys = p.eval_heuristic(h, "default", json!({}), s.headline_seeds, s);
-        series.push(SweepSeries {
-            label: h.to_string(),
-            points: xs.iter().map(|&x| (x, keys.clone())).collect(),
-        });
-    }
+    let series = gat_on_off(&mut p, &[0.0, 1.0], &nav_cell, s);
     p.figure(
         id,
         "The GAT question: GAT on/off × navigation features on/off (GAT-EPS-PPO's learner)",
@@ -980,25 +988,7 @@ fn sensing_cell(x: f64) -> (String, Value) {
 /// the sensed slots) on the same seeds' test episodes.
 fn fig_sensing(id: &str, s: &Scale) -> Figure {
     let mut p = Points::default();
-    let xs = [25.0, 40.0];
-    let mut series = Vec::new();
-    for a in [AlgoName::GatEpsPpo, AlgoName::EpsPpo] {
-        series.push(trained_series(
-            &mut p,
-            a,
-            &xs,
-            s.headline_seeds,
-            &sensing_cell,
-            s,
-        ));
-    }
-    for h in REFERENCES {
-        let keys = p.eval_heuristic(h, "default", json!({}), s.headline_seeds, s);
-        series.push(SweepSeries {
-            label: h.to_string(),
-            points: xs.iter().map(|&x| (x, keys.clone())).collect(),
-        });
-    }
+    let series = gat_on_off(&mut p, &[25.0, 40.0], &sensing_cell, s);
     p.figure(
         id,
         "Beyond the paper: users sensed beyond R_cov (GAT on/off × sensing radius)",
