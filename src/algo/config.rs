@@ -21,7 +21,9 @@
 use super::maddpg::MaddpgConfig;
 use super::mappo::MappoConfig;
 use super::ppo::PpoConfig;
-use crate::env::config::{check_f64, check_usize, echo, merge_named, MemoryError, MemoryEstimate};
+use crate::env::config::{
+    check_f64, check_usize, echo, from_value_named, overlay_json, MemoryError, MemoryEstimate,
+};
 use crate::env::{ConfigError, EnvConfig};
 use crate::nn::ActorCriticConfig;
 use serde::{Deserialize, Serialize};
@@ -423,8 +425,6 @@ pub struct RunConfig {
     pub eval: EvalConfig,
 }
 
-const SECTIONS: [&str; 4] = ["env", "algo", "train", "eval"];
-
 impl RunConfig {
     /// Parses a config file's text over the defaults (preset of the file's
     /// `algo.name`); every error names its field.
@@ -465,45 +465,19 @@ impl RunConfig {
         Ok(cfg)
     }
 
-    /// This config with `file`'s fields laid over it (sections merged leaf by leaf).
+    /// This config with `file`'s fields laid over it (objects merged key by key,
+    /// [`overlay_json`]), deserialised once: an unknown field or a wrong type is
+    /// named by its dotted path from serde's own ([`from_value_named`]); validated.
     pub fn overlay(&self, file: &Value) -> Result<RunConfig, ConfigError> {
-        let Some(obj) = file.as_object() else {
+        if !file.is_object() {
             return Err(err(
                 "<file>",
                 "must be a JSON object like {\"env\": {...}, \"algo\": {...}}",
             ));
-        };
-        let mut out = self.clone();
-        for (k, section) in obj {
-            let to_value = |v: &dyn erased::Ser| v.value();
-            match k.as_str() {
-                "env" => {
-                    let v = merge_named::<EnvConfig>(to_value(&out.env), section, "env")?;
-                    out.env = from_value(v, "env")?;
-                }
-                "algo" => {
-                    let v = merge_named::<AlgoConfig>(to_value(&out.algo), section, "algo")?;
-                    out.algo = from_value(v, "algo")?;
-                }
-                "train" => {
-                    let v = merge_named::<TrainConfig>(to_value(&out.train), section, "train")?;
-                    out.train = from_value(v, "train")?;
-                }
-                "eval" => {
-                    let v = merge_named::<EvalConfig>(to_value(&out.eval), section, "eval")?;
-                    out.eval = from_value(v, "eval")?;
-                }
-                other => {
-                    return Err(err(
-                        other,
-                        format!(
-                            "unknown top-level section; allowed: {}",
-                            SECTIONS.join(", ")
-                        ),
-                    ))
-                }
-            }
         }
+        let mut merged = self.to_value();
+        overlay_json(&mut merged, file);
+        let out: RunConfig = from_value_named(merged, "")?;
         out.validate()?;
         Ok(out)
     }
@@ -687,8 +661,7 @@ impl RunConfig {
 
     /// A config read back from a manifest or checkpoint (all fields present; validated).
     pub fn from_value(v: &Value) -> Result<RunConfig, ConfigError> {
-        let cfg: RunConfig =
-            serde_json::from_value(v.clone()).map_err(|e| err("<manifest>", e.to_string()))?;
+        let cfg: RunConfig = from_value_named(v.clone(), "")?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -719,10 +692,6 @@ pub fn read_file(path: &std::path::Path) -> Result<Value, ConfigError> {
 
 fn parse_file(text: &str) -> Result<Value, ConfigError> {
     serde_json::from_str(text).map_err(|e| err("<file>", format!("not valid JSON: {e}")))
-}
-
-fn from_value<T: serde::de::DeserializeOwned>(v: Value, field: &str) -> Result<T, ConfigError> {
-    serde_json::from_value(v).map_err(|e| err(field, e.to_string()))
 }
 
 /// Fields that differ between two configs, one line each:
@@ -837,18 +806,6 @@ fn diff_values(a: &Value, b: &Value, path: &mut String, out: &mut Vec<String>) {
     }
 }
 
-mod erased {
-    /// Object-safe "serialise to a JSON value".
-    pub trait Ser {
-        fn value(&self) -> serde_json::Value;
-    }
-    impl<T: serde::Serialize> Ser for T {
-        fn value(&self) -> serde_json::Value {
-            serde_json::to_value(self).expect("plain numbers and strings")
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -912,5 +869,36 @@ mod tests {
         assert_eq!(e.field, "nope");
         let e = RunConfig::from_json_str(r#"{"algo": {"name": "dqn"}}"#).unwrap_err();
         assert_eq!(e.field, "algo.name");
+    }
+
+    #[test]
+    fn serde_paths_name_unknown_fields_and_wrong_types() {
+        let field = |text: &str| RunConfig::from_json_str(text).unwrap_err().field;
+        assert_eq!(
+            field(r#"{"algo": {"ppo": {"bogus": 1}}}"#),
+            "algo.ppo.bogus"
+        );
+        assert_eq!(field(r#"{"algo": {"ppo": {"lr": "fast"}}}"#), "algo.ppo.lr");
+        assert_eq!(field(r#"{"algo": 3}"#), "algo");
+        assert_eq!(field(r#"{"train": {"episodes": 2.5}}"#), "train.episodes");
+        assert_eq!(
+            field(r#"{"env": {"faults": {"grounded": [{"uav": 0, "slot": "x"}]}}}"#),
+            "env.faults.grounded[0].slot"
+        );
+        let e = RunConfig::from_json_str(r#"{"env": {"obs": {"max_users": 1e20}}}"#).unwrap_err();
+        assert_eq!(e.field, "env.obs.max_users");
+        assert!(e.message.contains("expected usize"), "{e}");
+        // A recorded config (manifest, checkpoint) is read the same way.
+        let mut v = RunConfig::default().to_value();
+        assert_eq!(RunConfig::from_value(&v).unwrap(), RunConfig::default());
+        v["algo"]["mappo"]["clip"] = Value::from("wide");
+        assert_eq!(
+            RunConfig::from_value(&v).unwrap_err().field,
+            "algo.mappo.clip"
+        );
+        assert_eq!(
+            RunConfig::from_value(&Value::from(3)).unwrap_err().field,
+            "<config>"
+        );
     }
 }

@@ -17,7 +17,7 @@ use rand::Rng;
 
 /// Every PPO hyper-parameter once, with SPEC §4 defaults.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default)]
+#[serde(deny_unknown_fields, default)]
 pub struct PpoConfig {
     /// Passes over the buffer per update.
     pub epochs: usize,

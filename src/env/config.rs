@@ -805,78 +805,51 @@ impl EnvConfig {
 
     /// Parses an env section (a JSON object) over the defaults, naming the bad field on error.
     pub fn from_json_value(v: &Value) -> Result<EnvConfig, ConfigError> {
-        let base = serde_json::to_value(EnvConfig::default()).expect("default serialises");
-        let merged = merge_named::<EnvConfig>(base, v, "env")?;
-        let cfg: EnvConfig = serde_json::from_value(merged).map_err(|e| ConfigError {
-            field: "env".into(),
-            message: e.to_string(),
-        })?;
+        let mut merged = serde_json::to_value(EnvConfig::default()).expect("default serialises");
+        overlay_json(&mut merged, v);
+        let cfg: EnvConfig = from_value_named(merged, "env")?;
         cfg.validate()?;
         Ok(cfg)
     }
 }
 
-/// Overlays `user` onto `base` leaf by leaf, checking after every leaf that the
-/// result still deserialises as `T`, so that a type error names its field
-/// (`root.path.to.leaf`). An unknown key is an error listing the allowed ones.
-/// Used for every config section (`algo::config::RunConfig`).
-pub fn merge_named<T: serde::de::DeserializeOwned>(
-    mut base: Value,
-    user: &Value,
-    root: &str,
-) -> Result<Value, ConfigError> {
-    let mut leaves = Vec::new();
-    collect_leaves(&base, user, root, &mut Vec::new(), &mut leaves)?;
-    for (path, value) in leaves {
-        let mut slot = &mut base;
-        for k in &path {
-            slot = slot.get_mut(k.as_str()).expect("checked by collect_leaves");
+/// `user` laid over `base`: objects are merged key by key (a key `base` lacks is
+/// added, for serde to refuse as an unknown field), anything else is replaced.
+pub fn overlay_json(base: &mut Value, user: &Value) {
+    match (base, user) {
+        (Value::Object(b), Value::Object(u)) => {
+            for (k, v) in u {
+                match b.get_mut(k) {
+                    Some(old) => overlay_json(old, v),
+                    None => {
+                        b.insert(k.clone(), v.clone());
+                    }
+                }
+            }
         }
-        *slot = value;
-        if let Err(e) = serde_json::from_value::<T>(base.clone()) {
-            let msg = shorten_numbers(&e.to_string());
-            return Err(ConfigError {
-                field: format!("{root}.{}", path.join(".")),
-                message: msg,
-            });
-        }
+        (b, u) => *b = u.clone(),
     }
-    Ok(base)
 }
 
-fn collect_leaves(
-    base: &Value,
-    user: &Value,
+/// Deserialises `v` as `T` once; an unknown field or a wrong type is named by its
+/// full dotted path from serde's own path ([`serde_path_to_error`]), under `root`
+/// (`env` gives `env.obs.max_users`; "" for a whole config, whose own type error
+/// is `<config>`). Numbers in the message are short ([`shorten_numbers`]).
+pub fn from_value_named<T: serde::de::DeserializeOwned>(
+    v: Value,
     root: &str,
-    path: &mut Vec<String>,
-    out: &mut Vec<(Vec<String>, Value)>,
-) -> Result<(), ConfigError> {
-    let here = if path.is_empty() {
-        root.to_string()
-    } else {
-        format!("{root}.{}", path.join("."))
-    };
-    let Some(bobj) = base.as_object() else {
-        out.push((path.clone(), user.clone()));
-        return Ok(());
-    };
-    let Some(uobj) = user.as_object() else {
-        return Err(ConfigError {
-            field: here.clone(),
-            message: format!("must be a JSON object, got {}", echo(user)),
-        });
-    };
-    for (k, v) in uobj {
-        let Some(b) = bobj.get(k) else {
-            let allowed: Vec<&str> = bobj.keys().map(|s| s.as_str()).collect();
-            return Err(ConfigError {
-                field: format!("{here}.{k}"),
-                message: format!("unknown field; allowed: {}", allowed.join(", ")),
-            });
+) -> Result<T, ConfigError> {
+    serde_path_to_error::deserialize(v).map_err(|e| {
+        let path = e.path().to_string();
+        let field = match (root, path.as_str()) {
+            ("", ".") => "<config>".to_string(),
+            (r, ".") => r.to_string(),
+            ("", p) => p.to_string(),
+            (r, p) => format!("{r}.{p}"),
         };
-        path.push(k.clone());
-        collect_leaves(b, v, root, path, out)?;
-        path.pop();
-    }
-    Ok(())
+        ConfigError {
+            field,
+            message: shorten_numbers(&e.into_inner().to_string()),
+        }
+    })
 }

@@ -190,22 +190,12 @@ impl EvalSpec {
     }
 }
 
-/// Laid-over JSON: `b`'s leaves over `a` (objects merged key by key).
+/// Laid-over JSON: `b`'s leaves over `a` (objects merged key by key,
+/// [`overlay_json`](crate::env::config::overlay_json)).
 pub fn merge_json(a: &Value, b: &Value) -> Value {
-    match (a, b) {
-        (Value::Object(x), Value::Object(y)) => {
-            let mut out = x.clone();
-            for (k, v) in y {
-                let merged = match out.get(k) {
-                    Some(old) => merge_json(old, v),
-                    None => v.clone(),
-                };
-                out.insert(k.clone(), merged);
-            }
-            Value::Object(out)
-        }
-        (_, b) => b.clone(),
-    }
+    let mut out = a.clone();
+    crate::env::config::overlay_json(&mut out, b);
+    out
 }
 
 #[cfg(test)]
