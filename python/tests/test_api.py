@@ -103,7 +103,7 @@ def test_bad_config_field_raises_value_error_naming_field_and_range():
         uavmec.parallel_env({"env": {"reward": {"w1": -1.0}}})
     with pytest.raises(ValueError, match=r"env\.no_such_field"):
         uavmec.parallel_env({"env": {"no_such_field": 1}})
-    with pytest.raises(ValueError, match=r"num_uavs.*unknown top-level section"):
+    with pytest.raises(ValueError, match=r"num_uavs.*unknown field.*expected one of `env`, `algo`"):
         uavmec.parallel_env({"num_uavs": 3})
     with pytest.raises(ValueError, match=r"env\.num_uavs"):
         uavmec.VecEnv(2, {"env": {"num_uavs": 0}})
