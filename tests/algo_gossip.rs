@@ -293,6 +293,10 @@ fn one_round_matches_hand_computed_weights() {
     ];
     for (kind, w, want) in cases {
         let mut g = Gossip::<f64>::new(4);
+        assert_eq!(g.num_agents(), 4);
+        // Before any graph, W is the identity [4, 4].
+        let eye: Vec<f64> = (0..16).map(|k| f64::from(u8::from(k % 5 == 0))).collect();
+        assert_eq!(g.mixing(), &eye[..]);
         let mut p = init.clone();
         gossip_average(&mut p, &graph, &active, kind, &mut g);
         for (i, row) in w.iter().enumerate() {

@@ -970,8 +970,14 @@ pub const SENSED_USERS: usize = 4;
 
 /// The sensing overlay at x = R_sense (m): the default (no sensed users, SPEC)
 /// at x ≤ R_cov = 25 m, else [`SENSED_USERS`] slots within x metres.
+/// The default coverage radius R_cov (`env.r_cov_m`): a sensing radius at or under
+/// it adds nothing to SPEC's observation.
+fn default_r_cov_m() -> f64 {
+    RunConfig::default().env.r_cov_m
+}
+
 fn sensing_cell(x: f64) -> (String, Value) {
-    if x <= 25.0 {
+    if x <= default_r_cov_m() {
         ("default".to_string(), json!({}))
     } else {
         (
@@ -988,7 +994,7 @@ fn sensing_cell(x: f64) -> (String, Value) {
 /// the sensed slots) on the same seeds' test episodes.
 fn fig_sensing(id: &str, s: &Scale) -> Figure {
     let mut p = Points::default();
-    let series = gat_on_off(&mut p, &[25.0, 40.0], &sensing_cell, s);
+    let series = gat_on_off(&mut p, &[default_r_cov_m(), 40.0], &sensing_cell, s);
     p.figure(
         id,
         "Beyond the paper: users sensed beyond R_cov (GAT on/off × sensing radius)",
