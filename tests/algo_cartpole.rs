@@ -179,7 +179,7 @@ fn progress_reports_every_update_with_annealed_lr() {
     }
     for p in &seen {
         assert_eq!(p.stats.steps, 16, "4 epochs x 4 minibatches");
-        assert!(p.stats.grad_norm.is_finite() && p.stats.loss.is_finite());
+        assert!(p.stats.grad_norm.is_finite() && p.stats.parts.loss.is_finite());
     }
     // every env step lands in exactly one finished or still-running episode
     let finished: usize = r.episodes.iter().map(|e| e.length).sum();

@@ -130,7 +130,7 @@ fn fully_clipped_positive_advantages_give_zero_gradient() {
         &mut rng,
         &mut Tape::new(),
     );
-    assert_eq!(stats.clip_frac, 1.0);
+    assert_eq!(stats.parts.clip_frac, 1.0);
     assert_eq!(stats.grad_norm, 0.0);
     assert_eq!(s.max_abs_diff(&store), 0.0);
 }

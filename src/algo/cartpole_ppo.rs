@@ -572,12 +572,7 @@ pub fn run_cartpole_ppo(
                 let mut g = collect_grads(&mut grads, &vars, &store);
                 st.grad_norm += clip_grad_norm(&mut g, cfg.max_grad_norm);
                 adam.step(&mut store, &g);
-                st.loss += parts.loss;
-                st.policy_loss += parts.policy_loss;
-                st.value_loss += parts.value_loss;
-                st.entropy += parts.entropy;
-                st.approx_kl += parts.approx_kl;
-                st.clip_frac += parts.clip_frac;
+                st.parts.add(&parts);
                 st.steps += 1;
                 last_kl = parts.approx_kl;
             }
@@ -588,17 +583,8 @@ pub fn run_cartpole_ppo(
             }
         }
         let s = st.steps.max(1) as f64;
-        for x in [
-            &mut st.loss,
-            &mut st.policy_loss,
-            &mut st.value_loss,
-            &mut st.entropy,
-            &mut st.approx_kl,
-            &mut st.clip_frac,
-            &mut st.grad_norm,
-        ] {
-            *x /= s;
-        }
+        st.parts.div(s);
+        st.grad_norm /= s;
         let p = CartPoleProgress {
             update,
             num_updates,

@@ -36,7 +36,8 @@ use super::gae::gae;
 use super::gossip::{Gossip, GossipWeights, NeighbourLists};
 use super::learner::{Learner, TrainError, UpdateStats};
 use super::ppo::{
-    update_with_loss, LossKind, PpoBuffer, PpoConfig, PpoStats, SampleRef, TeacherActions,
+    update_with_loss, LossKind, PpoBuffer, PpoConfig, PpoLossParts, PpoStats, SampleRef,
+    TeacherActions,
 };
 use crate::env::heuristics::Policy;
 use crate::env::physics::derive_seed;
@@ -182,7 +183,7 @@ pub struct EpsPpo {
     gossip: Gossip<f32>,
     flat: Vec<Vec<f32>>,
     pending_error: Option<TrainError>,
-    acc: PpoStats,
+    acc: PpoLossParts,
     acc_n: usize,
     acc_update_s: f64,
     profile: Profile,
@@ -279,7 +280,7 @@ impl EpsPpo {
             gossip: Gossip::new(m),
             flat: vec![Vec::new(); m],
             pending_error: None,
-            acc: PpoStats::default(),
+            acc: PpoLossParts::default(),
             acc_n: 0,
             acc_update_s: 0.0,
             profile: Profile::default(),
@@ -571,18 +572,14 @@ impl EpsPpo {
             if st.steps == 0 {
                 continue;
             }
-            if !st.loss.is_finite() {
+            let p = &st.parts;
+            if !p.loss.is_finite() {
                 return Err(TrainError::NonFinite(format!(
                     "UAV {m}: PPO loss {} (policy {}, value {}) in update {} of episode seed {}",
-                    st.loss, st.policy_loss, st.value_loss, self.update_index, self.episode_seed
+                    p.loss, p.policy_loss, p.value_loss, self.update_index, self.episode_seed
                 )));
             }
-            self.acc.loss += st.loss;
-            self.acc.policy_loss += st.policy_loss;
-            self.acc.value_loss += st.value_loss;
-            self.acc.entropy += st.entropy;
-            self.acc.approx_kl += st.approx_kl;
-            self.acc.clip_frac += st.clip_frac;
+            self.acc.add(p);
             self.acc_n += 1;
         }
         if let Some(w) = self.cfg.gossip.weights() {
@@ -1024,7 +1021,7 @@ impl Learner for EpsPpo {
             clip_frac: nan_if_none(self.acc.clip_frac),
             update_s: self.acc_update_s,
         };
-        self.acc = PpoStats::default();
+        self.acc = PpoLossParts::default();
         self.acc_n = 0;
         self.acc_update_s = 0.0;
         Ok(st)

@@ -617,7 +617,7 @@ impl Mappo {
             self.lr_horizon,
         );
         let mut perm = Vec::with_capacity(n);
-        let mut acc = [0.0f64; 5];
+        let mut acc = PpoLossParts::default();
         let mut steps = 0usize;
         let nmb = self.cfg.minibatches.clamp(1, n);
         for _ in 0..self.cfg.epochs {
@@ -638,20 +638,17 @@ impl Mappo {
                 clip_grad_norm(&mut g, self.cfg.max_grad_norm);
                 self.adam.step(&mut self.store, &g);
                 self.tape = tape;
-                acc[0] += parts.policy_loss;
-                acc[1] += parts.value_loss;
-                acc[2] += parts.entropy;
-                acc[3] += parts.approx_kl;
-                acc[4] += parts.clip_frac;
+                acc.add(&parts);
                 steps += 1;
             }
         }
         let s = steps as f64;
-        st.policy_loss = acc[0] / s;
-        st.value_loss = acc[1] / s;
-        st.entropy = acc[2] / s;
-        st.approx_kl = acc[3] / s;
-        st.clip_frac = acc[4] / s;
+        acc.div(s);
+        st.policy_loss = acc.policy_loss;
+        st.value_loss = acc.value_loss;
+        st.entropy = acc.entropy;
+        st.approx_kl = acc.approx_kl;
+        st.clip_frac = acc.clip_frac;
         self.updates += 1;
         st.update_s = t0.elapsed().as_secs_f64();
         Ok(st)

@@ -326,17 +326,44 @@ impl<F: Scalar> PpoBuffer<F> {
     }
 }
 
-/// Loss terms of one minibatch (values, for logging).
+/// Loss terms of one minibatch (values, for logging), or their sum or mean over
+/// several ([`PpoStats::parts`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct PpoLossParts {
+    /// The minimised total.
     pub loss: f64,
+    /// The clipped surrogate term (eq. 7, negated).
     pub policy_loss: f64,
+    /// `½ mean (V − R)²`.
     pub value_loss: f64,
+    /// Mean policy entropy.
     pub entropy: f64,
     /// CleanRL's `mean((ratio − 1) − log ratio)`.
     pub approx_kl: f64,
     /// Fraction of samples with `|ratio − 1| > ε`.
     pub clip_frac: f64,
+}
+
+impl PpoLossParts {
+    /// Adds `o` term by term (`self.x += o.x`).
+    pub fn add(&mut self, o: &PpoLossParts) {
+        self.loss += o.loss;
+        self.policy_loss += o.policy_loss;
+        self.value_loss += o.value_loss;
+        self.entropy += o.entropy;
+        self.approx_kl += o.approx_kl;
+        self.clip_frac += o.clip_frac;
+    }
+
+    /// Divides every term by `n` (a sum into a mean).
+    pub fn div(&mut self, n: f64) {
+        self.loss /= n;
+        self.policy_loss /= n;
+        self.value_loss /= n;
+        self.entropy /= n;
+        self.approx_kl /= n;
+        self.clip_frac /= n;
+    }
 }
 
 /// Builds the PPO loss of minibatch `mb` on `tape` (`vars` = the store's leaves).
@@ -665,12 +692,9 @@ pub fn bc_loss_with<F: Scalar>(
 /// Averages over all minibatches of one update.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct PpoStats {
-    pub loss: f64,
-    pub policy_loss: f64,
-    pub value_loss: f64,
-    pub entropy: f64,
-    pub approx_kl: f64,
-    pub clip_frac: f64,
+    /// The loss terms' means.
+    #[serde(flatten)]
+    pub parts: PpoLossParts,
     /// Mean global grad norm before clipping.
     pub grad_norm: f64,
     /// Minibatches processed.
@@ -778,22 +802,12 @@ pub fn update_with_loss<F: Scalar>(
             let mut g = collect_grads(&mut grads, &vars, store);
             st.grad_norm += clip_grad_norm(&mut g, cfg.max_grad_norm);
             adam.step(store, &g);
-            st.loss += parts.loss;
-            st.policy_loss += parts.policy_loss;
-            st.value_loss += parts.value_loss;
-            st.entropy += parts.entropy;
-            st.approx_kl += parts.approx_kl;
-            st.clip_frac += parts.clip_frac;
+            st.parts.add(&parts);
             st.steps += 1;
         }
     }
     let s = st.steps as f64;
-    st.loss /= s;
-    st.policy_loss /= s;
-    st.value_loss /= s;
-    st.entropy /= s;
-    st.approx_kl /= s;
-    st.clip_frac /= s;
+    st.parts.div(s);
     st.grad_norm /= s;
     st
 }
