@@ -21,7 +21,7 @@
 //! [`gae_truncated`] keeps the alternative (bootstrap the value of the final
 //! observation at a time limit, still cutting the advantage chain).
 
-use super::real::Real;
+use crate::tensor::Scalar;
 
 /// GAE over one rollout, truncation treated as terminal.
 ///
@@ -29,7 +29,7 @@ use super::real::Real;
 /// Writes `advantages[t] = A_t` and `returns[t] = A_t + values[t]`.
 /// Panics if the lengths differ.
 #[allow(clippy::too_many_arguments)]
-pub fn gae<F: Real>(
+pub fn gae<F: Scalar>(
     rewards: &[F],
     values: &[F],
     dones: &[bool],
@@ -72,7 +72,7 @@ pub fn gae<F: Real>(
 /// With `final_values = 0` everywhere this equals [`gae`] with
 /// `dones = terminated | truncated`.
 #[allow(clippy::too_many_arguments)]
-pub fn gae_truncated<F: Real>(
+pub fn gae_truncated<F: Scalar>(
     rewards: &[F],
     values: &[F],
     terminated: &[bool],

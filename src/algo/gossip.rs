@@ -17,7 +17,7 @@
 //! f64: identical parameters stay bit-identical, and under Metropolis the
 //! pairwise terms cancel exactly (up to the final rounding per agent).
 
-use super::real::Real;
+use crate::tensor::Scalar;
 use ndarray::Array2;
 use serde::{Deserialize, Serialize};
 
@@ -127,7 +127,7 @@ pub struct Gossip<T> {
     acc: Vec<f64>,
 }
 
-impl<T: Real> Gossip<T> {
+impl<T: Scalar> Gossip<T> {
     /// State for `num_agents` agents; W starts as the identity.
     pub fn new(num_agents: usize) -> Self {
         let m = num_agents;
@@ -250,7 +250,7 @@ impl<T: Real> Gossip<T> {
 
 /// One gossip round (SPEC §4): set W from `graph`, `active` `[M]` and `kind`,
 /// then average `params` `[M][P]` in place. `scratch` is reused across calls.
-pub fn gossip_average<T: Real, P: ParamVec<T>>(
+pub fn gossip_average<T: Scalar, P: ParamVec<T>>(
     params: &mut [P],
     graph: &NeighbourLists,
     active: &[bool],

@@ -4,7 +4,7 @@
 //! - [`ppo`]: the clipped PPO loss and one agent's PPO update (SPEC §4);
 //! - [`gae`]: generalised advantage estimation (PPO, EPS-PPO);
 //! - [`gossip`]: parameter averaging across UAVs (Algorithm 1, SPEC §4);
-//! - [`real`]: the small float trait GAE and gossip are generic over (f32 / f64);
+//!   GAE and gossip are generic over [`crate::tensor::Scalar`] (f32 / f64);
 //! - [`cartpole_ppo`]: PPO on CartPole-v1 as CleanRL's `ppo.py` (sanity bed of the PPO pieces);
 //! - [`mappo`], [`maddpg`], [`replay`], [`ctde`]: the centralised-critic baselines
 //!   (MAPPO; MADDPG with its replay buffer) and their shared pieces (SPEC §4);
@@ -26,6 +26,5 @@ pub mod learner;
 pub mod maddpg;
 pub mod mappo;
 pub mod ppo;
-pub mod real;
 pub mod replay;
 pub mod train;
