@@ -530,21 +530,7 @@ impl RunConfig {
         ] {
             check_usize(&format!("algo.eps.net.{f}"), v, 1, 65_536)?;
         }
-        let p = &a.ppo;
-        check_usize("algo.ppo.epochs", p.epochs, 1, 10_000)?;
-        check_usize("algo.ppo.minibatches", p.minibatches, 1, 1_000_000)?;
-        check_f64("algo.ppo.clip", p.clip, 0.0, 1.0, true)?;
-        check_f64("algo.ppo.ent_coef", p.ent_coef, 0.0, 1e6, false)?;
-        if let Some(c) = p.ent_coef_move {
-            check_f64("algo.ppo.ent_coef_move", c, 0.0, 1e6, false)?;
-        }
-        check_f64("algo.ppo.vf_coef", p.vf_coef, 0.0, 1e6, false)?;
-        check_f64("algo.ppo.max_grad_norm", p.max_grad_norm, 0.0, 1e6, true)?;
-        check_f64("algo.ppo.lr", p.lr, 0.0, 1.0, true)?;
-        check_f64("algo.ppo.adam_eps", p.adam_eps, 0.0, 1.0, true)?;
-        check_f64("algo.ppo.reward_scale", p.reward_scale, 0.0, 1e6, true)?;
-        check_f64("algo.ppo.gamma", p.gamma, 0.0, 1.0, false)?;
-        check_f64("algo.ppo.gae_lambda", p.gae_lambda, 0.0, 1.0, false)?;
+        a.ppo.validate_in("algo.ppo")?;
         let t = &self.train;
         check_usize("train.episodes", t.episodes, 1, 100_000_000)?;
         check_usize("train.threads", t.threads, 0, 1024)?;

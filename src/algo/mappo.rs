@@ -18,12 +18,12 @@ use super::config::MoveDist;
 use super::ctde::{self, stream};
 use super::gae::gae;
 use super::learner::{Learner, TrainError, UpdateStats};
-use super::ppo::{annealed_lr, clipped_ppo_objective, permutation, PpoCoefs, PpoLossParts};
-use crate::env::config::{check_f64, check_usize};
+use super::ppo::{annealed_lr, clipped_ppo_objective, permutation, PpoConfig, PpoLossParts};
+use crate::env::config::check_usize;
 use crate::env::{Action, ConfigError, Env, EnvConfig, StepOutcome};
 use crate::nn::actor_critic::{GAIN_HIDDEN, GAIN_POLICY, GAIN_VALUE};
 use crate::nn::encoder::{EncoderDims, EncoderNames, EncoderWorkspace, MapEncoder};
-use crate::nn::{clip_grad_norm, collect_grads, dist, Activation, Adam, AdamConfig};
+use crate::nn::{clip_grad_norm, collect_grads, dist, Activation, Adam};
 use crate::nn::{Linear, Mlp, ParamId, ParamStore};
 use crate::tensor::{Array, Scalar, Tape, Var};
 use ndarray::{ArrayD, IxDyn};
@@ -84,22 +84,24 @@ pub struct MappoConfig {
 }
 
 impl Default for MappoConfig {
+    /// The shared PPO fields from [`PpoConfig::default`] (written there once).
     fn default() -> Self {
+        let p = PpoConfig::default();
         MappoConfig {
-            epochs: 4,
-            minibatches: 4,
-            clip: 0.2,
-            ent_coef: 0.01,
-            ent_coef_move: None,
-            vf_coef: 0.5,
-            max_grad_norm: 0.5,
-            lr: 3e-4,
-            anneal_lr: true,
-            reward_scale: 0.1,
-            adam_eps: 1e-5,
-            norm_adv: true,
-            gamma: 0.99,
-            gae_lambda: 0.95,
+            epochs: p.epochs,
+            minibatches: p.minibatches,
+            clip: p.clip,
+            ent_coef: p.ent_coef,
+            ent_coef_move: p.ent_coef_move,
+            vf_coef: p.vf_coef,
+            max_grad_norm: p.max_grad_norm,
+            lr: p.lr,
+            anneal_lr: p.anneal_lr,
+            reward_scale: p.reward_scale,
+            adam_eps: p.adam_eps,
+            norm_adv: p.norm_adv,
+            gamma: p.gamma,
+            gae_lambda: p.gae_lambda,
             hidden: 64,
             conv1: 8,
             conv2: 16,
@@ -112,43 +114,39 @@ impl Default for MappoConfig {
 }
 
 impl MappoConfig {
-    /// Checks every field; the error names the field (full dotted path,
-    /// `algo.mappo.<field>`) and its allowed range.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        check_usize("algo.mappo.epochs", self.epochs, 1, 1000)?;
-        check_usize("algo.mappo.minibatches", self.minibatches, 1, 100_000)?;
-        check_f64("algo.mappo.clip", self.clip, 0.0, 1.0, true)?;
-        check_f64("algo.mappo.ent_coef", self.ent_coef, 0.0, 1e3, false)?;
-        if let Some(c) = self.ent_coef_move {
-            check_f64("algo.mappo.ent_coef_move", c, 0.0, 1e3, false)?;
+    /// The PPO fields as a [`PpoConfig`] (`factored_gat` at its default: MAPPO has
+    /// no GAT), so their range checks, Adam settings and loss coefficients are
+    /// PPO's own.
+    pub fn ppo(&self) -> PpoConfig {
+        PpoConfig {
+            epochs: self.epochs,
+            minibatches: self.minibatches,
+            clip: self.clip,
+            ent_coef: self.ent_coef,
+            ent_coef_move: self.ent_coef_move,
+            vf_coef: self.vf_coef,
+            max_grad_norm: self.max_grad_norm,
+            lr: self.lr,
+            anneal_lr: self.anneal_lr,
+            adam_eps: self.adam_eps,
+            norm_adv: self.norm_adv,
+            reward_scale: self.reward_scale,
+            gamma: self.gamma,
+            gae_lambda: self.gae_lambda,
+            ..PpoConfig::default()
         }
-        check_f64("algo.mappo.vf_coef", self.vf_coef, 0.0, 1e3, false)?;
-        check_f64(
-            "algo.mappo.max_grad_norm",
-            self.max_grad_norm,
-            0.0,
-            1e9,
-            true,
-        )?;
-        check_f64("algo.mappo.lr", self.lr, 0.0, 1.0, true)?;
-        check_f64("algo.mappo.adam_eps", self.adam_eps, 0.0, 1.0, true)?;
-        check_f64("algo.mappo.reward_scale", self.reward_scale, 0.0, 1e6, true)?;
-        check_f64("algo.mappo.gamma", self.gamma, 0.0, 1.0, false)?;
-        check_f64("algo.mappo.gae_lambda", self.gae_lambda, 0.0, 1.0, false)?;
+    }
+
+    /// Checks every field; the error names the field (full dotted path,
+    /// `algo.mappo.<field>`) and its allowed range (the PPO fields' as `algo.ppo`'s).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.ppo().validate_in("algo.mappo")?;
         check_usize("algo.mappo.hidden", self.hidden, 1, 4096)?;
         check_usize("algo.mappo.conv1", self.conv1, 1, 1024)?;
         check_usize("algo.mappo.conv2", self.conv2, 1, 1024)?;
         check_usize("algo.mappo.cnn_out", self.cnn_out, 1, 4096)?;
         check_usize("algo.mappo.mlp", self.mlp, 1, 4096)?;
         Ok(())
-    }
-
-    fn adam(&self) -> AdamConfig {
-        AdamConfig {
-            lr: self.lr,
-            eps: self.adam_eps,
-            ..AdamConfig::default()
-        }
     }
 }
 
@@ -371,12 +369,7 @@ pub fn mappo_loss_tape<F: Scalar>(
     let logp_old = tape.constant(logp_old);
     let adv = tape.constant(adv);
     let ret = tape.constant(ret);
-    let coefs = PpoCoefs {
-        clip: cfg.clip,
-        ent_coef: cfg.ent_coef,
-        ent_coef_move: cfg.ent_coef_move.unwrap_or(cfg.ent_coef),
-        vf_coef: cfg.vf_coef,
-    };
+    let coefs = cfg.ppo().coefs();
     let policy = (mu, log_std, logits, value);
     clipped_ppo_objective(
         tape, policy, &cat_mask, a_move, &a_cat, logp_old, adv, ret, coefs,
@@ -487,7 +480,7 @@ impl Mappo {
         let (net, store) = MappoNet::new::<f32>(dims, cfg, init);
         let g = dims.grid;
         Ok(Mappo {
-            adam: Adam::new(cfg.adam(), &store),
+            adam: Adam::new(cfg.ppo().adam(), &store),
             ws: net.workspace(),
             num_agents: m,
             state_dim,

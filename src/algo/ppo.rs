@@ -6,6 +6,8 @@
 //! `Â` normalised per minibatch. Samples hold raw observations and the received
 //! messages, so `z` is recomputed with the current weights every minibatch.
 
+use crate::env::config::{check_f64, check_usize};
+use crate::env::ConfigError;
 use crate::nn::{
     clip_grad_norm, collect_grads, dist, ActorCritic, ActorCriticConfig, Adam, AdamConfig, GatForm,
     ParamStore, PolicyInputs, PolicyOutputs,
@@ -92,6 +94,35 @@ impl PpoConfig {
     /// (`anneal_lr`; constant without it or with `horizon` = 0).
     pub fn lr_at(&self, episodes_done: usize, horizon: usize) -> f64 {
         annealed_lr(self.lr, self.anneal_lr, episodes_done, horizon)
+    }
+    /// The loss coefficients (c_m = c_e when `ent_coef_move` is unset).
+    pub fn coefs(&self) -> PpoCoefs {
+        PpoCoefs {
+            clip: self.clip,
+            ent_coef: self.ent_coef,
+            ent_coef_move: self.ent_coef_move.unwrap_or(self.ent_coef),
+            vf_coef: self.vf_coef,
+        }
+    }
+    /// Checks the fields PPO and MAPPO share (all but `factored_gat`) against their
+    /// allowed ranges; the error names `{section}.<field>` (`algo.ppo`, `algo.mappo`).
+    pub fn validate_in(&self, section: &str) -> Result<(), ConfigError> {
+        let f = |name: &str| format!("{section}.{name}");
+        check_usize(&f("epochs"), self.epochs, 1, 10_000)?;
+        check_usize(&f("minibatches"), self.minibatches, 1, 1_000_000)?;
+        check_f64(&f("clip"), self.clip, 0.0, 1.0, true)?;
+        check_f64(&f("ent_coef"), self.ent_coef, 0.0, 1e6, false)?;
+        if let Some(c) = self.ent_coef_move {
+            check_f64(&f("ent_coef_move"), c, 0.0, 1e6, false)?;
+        }
+        check_f64(&f("vf_coef"), self.vf_coef, 0.0, 1e6, false)?;
+        check_f64(&f("max_grad_norm"), self.max_grad_norm, 0.0, 1e6, true)?;
+        check_f64(&f("lr"), self.lr, 0.0, 1.0, true)?;
+        check_f64(&f("adam_eps"), self.adam_eps, 0.0, 1.0, true)?;
+        check_f64(&f("reward_scale"), self.reward_scale, 0.0, 1e6, true)?;
+        check_f64(&f("gamma"), self.gamma, 0.0, 1.0, false)?;
+        check_f64(&f("gae_lambda"), self.gae_lambda, 0.0, 1.0, false)?;
+        Ok(())
     }
     /// GAT form of the update.
     pub fn gat_form(&self) -> GatForm {
@@ -417,12 +448,7 @@ fn ppo_loss_and_outputs<F: Scalar>(
     let logp_old = tape.constant(logp_old);
     let adv = tape.constant(adv);
     let ret = tape.constant(ret);
-    let coefs = PpoCoefs {
-        clip: cfg.clip,
-        ent_coef: cfg.ent_coef,
-        ent_coef_move: cfg.ent_coef_move.unwrap_or(cfg.ent_coef),
-        vf_coef: cfg.vf_coef,
-    };
+    let coefs = cfg.coefs();
     let policy = (out.mu, out.log_std, out.logits, out.value);
     let (loss, parts) = clipped_ppo_objective(
         tape, policy, &cat_mask, a_move, &a_cat, logp_old, adv, ret, coefs,
