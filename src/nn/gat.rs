@@ -11,6 +11,18 @@
 //!   `Σ_j α_jk W^k x_j = W^k (Σ_j α_jk x_j)`.
 //!
 //! Storage: `W [d, H*C]` (head `k` is columns `k*C..(k+1)*C`), `a [H, C]`.
+//!
+//! Four code paths compute this one function; none can serve for another without
+//! changing the float order of its sums (and so the bits of training runs):
+//! - [`GatLayer::forward_tape`] `Direct`: the equations as read, generic tape ops
+//!   (the reference the gradient checks compare the others with);
+//! - [`GatLayer::forward_tape`] `Factored`: the update's path; `W^kᵀa^k` by
+//!   `sum_axis`, the fused [`Tape::gat_attend`] (softmax by `× 1/Σ`) and one `matmul`;
+//! - [`GatLayer::infer`] `Factored`: the rollout's path, one sample, no tape and no
+//!   allocation; `W^kᵀa^k` by [`dot`] ([`GatLayer::precompute`]), softmax by `/ Σ`,
+//!   [`kernels::gemv_acc`] in place of the matmul;
+//! - [`GatLayer::infer`] `Direct`: the equations with no tape (`h_jk` kept in scratch),
+//!   the no-tape check of the factored inference.
 
 use super::init::{normal_array, orthogonal_array};
 use super::kernels::{self, axpy, dot};
@@ -22,10 +34,12 @@ use rand::rngs::SmallRng;
 /// Negative slope of the score LeakyReLU.
 pub const GAT_LEAKY_SLOPE: f64 = 0.2;
 
-/// Which of the two equal forms to compute.
+/// Which of the two equal forms to compute (see the module doc).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum GatForm {
+    /// `h_jk = W^k x_j` for every node and head, as eqs. (23)–(25) read.
     Direct,
+    /// Scores from `x_j·(W^kᵀa^k)`, aggregate `W^k (Σ_j α_jk x_j)`.
     Factored,
 }
 

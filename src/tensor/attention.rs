@@ -6,6 +6,11 @@
 //! `e_jk = x_j·wa[:, k]`, `z = LeakyReLU_slope(e)`, `α_·k = softmax_j(z_·k)` over kept
 //! nodes (self always kept, neighbour `j` kept iff `nb_mask[b, j−1]`), and
 //! `out[b, k·d..(k+1)·d] = Σ_j α_jk x_j`.
+//!
+//! `nn::gat`'s no-tape inference computes the same per sample but stays apart: it
+//! writes into caller scratch without allocating, and divides by `Σ` where this op
+//! multiplies by `1/Σ` (and its `dot` sums in four lanes, this one in eight), so
+//! merging would change the bits of either the rollouts or the updates.
 
 use super::tape::{Acc, Op, Tape, Var};
 use super::{Array, Scalar};
@@ -24,6 +29,35 @@ fn dims(xs: &[usize], xn: &[usize], wa: &[usize], mask: &[usize]) -> (usize, usi
         "gat_attend: x_self {xs:?}, x_nb {xn:?}, wa {wa:?}, mask {mask:?} do not fit"
     );
     (b, k, d, wa[1])
+}
+
+/// The nodes of each sample, read from the flat inputs: `x_self [B, d]`,
+/// `x_nb [B, K, d]`, `nb_mask [B, K]` (forward and backward index them alike).
+struct Nodes<'a, F> {
+    xs: &'a [F],
+    xn: &'a [F],
+    ml: &'a [bool],
+    kn: usize,
+    d: usize,
+}
+
+impl<'a, F> Nodes<'a, F> {
+    /// Node `j` of sample `bi`: `x_self[bi]` for `j = 0`, else `x_nb[bi, j − 1]` (`[d]`).
+    #[inline]
+    fn node(&self, bi: usize, j: usize) -> &'a [F] {
+        let (d, kn) = (self.d, self.kn);
+        if j == 0 {
+            &self.xs[bi * d..(bi + 1) * d]
+        } else {
+            &self.xn[(bi * kn + j - 1) * d..(bi * kn + j) * d]
+        }
+    }
+
+    /// Whether node `j` of sample `bi` takes part (self always; a neighbour if present).
+    #[inline]
+    fn kept(&self, bi: usize, j: usize) -> bool {
+        j == 0 || self.ml[bi * self.kn + j - 1]
+    }
 }
 
 /// Dot product with eight interleaved partial sums (vectorisable; fixed order).
@@ -90,15 +124,10 @@ impl<F: Scalar> Tape<F> {
         let mut aux = vec![F::zero(); b * n * h * 2];
         let mut out = vec![F::zero(); b * h * d];
         let mut e = vec![F::zero(); n * h];
+        let nodes = Nodes { xs, xn, ml, kn, d };
         for bi in 0..b {
-            let node = |j: usize| -> &[F] {
-                if j == 0 {
-                    &xs[bi * d..(bi + 1) * d]
-                } else {
-                    &xn[(bi * kn + j - 1) * d..(bi * kn + j) * d]
-                }
-            };
-            let kept = |j: usize| j == 0 || ml[bi * kn + j - 1];
+            let node = |j: usize| nodes.node(bi, j);
+            let kept = |j: usize| nodes.kept(bi, j);
             let a = &mut aux[bi * n * h * 2..(bi + 1) * n * h * 2];
             for j in (0..n).filter(|&j| kept(j)) {
                 let xj = node(j);
@@ -182,15 +211,10 @@ pub(crate) fn gat_attend_backward<F: Scalar>(
     let mut dxn = vec![F::zero(); if want_n { b * kn * d } else { 0 }];
     let mut dwat = vec![F::zero(); if want_w { h * d } else { 0 }];
     let mut de = vec![F::zero(); n * h];
+    let nodes = Nodes { xs, xn, ml, kn, d };
     for bi in 0..b {
-        let node = |j: usize| -> &[F] {
-            if j == 0 {
-                &xs[bi * d..(bi + 1) * d]
-            } else {
-                &xn[(bi * kn + j - 1) * d..(bi * kn + j) * d]
-            }
-        };
-        let kept = |j: usize| j == 0 || ml[bi * kn + j - 1];
+        let node = |j: usize| nodes.node(bi, j);
+        let kept = |j: usize| nodes.kept(bi, j);
         let a = &al[bi * n * h * 2..(bi + 1) * n * h * 2];
         let gb = &gl[bi * h * d..(bi + 1) * h * d];
         for k in 0..h {
