@@ -393,6 +393,16 @@ fn plans_are_consistent_at_full_size() {
 
 /// The test base (`train.seed`, `eval.seed_offset`) an evaluation point of
 /// `figs` plays, from the config it resolves to.
+/// The training run whose model the evaluation `key` of figure `f` tests.
+fn run_of<'a>(f: &'a plan::Figure, key: &str) -> &'a str {
+    f.evals
+        .iter()
+        .find(|e| e.key == key)
+        .unwrap()
+        .needs()
+        .unwrap()
+}
+
 fn test_base(figs: &[plan::Figure], key: &str) -> (u64, u64) {
     let (ts, es) = plan::points_of(figs);
     let e = es.iter().find(|e| e.key == key).expect("planned");
@@ -476,18 +486,7 @@ fn every_model_is_tested_beside_heuristics_on_the_same_test_episodes() {
             }
             for a in algos {
                 let ss = sw.iter().find(|ss| ss.label == a).unwrap();
-                let used: Vec<&str> = ss.points[0]
-                    .1
-                    .iter()
-                    .map(|k| {
-                        f.evals
-                            .iter()
-                            .find(|e| &e.key == k)
-                            .unwrap()
-                            .needs()
-                            .unwrap()
-                    })
-                    .collect();
+                let used: Vec<&str> = ss.points[0].1.iter().map(|k| run_of(f, k)).collect();
                 assert_eq!(used, runs(a), "fig {}: {a} = the headline models", f.id);
             }
         }
@@ -562,15 +561,6 @@ fn sensing_figure_reuses_the_headline_models_and_trains_the_sensed_cell() {
     let Draw::Sweep { series, .. } = &f.draw else {
         panic!("a sweep over the sensing radius")
     };
-    let run_of = |k: &String| {
-        f.evals
-            .iter()
-            .find(|e| &e.key == k)
-            .unwrap()
-            .needs()
-            .unwrap()
-            .to_string()
-    };
     let greedy = series.iter().find(|ss| ss.label == "greedy").unwrap();
     for label in ["GAT-EPS-PPO", "EPS-PPO"] {
         let ss = series.iter().find(|ss| ss.label == label).unwrap();
@@ -579,7 +569,7 @@ fn sensing_figure_reuses_the_headline_models_and_trains_the_sensed_cell() {
         for (i, (x, keys)) in ss.points.iter().enumerate() {
             assert_eq!(keys.len(), 10, "{label} at {x}: every headline seed");
             for (j, k) in keys.iter().enumerate() {
-                let run = run_of(k);
+                let run = run_of(&f, k);
                 let t = f.trains.iter().find(|t| t.key == run).unwrap();
                 let headline = f7.trains.iter().any(|t7| t7.key == run);
                 assert_eq!(headline, *x == 25.0, "{label} at {x}: {run}");

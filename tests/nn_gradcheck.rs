@@ -40,6 +40,15 @@ fn inputs_of(store: &ParamStore<f64>, extra: Vec<Array<f64>>) -> Vec<Array<f64>>
 }
 
 /// Small-width network for full checks.
+/// The `(row, column)` of every false cell of a `[rows, cols]` mask.
+fn masked_cells(mask: &ArrayD<bool>) -> Vec<(usize, usize)> {
+    let m2 = mask.view().into_dimensionality::<ndarray::Ix2>().unwrap();
+    m2.indexed_iter()
+        .filter(|&(_, &m)| !m)
+        .map(|(ij, _)| ij)
+        .collect()
+}
+
 fn tiny() -> ActorCriticConfig {
     ActorCriticConfig {
         grid: 6,
@@ -230,15 +239,8 @@ fn masked_categorical_gradients_and_masked_choice_has_zero_probability() {
     let p = t.exp(c.log_probs);
     let h = c.entropy(&mut t);
     let pv = t.value(p).clone();
-    for ((i, j), &m) in mask
-        .view()
-        .into_dimensionality::<ndarray::Ix2>()
-        .unwrap()
-        .indexed_iter()
-    {
-        if !m {
-            assert_eq!(pv[[i, j]], 0.0, "masked choice ({i},{j}) has probability");
-        }
+    for (i, j) in masked_cells(&mask) {
+        assert_eq!(pv[[i, j]], 0.0, "masked choice ({i},{j}) has probability");
     }
     for i in 0..3 {
         let row: f64 = (0..5).map(|j| pv[[i, j]]).sum();
@@ -249,15 +251,8 @@ fn masked_categorical_gradients_and_masked_choice_has_zero_probability() {
     let hs = weighted_sum(&mut t, h, 1);
     let g = t.backward(hs);
     let gl = g.get(l).unwrap();
-    for ((i, j), &m) in mask
-        .view()
-        .into_dimensionality::<ndarray::Ix2>()
-        .unwrap()
-        .indexed_iter()
-    {
-        if !m {
-            assert_eq!(gl[[i, j]], 0.0, "masked logit ({i},{j}) got gradient");
-        }
+    for (i, j) in masked_cells(&mask) {
+        assert_eq!(gl[[i, j]], 0.0, "masked logit ({i},{j}) got gradient");
     }
 }
 

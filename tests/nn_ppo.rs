@@ -25,16 +25,7 @@ fn small() -> ActorCriticConfig {
 
 fn agent(net: &ActorCritic, cfg: &PpoConfig, seed: u64, n: usize) -> AgentLearner {
     let (_, store) = ActorCritic::new::<f32>(net.cfg.clone(), 1); // same init for every agent (SPEC §4)
-    let mut rng = SmallRng::seed_from_u64(seed);
-    let buf = synthetic_buffer(net, &store, n, &mut rng);
-    let adam = Adam::new(cfg.adam(), &store);
-    AgentLearner {
-        store,
-        adam,
-        buf,
-        rng,
-        tape: Tape::new(),
-    }
+    AgentLearner::with_synthetic_buffer(net, cfg, store, SmallRng::seed_from_u64(seed), n)
 }
 
 #[test]

@@ -875,25 +875,7 @@ impl Learner for EpsPpo {
             };
             let store = &self.agents[m].store;
             let mv = &mut self.mv[m * d.n_move..(m + 1) * d.n_move];
-            let (choice, logp, value) = if warm {
-                // The sample keeps the teacher's action and our log-prob of it (the
-                // teacher flies it, or with DAgger only labels the student's state).
-                let v = self.net.heads_infer(
-                    store,
-                    &mut self.ws,
-                    g,
-                    h2,
-                    &mut self.mu,
-                    &mut self.logits,
-                );
-                let a = self.teacher[m];
-                mv.copy_from_slice(&a.mv);
-                let lp = &mut self.teacher_lp;
-                crate::nn::dist::masked_log_softmax(&self.logits, cat_mask, lp);
-                let log_std = store.slice(self.net.log_std);
-                let logp = crate::nn::dist::gaussian_log_prob(mv, &self.mu, log_std) + lp[a.serve];
-                (a.serve, logp, v)
-            } else if explore {
+            let (choice, logp, value) = if explore && !warm {
                 let o =
                     self.net
                         .act_infer(store, &mut self.ws, g, h2, cat_mask, &mut self.rngs[m], mv);
@@ -907,8 +889,21 @@ impl Learner for EpsPpo {
                     &mut self.mu,
                     &mut self.logits,
                 );
-                mv.copy_from_slice(&self.mu);
-                (distill::masked_argmax(&self.logits, cat_mask), 0.0, v)
+                if warm {
+                    // The sample keeps the teacher's action and our log-prob of it (the
+                    // teacher flies it, or with DAgger only labels the student's state).
+                    let a = self.teacher[m];
+                    mv.copy_from_slice(&a.mv);
+                    let lp = &mut self.teacher_lp;
+                    crate::nn::dist::masked_log_softmax(&self.logits, cat_mask, lp);
+                    let log_std = store.slice(self.net.log_std);
+                    let logp =
+                        crate::nn::dist::gaussian_log_prob(mv, &self.mu, log_std) + lp[a.serve];
+                    (a.serve, logp, v)
+                } else {
+                    mv.copy_from_slice(&self.mu);
+                    (distill::masked_argmax(&self.logits, cat_mask), 0.0, v)
+                }
             };
             // The buffer keeps the Gaussian sample u; the env gets a(u) (`eps.move_dist`).
             let sq = if warm {

@@ -44,15 +44,31 @@ pub fn gae<F: Scalar>(
         values.len() == n && dones.len() == n && advantages.len() == n && returns.len() == n,
         "gae: all slices must have length T = {n}"
     );
+    let (r, v) = (rewards, values);
+    let (gl, out) = ((gamma, lambda), (advantages, returns));
+    backward((r, v, last_value), gl, out, |t, next_v, next_a| {
+        if dones[t] {
+            (F::ZERO, F::ZERO)
+        } else {
+            (next_v, next_a)
+        }
+    });
+}
+
+/// The recursion of both GAE forms, `t = T−1 … 0`: `carry(t, V(s_{t+1}), A_{t+1})`
+/// (the rollout's successor values, `last_value` at `t = T−1`) gives the value and
+/// advantage carried back into step `t`; δ_t and A_t as in the module doc.
+fn backward<F: Scalar>(
+    (rewards, values, last_value): (&[F], &[F], F),
+    (gamma, lambda): (F, F),
+    (advantages, returns): (&mut [F], &mut [F]),
+    carry: impl Fn(usize, F, F) -> (F, F),
+) {
     let gl = gamma * lambda;
     let mut next_value = last_value;
     let mut next_adv = F::ZERO;
-    for t in (0..n).rev() {
-        let (v_next, a_next) = if dones[t] {
-            (F::ZERO, F::ZERO)
-        } else {
-            (next_value, next_adv)
-        };
+    for t in (0..rewards.len()).rev() {
+        let (v_next, a_next) = carry(t, next_value, next_adv);
         let delta = rewards[t] + gamma * v_next - values[t];
         let adv = delta + gl * a_next;
         advantages[t] = adv;
@@ -94,29 +110,23 @@ pub fn gae_truncated<F: Scalar>(
             && returns.len() == n,
         "gae_truncated: all slices must have length T = {n}"
     );
-    let gl = gamma * lambda;
-    let mut next_value = last_value;
-    let mut next_adv = F::ZERO;
-    for t in (0..n).rev() {
+    let (r, v) = (rewards, values);
+    let (gl, out) = ((gamma, lambda), (advantages, returns));
+    backward((r, v, last_value), gl, out, |t, next_v, next_a| {
         let v_next = if terminated[t] {
             F::ZERO
         } else if truncated[t] {
             final_values[t]
         } else {
-            next_value
+            next_v
         };
         let a_next = if terminated[t] || truncated[t] {
             F::ZERO
         } else {
-            next_adv
+            next_a
         };
-        let delta = rewards[t] + gamma * v_next - values[t];
-        let adv = delta + gl * a_next;
-        advantages[t] = adv;
-        returns[t] = adv + values[t];
-        next_value = values[t];
-        next_adv = adv;
-    }
+        (v_next, a_next)
+    });
 }
 
 #[cfg(test)]

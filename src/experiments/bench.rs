@@ -415,14 +415,36 @@ pub struct PpoResult {
     pub ms_max: f64,
     pub us_per_sample_epoch: f64,
     pub repeats: usize,
-    /// FLOPs of one update by the peer's count ([`update_gflop`]).
+    /// FLOP rate of one update (`update_gflop` by the peer's count, [`update_gflop`]).
+    #[serde(flatten)]
+    pub rate: Throughput,
+}
+
+/// FLOP rate of a timed update against this machine's peak (the last four fields
+/// of [`PpoResult`] and [`Ppo10Result`]).
+#[derive(Clone, Debug, Serialize)]
+pub struct Throughput {
+    /// FLOPs of the timed call by the peer's count.
     pub update_gflop: f64,
     /// `update_gflop` / the median time.
     pub gflops: f64,
-    /// This machine's f32 FMA peak on `threads` threads ([`fma_peak`]).
+    /// This machine's f32 FMA peak on the bench's threads ([`fma_peak`]).
     pub peak_gflops: f64,
     /// `gflops / peak_gflops`.
     pub fraction_of_peak: f64,
+}
+
+impl Throughput {
+    /// `gflop` FLOPs in `med` seconds, against [`fma_peak`] on `threads` threads.
+    fn of(gflop: f64, med: f64, threads: usize) -> Self {
+        let peak = fma_peak(threads, 0.2).gflops;
+        Throughput {
+            update_gflop: round(gflop, 4),
+            gflops: round(gflop / med, 2),
+            peak_gflops: round(peak, 1),
+            fraction_of_peak: round(gflop / med / peak, 3),
+        }
+    }
 }
 
 /// `ppo_update` result for all 10 agents (torch's `stacked10` fields).
@@ -439,14 +461,9 @@ pub struct Ppo10Result {
     pub ms_per_agent_update: f64,
     pub us_per_sample_epoch: f64,
     pub repeats: usize,
-    /// FLOPs of the 10 updates by the peer's count (10 × [`update_gflop`]).
-    pub update_gflop: f64,
-    /// `update_gflop` / the median time.
-    pub gflops: f64,
-    /// This machine's f32 FMA peak on `threads` threads ([`fma_peak`]).
-    pub peak_gflops: f64,
-    /// `gflops / peak_gflops`.
-    pub fraction_of_peak: f64,
+    /// FLOP rate of the 10 updates (`update_gflop` = 10 × [`update_gflop`]).
+    #[serde(flatten)]
+    pub rate: Throughput,
 }
 
 /// Multiply-adds of one sample's forward pass, counted as the PyTorch peer
@@ -494,8 +511,20 @@ pub struct AgentLearner {
 impl AgentLearner {
     fn synthetic(net: &ActorCritic, cfg: &PpoConfig, seed: u64) -> Self {
         let (_, store) = ActorCritic::new::<f32>(net.cfg.clone(), seed);
-        let mut rng = SmallRng::seed_from_u64(seed ^ 0xb0ff);
-        let buf = synthetic_buffer(net, &store, BUF, &mut rng);
+        let rng = SmallRng::seed_from_u64(seed ^ 0xb0ff);
+        AgentLearner::with_synthetic_buffer(net, cfg, store, rng, BUF)
+    }
+
+    /// An agent on `store` with a fresh Adam and a [`synthetic_buffer`] of `n`
+    /// samples drawn from `rng` (which it keeps for its updates).
+    pub fn with_synthetic_buffer(
+        net: &ActorCritic,
+        cfg: &PpoConfig,
+        store: ParamStore<f32>,
+        mut rng: SmallRng,
+        n: usize,
+    ) -> Self {
+        let buf = synthetic_buffer(net, &store, n, &mut rng);
         let adam = Adam::new(cfg.adam(), &store);
         AgentLearner {
             store,
@@ -544,7 +573,6 @@ pub fn ppo_update(opts: &BenchOptions) -> PpoResult {
     let mut agent = AgentLearner::synthetic(&net, &cfg, opts.seed + 7);
     let (med, lo, hi) = time_call(|| agent.update(&net, &cfg), 1, opts.ppo_repeats, 1);
     let gflop = update_gflop(&ActorCriticConfig::default(), &cfg, true);
-    let peak = fma_peak(1, 0.2).gflops;
     PpoResult {
         bench: "ppo_update",
         impl_name: "uavmec_tape_factored",
@@ -559,10 +587,7 @@ pub fn ppo_update(opts: &BenchOptions) -> PpoResult {
         ms_max: round(hi * 1e3, 2),
         us_per_sample_epoch: round(med * 1e6 / (BUF * cfg.epochs) as f64, 2),
         repeats: opts.ppo_repeats,
-        update_gflop: round(gflop, 4),
-        gflops: round(gflop / med, 2),
-        peak_gflops: round(peak, 1),
-        fraction_of_peak: round(gflop / med / peak, 3),
+        rate: Throughput::of(gflop, med, 1),
     }
 }
 
@@ -581,7 +606,6 @@ pub fn ppo_update_10(opts: &BenchOptions) -> Ppo10Result {
         1,
     );
     let gflop = M_UAVS as f64 * update_gflop(&ActorCriticConfig::default(), &cfg, true);
-    let peak = fma_peak(opts.threads, 0.2).gflops;
     Ppo10Result {
         bench: "ppo_update",
         impl_name: "uavmec_10agents",
@@ -593,10 +617,7 @@ pub fn ppo_update_10(opts: &BenchOptions) -> Ppo10Result {
         ms_per_agent_update: round(med * 1e3 / M_UAVS as f64, 2),
         us_per_sample_epoch: round(med * 1e6 / (M_UAVS * BUF * cfg.epochs) as f64, 2),
         repeats: reps,
-        update_gflop: round(gflop, 4),
-        gflops: round(gflop / med, 2),
-        peak_gflops: round(peak, 1),
-        fraction_of_peak: round(gflop / med / peak, 3),
+        rate: Throughput::of(gflop, med, opts.threads),
     }
 }
 

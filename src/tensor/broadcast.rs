@@ -55,17 +55,21 @@ pub(crate) fn zip3<F: Scalar>(
             }
         }
         _ => {
-            let inner: usize = shape[1..].iter().product();
-            for (i, chunk) in out
-                .chunks_exact_mut(inner.max(1))
-                .take(shape[0])
-                .enumerate()
-            {
+            for (i, chunk) in rows_mut(shape, out) {
                 let (ra, rb) = (&a[i * sa[0]..], &b[i * sb[0]..]);
                 zip3(&shape[1..], chunk, (ra, &sa[1..]), (rb, &sb[1..]), f);
             }
         }
     }
+}
+
+/// The first `shape[0]` rows of the contiguous `out`, `shape[1..]` elements each, numbered.
+fn rows_mut<'a, F>(
+    shape: &[usize],
+    out: &'a mut [F],
+) -> impl Iterator<Item = (usize, &'a mut [F])> + 'a {
+    let (inner, n): (usize, usize) = (shape[1..].iter().product(), shape[0]);
+    out.chunks_exact_mut(inner.max(1)).take(n).enumerate()
 }
 
 /// `out[i·so] += g[i]` over `shape` (`g` contiguous; `so` 0 on summed axes).
@@ -108,12 +112,7 @@ pub(crate) fn broadcast_copy<F: Scalar>(shape: &[usize], src: &[F], ss: &[usize]
             }
         }
         _ => {
-            let inner: usize = shape[1..].iter().product();
-            for (i, chunk) in out
-                .chunks_exact_mut(inner.max(1))
-                .take(shape[0])
-                .enumerate()
-            {
+            for (i, chunk) in rows_mut(shape, out) {
                 broadcast_copy(&shape[1..], &src[i * ss[0]..], &ss[1..], chunk);
             }
         }
