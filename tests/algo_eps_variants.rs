@@ -6,16 +6,17 @@
 #![allow(clippy::needless_range_loop)] // index loops over UAV ids read best
 
 mod common;
-use common::{small_net, small_world, tiny_ac};
-use rand::rngs::SmallRng;
-use rand::{Rng, SeedableRng};
+use common::{
+    offset_uniform, perturbed_tiny_ac, random_observation, small_net, small_world, tiny_ac,
+    tiny_sample,
+};
 use uavmec::algo::config::{AlgoConfig, AlgoName, EpsConfig, StoreMode};
 use uavmec::algo::eps_ppo::{forward_variant, EpsPpo};
 use uavmec::algo::evaluate::{play_episode, Player};
 use uavmec::algo::learner::Learner;
-use uavmec::algo::ppo::{ppo_loss_with, PpoBuffer, PpoConfig, SampleRef};
+use uavmec::algo::ppo::{ppo_loss_with, PpoBuffer, PpoConfig};
 use uavmec::env::{Action, Env, EnvConfig, Grounding};
-use uavmec::nn::{ActorCritic, ParamStore};
+use uavmec::nn::ParamStore;
 use uavmec::tensor::gradcheck::check_full_gradients;
 
 fn env_cfg() -> EnvConfig {
@@ -173,38 +174,15 @@ fn update_every_n_slots_updates_inside_the_episode() {
 #[test]
 fn variant_ppo_losses_pass_f64_gradient_checks() {
     let cfg = tiny_ac();
-    let (net, mut store) = ActorCritic::new::<f64>(cfg.clone(), 3);
-    let mut r = SmallRng::seed_from_u64(4);
-    for a in store.arrays_mut() {
-        a.mapv_inplace(|x| x + 0.2 * (r.random::<f64>() - 0.5));
-    }
+    let (net, store, mut r) = perturbed_tiny_ac(3, 4);
     let n = 5;
     let mut buf = PpoBuffer::new(&cfg);
     let mut zbuf = Vec::new();
     for _ in 0..n {
-        let v = |r: &mut SmallRng, k: usize| {
-            (0..k).map(|_| r.random::<f64>() - 0.3).collect::<Vec<_>>()
-        };
-        let (map, feats) = (v(&mut r, cfg.map_len()), v(&mut r, cfg.n_feat));
-        let (msg1, msg2) = (
-            v(&mut r, cfg.k_nb * cfg.d_g()),
-            v(&mut r, cfg.k_nb * cfg.gat_width),
-        );
-        let mv = v(&mut r, 2);
-        zbuf.extend(v(&mut r, cfg.d_z()));
-        buf.push(&SampleRef {
-            map: &map,
-            feats: &feats,
-            cat_mask: &[true, true, false],
-            msg1: &msg1,
-            msg2: &msg2,
-            nb_mask: &[true, false],
-            a_move: &mv,
-            a_cat: 1,
-            logp_old: -3.0 + r.random::<f64>(),
-            adv: r.random::<f64>() - 0.5,
-            ret: r.random::<f64>(),
-        });
+        let obs = random_observation(&mut r, &cfg);
+        let mv = offset_uniform(&mut r, 2);
+        zbuf.extend(offset_uniform(&mut r, cfg.d_z()));
+        buf.push(&tiny_sample(&obs, &mv, 1, &mut r));
     }
     let idx: Vec<usize> = (0..n).collect();
     let ppo = PpoConfig::default();

@@ -18,6 +18,7 @@ use uavmec::tensor::gradcheck::{check_full_gradients, check_gradients, stop_grad
 use uavmec::tensor::{Array, Tape};
 
 mod common;
+use common::tiny_env;
 
 const B: usize = 5;
 const M: usize = 3;
@@ -244,15 +245,6 @@ fn soft_update_is_polyak_average() {
 
 // ------------------------------------------------------------ learner runs
 
-fn tiny_env() -> EnvConfig {
-    EnvConfig {
-        num_uavs: 3,
-        num_users: 8,
-        num_slots: 10,
-        ..EnvConfig::default()
-    }
-}
-
 fn tiny_cfg() -> MaddpgConfig {
     MaddpgConfig {
         batch_size: 16,
@@ -271,26 +263,44 @@ fn play(learner: &mut dyn Learner, env: &mut Env, first: u64, n: u64) -> Vec<[f6
         .collect()
 }
 
-#[test]
-fn few_episodes_are_deterministic_finite_and_thread_independent() {
-    let env_cfg = tiny_env();
-    let mut env = Env::new(env_cfg.clone()).unwrap();
-    let mut a = Maddpg::new(&env_cfg, &tiny_cfg(), 7).unwrap();
-    let sa = play(&mut a, &mut env, 0, 3);
-    let mut b = Maddpg::new(&env_cfg, &tiny_cfg(), 7).unwrap();
+/// [`tiny_cfg`] with one minibatch shared by every UAV's update.
+fn shared_tiny_cfg() -> MaddpgConfig {
+    MaddpgConfig {
+        shared_minibatch: true,
+        ..tiny_cfg()
+    }
+}
+
+/// The bits of `play`'s losses.
+fn bits(stats: &[[f64; 2]]) -> Vec<[u64; 2]> {
+    stats.iter().map(|s| s.map(f64::to_bits)).collect()
+}
+
+/// Three episodes of `cfg` from seed 7 on one thread and on two: the same losses and
+/// parameters to the bit; 30 steps, 5 updates (steps 10, 15, 20, 25, 30), finite
+/// losses after the first episode. Returns the one-thread learner.
+fn on_one_and_two_threads(env_cfg: &EnvConfig, cfg: &MaddpgConfig, env: &mut Env) -> Maddpg {
+    let mut a = Maddpg::new(env_cfg, cfg, 7).unwrap();
+    let sa = play(&mut a, env, 0, 3);
+    let mut b = Maddpg::new(env_cfg, cfg, 7).unwrap();
     b.set_threads(2);
-    let sb = play(&mut b, &mut env, 0, 3);
-    assert_eq!(a.counters(), (30, 5)); // updates at steps 10, 15, 20, 25, 30
-    assert_eq!(a.replay().len(), 30);
+    let sb = play(&mut b, env, 0, 3);
+    assert_eq!(a.counters(), (30, 5));
     assert_eq!(sa.len(), 3);
     for s in &sa[1..] {
         assert!(s[0].is_finite() && s[1].is_finite(), "{s:?}");
     }
-    assert_eq!(
-        sa.iter().map(|s| s.map(f64::to_bits)).collect::<Vec<_>>(),
-        sb.iter().map(|s| s.map(f64::to_bits)).collect::<Vec<_>>()
-    );
+    assert_eq!(bits(&sa), bits(&sb));
     assert_eq!(params_of(&a, 3), params_of(&b, 3));
+    a
+}
+
+#[test]
+fn few_episodes_are_deterministic_finite_and_thread_independent() {
+    let env_cfg = tiny_env();
+    let mut env = Env::new(env_cfg.clone()).unwrap();
+    let a = on_one_and_two_threads(&env_cfg, &tiny_cfg(), &mut env);
+    assert_eq!(a.replay().len(), 30);
     // the targets moved toward the online nets but are not equal to them
     let (on, _) = a.params(0);
     let (ta, _) = a.target_params(0);
@@ -303,20 +313,13 @@ fn few_episodes_are_deterministic_finite_and_thread_independent() {
 
 #[test]
 fn checkpoint_resume_equals_uninterrupted_run() {
-    let env_cfg = tiny_env();
-    let mut env = Env::new(env_cfg.clone()).unwrap();
-    let mut full = Maddpg::new(&env_cfg, &tiny_cfg(), 3).unwrap();
-    let s_full = play(&mut full, &mut env, 0, 3);
-    let mut first = Maddpg::new(&env_cfg, &tiny_cfg(), 3).unwrap();
-    play(&mut first, &mut env, 0, 2);
-    let dir = std::env::temp_dir().join(format!("uavmec_maddpg_ck_{}", std::process::id()));
-    first.save(&dir).unwrap();
-    let mut resumed = Maddpg::new(&env_cfg, &tiny_cfg(), 3).unwrap();
-    resumed.load(&dir).unwrap();
-    assert_eq!(params_of(&first, 3), params_of(&resumed, 3));
-    let s_res = play(&mut resumed, &mut env, 2, 1);
-    assert_eq!(s_res[0].map(f64::to_bits), s_full[2].map(f64::to_bits));
-    assert_eq!(params_of(&full, 3), params_of(&resumed, 3));
+    let dir = common::check_resume(
+        "maddpg",
+        |seed| Maddpg::new(&tiny_env(), &tiny_cfg(), seed).unwrap(),
+        [3, 3, 3],
+        |l, env, first, n| bits(&play(l, env, first, n)),
+        |l| params_of(l, 3),
+    );
     // a wrong layout is refused
     let other = EnvConfig {
         num_users: 9,
@@ -388,24 +391,11 @@ fn shared_minibatch_with_one_uav_equals_the_per_uav_update() {
     let mut env = Env::new(env_cfg.clone()).unwrap();
     let mut own = Maddpg::new(&env_cfg, &tiny_cfg(), 4).unwrap();
     let s_own = play(&mut own, &mut env, 0, 3);
-    let shared_cfg = MaddpgConfig {
-        shared_minibatch: true,
-        ..tiny_cfg()
-    };
-    let mut shared = Maddpg::new(&env_cfg, &shared_cfg, 4).unwrap();
+    let mut shared = Maddpg::new(&env_cfg, &shared_tiny_cfg(), 4).unwrap();
     let s_shared = play(&mut shared, &mut env, 0, 3);
     assert_eq!(own.counters(), shared.counters());
     assert!(own.counters().1 >= 4, "updates ran: {:?}", own.counters());
-    assert_eq!(
-        s_own
-            .iter()
-            .map(|s| s.map(f64::to_bits))
-            .collect::<Vec<_>>(),
-        s_shared
-            .iter()
-            .map(|s| s.map(f64::to_bits))
-            .collect::<Vec<_>>()
-    );
+    assert_eq!(bits(&s_own), bits(&s_shared));
     assert_eq!(params_of(&own, 1), params_of(&shared, 1));
 }
 
@@ -413,24 +403,7 @@ fn shared_minibatch_with_one_uav_equals_the_per_uav_update() {
 fn shared_minibatch_is_deterministic_thread_independent_and_differs_from_per_uav() {
     let env_cfg = tiny_env();
     let mut env = Env::new(env_cfg.clone()).unwrap();
-    let shared_cfg = MaddpgConfig {
-        shared_minibatch: true,
-        ..tiny_cfg()
-    };
-    let mut a = Maddpg::new(&env_cfg, &shared_cfg, 7).unwrap();
-    let sa = play(&mut a, &mut env, 0, 3);
-    let mut b = Maddpg::new(&env_cfg, &shared_cfg, 7).unwrap();
-    b.set_threads(2);
-    let sb = play(&mut b, &mut env, 0, 3);
-    assert_eq!(a.counters(), (30, 5));
-    for s in &sa[1..] {
-        assert!(s[0].is_finite() && s[1].is_finite(), "{s:?}");
-    }
-    assert_eq!(
-        sa.iter().map(|s| s.map(f64::to_bits)).collect::<Vec<_>>(),
-        sb.iter().map(|s| s.map(f64::to_bits)).collect::<Vec<_>>()
-    );
-    assert_eq!(params_of(&a, 3), params_of(&b, 3));
+    let a = on_one_and_two_threads(&env_cfg, &shared_tiny_cfg(), &mut env);
     // Agents 1.. draw from other minibatches in the per-UAV update.
     let mut own = Maddpg::new(&env_cfg, &tiny_cfg(), 7).unwrap();
     play(&mut own, &mut env, 0, 3);
@@ -470,13 +443,8 @@ fn critic_loss_and_target_match_an_independent_formula() {
     let done = [false, false, true, false, true];
     let y = td_target(&rewards, &done, &q_next, 0.95);
     let want_y: [f64; 5] = [1.0 + 0.95 * 0.3, 0.5 - 0.95 * 1.2, -0.25, 0.95 * 0.7, 2.0];
-    for i in 0..B {
-        assert!(
-            (y[i] - want_y[i]).abs() < 1e-12,
-            "y[{i}] {} vs {}",
-            y[i],
-            want_y[i]
-        );
+    for (i, (y, w)) in y.iter().zip(want_y).enumerate() {
+        assert!((y - w).abs() < 1e-12, "y[{i}] {y} vs {w}");
     }
     let q = mlp_ref(&store, "critic", "q", &x);
     let want: f64 = (0..B).map(|i| (q[[i, 0]] - want_y[i]).powi(2)).sum::<f64>() / B as f64;

@@ -8,12 +8,13 @@ use uavmec::algo::learner::Learner;
 use uavmec::algo::mappo::{
     mappo_loss_tape, Mappo, MappoConfig, MappoDims, MappoMinibatch, MappoNet,
 };
-use uavmec::env::{Action, Env, EnvConfig};
+use uavmec::env::{Action, Env};
 use uavmec::nn::{dist, init::normal_array};
 use uavmec::tensor::gradcheck::check_full_gradients;
 use uavmec::tensor::{Array, Tape};
 
 mod common;
+use common::tiny_env;
 
 const B: usize = 4;
 
@@ -98,15 +99,6 @@ fn mappo_loss_gradients_through_actor_and_centralised_critic() {
     assert!(g.get(vars[w]).unwrap().iter().any(|x| x.abs() > 1e-8));
 }
 
-fn tiny_env() -> EnvConfig {
-    EnvConfig {
-        num_uavs: 3,
-        num_users: 8,
-        num_slots: 10,
-        ..EnvConfig::default()
-    }
-}
-
 fn tiny_cfg() -> MappoConfig {
     MappoConfig {
         hidden: 16,
@@ -128,6 +120,11 @@ fn play(l: &mut dyn Learner, env: &mut Env, first: u64, n: u64) -> Vec<[u64; 5]>
         out.push(v.map(f64::to_bits));
     }
     out
+}
+
+/// MAPPO of [`tiny_cfg`] on [`tiny_env`] from `seed`.
+fn mappo(seed: u64) -> Mappo {
+    Mappo::new(&tiny_env(), &tiny_cfg(), seed).unwrap()
 }
 
 fn params(l: &Mappo) -> Vec<f32> {
@@ -153,28 +150,14 @@ fn few_episodes_are_deterministic_and_finite() {
 
 #[test]
 fn checkpoint_resume_equals_uninterrupted_run() {
-    let env_cfg = tiny_env();
-    let mut env = Env::new(env_cfg.clone()).unwrap();
-    let mut full = Mappo::new(&env_cfg, &tiny_cfg(), 6).unwrap();
-    let s_full = play(&mut full, &mut env, 0, 3);
-    let mut first = Mappo::new(&env_cfg, &tiny_cfg(), 6).unwrap();
-    play(&mut first, &mut env, 0, 2);
-    let dir = std::env::temp_dir().join(format!("uavmec_mappo_ck_{}", std::process::id()));
-    first.save(&dir).unwrap();
-    let mut resumed = Mappo::new(&env_cfg, &tiny_cfg(), 99).unwrap();
-    resumed.load(&dir).unwrap();
-    assert_eq!(params(&first), params(&resumed));
-    let s_res = play(&mut resumed, &mut env, 2, 1);
-    assert_eq!(s_res[0], s_full[2]);
-    assert_eq!(params(&full), params(&resumed));
+    let play = |l: &mut Mappo, env: &mut Env, first, n| play(l, env, first, n);
+    let dir = common::check_resume("mappo", mappo, [6, 6, 99], play, params);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn evaluation_is_noise_free_and_stores_nothing() {
-    let env_cfg = tiny_env();
-    let mut env = Env::new(env_cfg.clone()).unwrap();
-    let mut l = Mappo::new(&env_cfg, &tiny_cfg(), 1).unwrap();
+    let (mut env, mut l) = (Env::new(tiny_env()).unwrap(), mappo(1));
     env.reset(3);
     let (mut a1, mut a2) = (vec![Action::default(); 3], vec![Action::default(); 3]);
     l.begin_episode(1);

@@ -7,17 +7,18 @@
 //! scaling (`algo.ppo.reward_scale`) scales what the learner stores, nothing else.
 
 mod common;
-use common::tiny_ac;
+use common::{
+    offset_uniform, perturbed_tiny_ac, random_observation, small_run, tiny_ac, tiny_sample,
+};
 use rand::rngs::SmallRng;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use uavmec::algo::config::{EpsConfig, RunConfig};
 use uavmec::algo::eps_ppo::forward_variant;
 use uavmec::algo::ppo::{
-    anchored_ppo_loss_with, bc_loss_with, ppo_loss_with, PpoBuffer, PpoConfig, SampleRef,
-    TeacherActions,
+    anchored_ppo_loss_with, bc_loss_with, ppo_loss_with, PpoBuffer, PpoConfig, TeacherActions,
 };
 use uavmec::algo::train::build_learner;
-use uavmec::nn::{ActorCritic, ActorCriticConfig};
+use uavmec::nn::ActorCriticConfig;
 use uavmec::tensor::gradcheck::check_full_gradients;
 use uavmec::tensor::Tape;
 
@@ -31,34 +32,10 @@ fn buffers(
     let (mut sampled, mut taught) = (PpoBuffer::new(cfg), PpoBuffer::new(cfg));
     let mut teacher = TeacherActions::default();
     for i in 0..n {
-        let v = |r: &mut SmallRng, k: usize| {
-            (0..k).map(|_| r.random::<f64>() - 0.3).collect::<Vec<_>>()
-        };
-        let (map, feats) = (v(&mut r, cfg.map_len()), v(&mut r, cfg.n_feat));
-        let (msg1, msg2) = (
-            v(&mut r, cfg.k_nb * cfg.d_g()),
-            v(&mut r, cfg.k_nb * cfg.gat_width),
-        );
-        let (mv, tmv) = (v(&mut r, 2), v(&mut r, 2));
-        let (a_cat, t_cat) = (1, i % 2);
-        let (logp_old, adv, ret) = (
-            -3.0 + r.random::<f64>(),
-            r.random::<f64>() - 0.5,
-            r.random::<f64>(),
-        );
-        let mut s = SampleRef {
-            map: &map,
-            feats: &feats,
-            cat_mask: &[true, true, false],
-            msg1: &msg1,
-            msg2: &msg2,
-            nb_mask: &[true, false],
-            a_move: &mv,
-            a_cat,
-            logp_old,
-            adv,
-            ret,
-        };
+        let obs = random_observation(&mut r, cfg);
+        let (mv, tmv) = (offset_uniform(&mut r, 2), offset_uniform(&mut r, 2));
+        let t_cat = i % 2;
+        let mut s = tiny_sample(&obs, &mv, 1, &mut r);
         sampled.push(&s);
         s.a_move = &tmv;
         s.a_cat = t_cat;
@@ -71,11 +48,7 @@ fn buffers(
 #[test]
 fn anchored_loss_is_ppo_plus_beta_times_cloning_and_its_gradient_checks() {
     let cfg = tiny_ac();
-    let (net, mut store) = ActorCritic::new::<f64>(cfg.clone(), 5);
-    let mut r = SmallRng::seed_from_u64(6);
-    for a in store.arrays_mut() {
-        a.mapv_inplace(|x| x + 0.2 * (r.random::<f64>() - 0.5));
-    }
+    let (net, store, _) = perturbed_tiny_ac(5, 6);
     let n = 6;
     let (sampled, taught, teacher) = buffers(&cfg, n);
     let idx: Vec<usize> = (0..n).collect();
@@ -132,11 +105,7 @@ fn anchored_loss_is_ppo_plus_beta_times_cloning_and_its_gradient_checks() {
 }
 
 fn small(warm: usize, coef: f64, decay: usize) -> RunConfig {
-    let mut cfg = RunConfig::default();
-    cfg.env.num_uavs = 3;
-    cfg.env.num_users = 12;
-    cfg.env.num_slots = 12;
-    cfg.env.area_m = 120.0;
+    let mut cfg = small_run(3, 12, 12, 120.0);
     cfg.algo.eps.warm_start_episodes = warm;
     cfg.algo.eps.anchor_coef = coef;
     cfg.algo.eps.anchor_decay_episodes = decay;

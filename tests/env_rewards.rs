@@ -24,20 +24,16 @@ fn world(scale: RewardScale, credit: RewardCredit) -> Env {
     env
 }
 
+/// An action: move `mv`, serve slot `serve`.
+fn action(mv: [f32; 2], serve: usize) -> Action {
+    Action { mv, serve }
+}
+
 fn actions() -> [Action; 3] {
     [
-        Action {
-            mv: [0.0, 0.0],
-            serve: 1,
-        },
-        Action {
-            mv: [0.0, 1.0],
-            serve: 0,
-        },
-        Action {
-            mv: [1.0, 0.0],
-            serve: 0,
-        },
+        action([0.0, 0.0], 1),
+        action([0.0, 1.0], 0),
+        action([1.0, 0.0], 0),
     ]
 }
 
@@ -143,10 +139,7 @@ fn unreached_tasks_counts_users_no_uav_ever_covered() {
     let r = c.r_cov_m;
     let mut env = Env::new(c).unwrap();
     env.reset(3);
-    let hover = [Action {
-        mv: [0.0, 0.0],
-        serve: 0,
-    }; 4];
+    let hover = [action([0.0, 0.0], 0); 4];
     while !env.step(&hover).done() {}
     let (ux, uy, ax, ay) = (env.user_x(), env.user_y(), env.uav_x(), env.uav_y());
     let mut want = 0;
@@ -224,26 +217,8 @@ fn abandon_penalty_is_charged_once_per_walk_off() {
     };
     let (mut with, mut without) = (build(pen), build(0.0));
     // UAV 0 serves and leaves (−x); UAV 1 serves its user and stays.
-    let leave = [
-        Action {
-            mv: [-1.0, 0.0],
-            serve: 1,
-        },
-        Action {
-            mv: [0.0, 0.0],
-            serve: 1,
-        },
-    ];
-    let hover_serve = [
-        Action {
-            mv: [0.0, 0.0],
-            serve: 0,
-        },
-        Action {
-            mv: [0.0, 0.0],
-            serve: 1,
-        },
-    ];
+    let leave = [action([-1.0, 0.0], 1), action([0.0, 0.0], 1)];
+    let hover_serve = [action([0.0, 0.0], 0), action([0.0, 0.0], 1)];
     with.step(&leave);
     without.step(&leave);
     assert_eq!(with.remaining()[0], 2);

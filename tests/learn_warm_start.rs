@@ -9,12 +9,10 @@ use uavmec::env::heuristics::Heuristic;
 use uavmec::env::runner::episode_seed;
 use uavmec::env::Env;
 
+mod common;
+
 fn small(warm: usize) -> RunConfig {
-    let mut cfg = RunConfig::default();
-    cfg.env.num_uavs = 4;
-    cfg.env.num_users = 20;
-    cfg.env.num_slots = 30;
-    cfg.env.area_m = 160.0;
+    let mut cfg = common::small_run(4, 20, 30, 160.0);
     cfg.algo.eps.warm_start_episodes = warm;
     cfg.validate().unwrap();
     cfg

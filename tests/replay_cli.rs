@@ -96,38 +96,19 @@ fn eval_traces_every_learner_and_episode_seed_replays() {
             assert_ne!(episode(&ls, 0), episode(&ls, 1));
         }
     }
-    // simulate: the same rule.
-    let tr = dir.join("sim.jsonl");
-    let (c, _, e) = uavmec(&[
-        "simulate",
-        "--policy",
-        "random",
-        "--config",
-        s(&cfg),
-        "--episodes",
-        "3",
-        "--seed",
-        "7",
-        "--trace",
-        s(&tr),
-    ]);
-    assert_eq!(c, 0, "{e}");
-    let ls = lines(&tr);
+    // simulate: the same rule. `sim(extra, tr)`: the random policy traced to `tr`.
+    let sim = |extra: &[&str], tr: &Path| {
+        let mut args = vec!["simulate", "--policy", "random", "--config", s(&cfg)];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["--trace", s(tr)]);
+        let (c, _, e) = uavmec(&args);
+        assert_eq!(c, 0, "{e}");
+        lines(tr)
+    };
+    let ls = sim(&["--episodes", "3", "--seed", "7"], &dir.join("sim.jsonl"));
     let seed = ls[0]["episode_seeds"][2].as_str().unwrap().to_string();
-    let one = dir.join("sim-one.jsonl");
-    let (c, _, e) = uavmec(&[
-        "simulate",
-        "--policy",
-        "random",
-        "--config",
-        s(&cfg),
-        "--episode-seed",
-        &seed,
-        "--trace",
-        s(&one),
-    ]);
-    assert_eq!(c, 0, "{e}");
-    assert_eq!(episode(&lines(&one), 0), episode(&ls, 2));
+    let one = sim(&["--episode-seed", &seed], &dir.join("sim-one.jsonl"));
+    assert_eq!(episode(&one, 0), episode(&ls, 2));
     fs::remove_dir_all(&dir).ok();
 }
 

@@ -927,32 +927,30 @@ fn split_batch(
     rng: &mut SmallRng,
     tape: &mut Tape<f32>,
 ) -> (Vec<AgentBatch>, Array2<f32>) {
-    let ReplayBatch {
-        state,
-        next_state,
-        obs,
-        next_obs,
-        mask,
-        next_mask,
-        actions,
-        rewards,
-        done,
-        ..
-    } = batch;
+    let b = batch;
     let next_x = target_next_input(
-        cfg, actor, l, targets, next_state, next_obs, &next_mask, rng, tape,
+        cfg,
+        actor,
+        l,
+        targets,
+        b.next_state,
+        b.next_obs,
+        &b.next_mask,
+        rng,
+        tape,
     );
-    let parts = obs
+    let parts = b
+        .obs
         .into_iter()
-        .zip(mask)
+        .zip(b.mask)
         .enumerate()
         .map(|(m, (obs, mask))| AgentBatch {
-            state: state.clone(),
+            state: b.state.clone(),
             obs,
             mask,
-            actions: actions.clone(),
-            reward: rewards.column(m).to_vec(),
-            done: done.clone(),
+            actions: b.actions.clone(),
+            reward: b.rewards.column(m).to_vec(),
+            done: b.done.clone(),
         })
         .collect();
     (parts, next_x)

@@ -348,31 +348,28 @@ pub fn mappo_loss_tape<F: Scalar>(
     mb: MappoMinibatch<F>,
     cfg: &MappoConfig,
 ) -> (Var, PpoLossParts) {
-    let MappoMinibatch {
-        maps,
-        feats,
-        cat_mask,
-        critic_in,
-        a_move,
-        a_cat,
-        logp_old,
-        adv,
-        ret,
-    } = mb;
-    let maps = tape.constant(maps);
-    let feats = tape.constant(feats);
-    let critic_in = tape.constant(critic_in);
+    let maps = tape.constant(mb.maps);
+    let feats = tape.constant(mb.feats);
+    let critic_in = tape.constant(mb.critic_in);
     let (mu, logits) = net.policy_tape(tape, vars, maps, feats);
     let value = net.value_tape(tape, vars, critic_in);
     let log_std = vars[net.log_std];
-    let a_move = tape.constant(a_move);
-    let logp_old = tape.constant(logp_old);
-    let adv = tape.constant(adv);
-    let ret = tape.constant(ret);
+    let a_move = tape.constant(mb.a_move);
+    let logp_old = tape.constant(mb.logp_old);
+    let adv = tape.constant(mb.adv);
+    let ret = tape.constant(mb.ret);
     let coefs = cfg.ppo().coefs();
     let policy = (mu, log_std, logits, value);
     clipped_ppo_objective(
-        tape, policy, &cat_mask, a_move, &a_cat, logp_old, adv, ret, coefs,
+        tape,
+        policy,
+        &mb.cat_mask,
+        a_move,
+        &mb.a_cat,
+        logp_old,
+        adv,
+        ret,
+        coefs,
     )
 }
 

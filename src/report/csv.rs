@@ -9,7 +9,7 @@
 //! `,`, `"` or a line break are quoted with `"` doubled.
 
 use super::files::atomic_write;
-use std::fmt::Write as _;
+use std::fmt::{Display, LowerExp, Write as _};
 use std::fs::{self, File, OpenOptions};
 use std::io::{self, BufWriter, Read, Seek, SeekFrom, Write};
 use std::path::Path;
@@ -22,24 +22,22 @@ pub trait CsvField {
 
 /// Append the round-trippable text of `v` (see the module doc) to `out`.
 pub fn format_f64(v: f64, out: &mut String) {
-    if v.is_nan() {
-        out.push_str("NaN");
-    } else if v.is_infinite() {
-        out.push_str(if v > 0.0 { "inf" } else { "-inf" });
-    } else if v == 0.0 || (1e-5..1e16).contains(&v.abs()) {
-        let _ = write!(out, "{v}");
-    } else {
-        let _ = write!(out, "{v:e}");
-    }
+    format_float(v, v, (1e-5, 1e16), out);
 }
 
 /// Like [`format_f64`] for `f32` (shortest text that parses back as the same f32).
 pub fn format_f32(v: f32, out: &mut String) {
-    if v.is_nan() {
+    format_float(v, v as f64, (1e-5f32 as f64, 1e16f32 as f64), out);
+}
+
+/// Both formats: `x` is `v` widened to f64 (exact), `(lo, hi)` the plain-notation
+/// range `[lo, hi)` of `|v|` in `v`'s own type, widened (so the test is the same).
+fn format_float<T: Display + LowerExp>(v: T, x: f64, (lo, hi): (f64, f64), out: &mut String) {
+    if x.is_nan() {
         out.push_str("NaN");
-    } else if v.is_infinite() {
-        out.push_str(if v > 0.0 { "inf" } else { "-inf" });
-    } else if v == 0.0 || (1e-5..1e16).contains(&v.abs()) {
+    } else if x.is_infinite() {
+        out.push_str(if x > 0.0 { "inf" } else { "-inf" });
+    } else if x == 0.0 || (lo..hi).contains(&x.abs()) {
         let _ = write!(out, "{v}");
     } else {
         let _ = write!(out, "{v:e}");

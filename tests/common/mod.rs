@@ -157,3 +157,125 @@ pub fn play_episodes(
     }
     out
 }
+
+/// [`tiny_ac`]'s network from init seed `net_seed`, every parameter moved by
+/// U(−0.1, 0.1) from `SmallRng(r_seed)`; the rng is handed back for more draws.
+pub fn perturbed_tiny_ac(
+    net_seed: u64,
+    r_seed: u64,
+) -> (
+    uavmec::nn::ActorCritic,
+    uavmec::nn::ParamStore<f64>,
+    SmallRng,
+) {
+    let (net, mut store) = uavmec::nn::ActorCritic::new::<f64>(tiny_ac(), net_seed);
+    let mut r = SmallRng::seed_from_u64(r_seed);
+    for a in store.arrays_mut() {
+        a.mapv_inplace(|x| x + 0.2 * (r.random::<f64>() - 0.5));
+    }
+    (net, store, r)
+}
+
+/// `k` values U(−0.3, 0.7) from `r`.
+pub fn offset_uniform(r: &mut SmallRng, k: usize) -> Vec<f64> {
+    (0..k).map(|_| r.random::<f64>() - 0.3).collect()
+}
+
+/// One sample's observation `[map, feats, msg1, msg2]` for `cfg`, drawn in that
+/// order by [`offset_uniform`].
+pub fn random_observation(
+    r: &mut SmallRng,
+    cfg: &uavmec::nn::actor_critic::ActorCriticConfig,
+) -> [Vec<f64>; 4] {
+    [
+        offset_uniform(r, cfg.map_len()),
+        offset_uniform(r, cfg.n_feat),
+        offset_uniform(r, cfg.k_nb * cfg.d_g()),
+        offset_uniform(r, cfg.k_nb * cfg.gat_width),
+    ]
+}
+
+/// The default run config on a world of `uavs` UAVs, `users` users, `slots` slots
+/// and side `area_m`.
+pub fn small_run(
+    uavs: usize,
+    users: usize,
+    slots: usize,
+    area_m: f64,
+) -> uavmec::algo::config::RunConfig {
+    let mut cfg = uavmec::algo::config::RunConfig::default();
+    cfg.env.num_uavs = uavs;
+    cfg.env.num_users = users;
+    cfg.env.num_slots = slots;
+    cfg.env.area_m = area_m;
+    cfg
+}
+
+/// A [`tiny_ac`] sample on observation `obs` (as [`random_observation`]) with move
+/// `a_move` and choice `a_cat` (choices 0, 1 allowed; neighbour 0 present), then
+/// `logp_old`, `adv`, `ret` drawn from `r` in that order.
+pub fn tiny_sample<'a>(
+    obs: &'a [Vec<f64>; 4],
+    a_move: &'a [f64],
+    a_cat: usize,
+    r: &mut SmallRng,
+) -> uavmec::algo::ppo::SampleRef<'a, f64> {
+    let (logp_old, adv, ret) = (
+        -3.0 + r.random::<f64>(),
+        r.random::<f64>() - 0.5,
+        r.random::<f64>(),
+    );
+    uavmec::algo::ppo::SampleRef {
+        map: &obs[0],
+        feats: &obs[1],
+        cat_mask: &[true, true, false],
+        msg1: &obs[2],
+        msg2: &obs[3],
+        nb_mask: &[true, false],
+        a_move,
+        a_cat,
+        logp_old,
+        adv,
+        ret,
+    }
+}
+
+/// The small world of the CTDE learner tests: 3 UAVs, 8 users, 10 slots.
+pub fn tiny_env() -> uavmec::env::EnvConfig {
+    uavmec::env::EnvConfig {
+        num_uavs: 3,
+        num_users: 8,
+        num_slots: 10,
+        ..uavmec::env::EnvConfig::default()
+    }
+}
+
+/// Checkpoint and resume equal an uninterrupted run on [`tiny_env`]: `make(seeds[0])`
+/// plays episodes 0..3 (`play(l, env, first, n)`), `make(seeds[1])` plays 0..2 and is
+/// saved to a scratch dir named after `algo` and loaded into `make(seeds[2])` (same
+/// `params`), whose episode 2 then equals the first's, the stats and the parameters.
+/// Returns the checkpoint dir (for the caller to remove).
+pub fn check_resume<L: uavmec::algo::learner::Learner, S, P>(
+    algo: &str,
+    make: impl Fn(u64) -> L,
+    seeds: [u64; 3],
+    play: impl Fn(&mut L, &mut uavmec::env::Env, u64, u64) -> Vec<S>,
+    params: impl Fn(&L) -> P,
+) -> std::path::PathBuf
+where
+    S: PartialEq + std::fmt::Debug,
+    P: PartialEq + std::fmt::Debug,
+{
+    let env = &mut uavmec::env::Env::new(tiny_env()).unwrap();
+    let dir = std::env::temp_dir().join(format!("uavmec_{algo}_ck_{}", std::process::id()));
+    let [mut full, mut first, mut resumed] = seeds.map(make);
+    let s_full = play(&mut full, env, 0, 3);
+    play(&mut first, env, 0, 2);
+    first.save(&dir).unwrap();
+    resumed.load(&dir).unwrap();
+    assert_eq!(params(&first), params(&resumed));
+    let s_res = play(&mut resumed, env, 2, 1);
+    assert_eq!(s_res[0], s_full[2]);
+    assert_eq!(params(&full), params(&resumed));
+    dir
+}
