@@ -25,16 +25,7 @@ fn small() -> ActorCriticConfig {
 
 fn agent(net: &ActorCritic, cfg: &PpoConfig, seed: u64, n: usize) -> AgentLearner {
     let (_, store) = ActorCritic::new::<f32>(net.cfg.clone(), 1); // same init for every agent (SPEC §4)
-    let mut rng = SmallRng::seed_from_u64(seed);
-    let buf = synthetic_buffer(net, &store, n, &mut rng);
-    let adam = Adam::new(cfg.adam(), &store);
-    AgentLearner {
-        store,
-        adam,
-        buf,
-        rng,
-        tape: Tape::new(),
-    }
+    AgentLearner::with_synthetic_buffer(net, cfg, store, SmallRng::seed_from_u64(seed), n)
 }
 
 #[test]
@@ -130,7 +121,7 @@ fn fully_clipped_positive_advantages_give_zero_gradient() {
         &mut rng,
         &mut Tape::new(),
     );
-    assert_eq!(stats.clip_frac, 1.0);
+    assert_eq!(stats.parts.clip_frac, 1.0);
     assert_eq!(stats.grad_norm, 0.0);
     assert_eq!(s.max_abs_diff(&store), 0.0);
 }
