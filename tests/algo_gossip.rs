@@ -318,3 +318,31 @@ fn one_round_matches_hand_computed_weights() {
         }
     }
 }
+
+/// Zero-weight terms are skipped, not multiplied by 0: an agent nobody hears
+/// (here with NaN parameters, as after a diverged update) cannot reach the
+/// others, because 0 · NaN would be NaN. 0 and 1 hear each other; 2 hears
+/// nobody (Metropolis would otherwise make any edge of 2 two-way).
+#[test]
+fn an_unheard_agents_non_finite_parameters_reach_nobody() {
+    let graph = NeighbourLists::from_lists(vec![vec![1], vec![0], vec![]]);
+    let active = [true, true, true];
+    for kind in [GossipWeights::Uniform, GossipWeights::Metropolis] {
+        let mut p: Vec<Vec<f64>> = vec![vec![2.0, -4.0], vec![6.0, 0.0], vec![f64::NAN, 1.0]];
+        let mut g = Gossip::<f64>::new(3);
+        gossip_average(&mut p, &graph, &active, kind, &mut g);
+        assert_eq!(g.mixing()[2], 0.0, "{kind:?}: W[0,2]");
+        assert_eq!(g.mixing()[5], 0.0, "{kind:?}: W[1,2]");
+        for (m, row) in p.iter().take(2).enumerate() {
+            assert!(
+                row.iter().all(|v| v.is_finite()),
+                "{kind:?} agent {m}: {row:?}"
+            );
+        }
+        // Uniform: 0 and 1 each average with the other (degree 1): W = 1/2.
+        if kind == GossipWeights::Uniform {
+            assert_eq!(p[0], vec![4.0, -2.0]);
+            assert_eq!(p[1], vec![4.0, -2.0]);
+        }
+    }
+}
