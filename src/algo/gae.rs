@@ -44,29 +44,35 @@ pub fn gae<F: Scalar>(
         values.len() == n && dones.len() == n && advantages.len() == n && returns.len() == n,
         "gae: all slices must have length T = {n}"
     );
-    let (r, v) = (rewards, values);
-    let (gl, out) = ((gamma, lambda), (advantages, returns));
-    backward((r, v, last_value), gl, out, |t, next_v, next_a| {
+    let carry = |t: usize, next_v: F, next_a: F| {
         if dones[t] {
-            (F::ZERO, F::ZERO)
+            (F::zero(), F::zero())
         } else {
             (next_v, next_a)
         }
-    });
+    };
+    backward(
+        rewards, values, last_value, gamma, lambda, carry, advantages, returns,
+    );
 }
 
 /// The recursion of both GAE forms, `t = T−1 … 0`: `carry(t, V(s_{t+1}), A_{t+1})`
 /// (the rollout's successor values, `last_value` at `t = T−1`) gives the value and
 /// advantage carried back into step `t`; δ_t and A_t as in the module doc.
+#[allow(clippy::too_many_arguments)]
 fn backward<F: Scalar>(
-    (rewards, values, last_value): (&[F], &[F], F),
-    (gamma, lambda): (F, F),
-    (advantages, returns): (&mut [F], &mut [F]),
+    rewards: &[F],
+    values: &[F],
+    last_value: F,
+    gamma: F,
+    lambda: F,
     carry: impl Fn(usize, F, F) -> (F, F),
+    advantages: &mut [F],
+    returns: &mut [F],
 ) {
     let gl = gamma * lambda;
     let mut next_value = last_value;
-    let mut next_adv = F::ZERO;
+    let mut next_adv = F::zero();
     for t in (0..rewards.len()).rev() {
         let (v_next, a_next) = carry(t, next_value, next_adv);
         let delta = rewards[t] + gamma * v_next - values[t];
@@ -110,23 +116,24 @@ pub fn gae_truncated<F: Scalar>(
             && returns.len() == n,
         "gae_truncated: all slices must have length T = {n}"
     );
-    let (r, v) = (rewards, values);
-    let (gl, out) = ((gamma, lambda), (advantages, returns));
-    backward((r, v, last_value), gl, out, |t, next_v, next_a| {
+    let carry = |t: usize, next_v: F, next_a: F| {
         let v_next = if terminated[t] {
-            F::ZERO
+            F::zero()
         } else if truncated[t] {
             final_values[t]
         } else {
             next_v
         };
         let a_next = if terminated[t] || truncated[t] {
-            F::ZERO
+            F::zero()
         } else {
             next_a
         };
         (v_next, a_next)
-    });
+    };
+    backward(
+        rewards, values, last_value, gamma, lambda, carry, advantages, returns,
+    );
 }
 
 #[cfg(test)]

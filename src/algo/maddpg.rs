@@ -927,30 +927,29 @@ fn split_batch(
     rng: &mut SmallRng,
     tape: &mut Tape<f32>,
 ) -> (Vec<AgentBatch>, Array2<f32>) {
-    let b = batch;
     let next_x = target_next_input(
         cfg,
         actor,
         l,
         targets,
-        b.next_state,
-        b.next_obs,
-        &b.next_mask,
+        batch.next_state,
+        batch.next_obs,
+        &batch.next_mask,
         rng,
         tape,
     );
-    let parts = b
+    let parts = batch
         .obs
         .into_iter()
-        .zip(b.mask)
+        .zip(batch.mask)
         .enumerate()
         .map(|(m, (obs, mask))| AgentBatch {
-            state: b.state.clone(),
+            state: batch.state.clone(),
             obs,
             mask,
-            actions: b.actions.clone(),
-            reward: b.rewards.column(m).to_vec(),
-            done: b.done.clone(),
+            actions: batch.actions.clone(),
+            reward: batch.rewards.column(m).to_vec(),
+            done: batch.done.clone(),
         })
         .collect();
     (parts, next_x)

@@ -23,10 +23,6 @@ pub trait Scalar:
     + DivAssign
     + 'static
 {
-    /// Additive identity.
-    const ZERO: Self;
-    /// Multiplicative identity.
-    const ONE: Self;
     /// Machine epsilon.
     const EPSILON: Self;
     /// Negative infinity.
@@ -105,8 +101,6 @@ fn tanh_f32(x: f32) -> f32 {
 macro_rules! impl_scalar {
     ($t:ty, $gemm:path, $tanh:path) => {
         impl Scalar for $t {
-            const ZERO: Self = 0.0;
-            const ONE: Self = 1.0;
             const EPSILON: Self = <$t>::EPSILON;
             const NEG_INF: Self = <$t>::NEG_INFINITY;
             #[inline]
