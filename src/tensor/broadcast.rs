@@ -21,7 +21,8 @@ pub(crate) fn bcast_strides(src: &[usize], out: &[usize]) -> Vec<usize> {
     strides
 }
 
-/// `f(&mut out[i], a[i·sa], b[i·sb])` over `shape`; `out` is contiguous.
+/// `f(&mut out[i], a[i·sa], b[i·sb])` over `shape` (at least one axis);
+/// `out` is contiguous. The innermost axis is the base case; outer axes recurse.
 pub(crate) fn zip3<F: Scalar>(
     shape: &[usize],
     out: &mut [F],
@@ -29,10 +30,8 @@ pub(crate) fn zip3<F: Scalar>(
     (b, sb): (&[F], &[usize]),
     f: &impl Fn(&mut F, F, F),
 ) {
-    match shape.len() {
-        0 => f(&mut out[0], a[0], b[0]),
-        1 => {
-            let n = shape[0];
+    match *shape {
+        [n] => {
             let out = &mut out[..n];
             match (sa[0], sb[0]) {
                 (1, 1) => out
@@ -72,21 +71,15 @@ fn rows_mut<'a, F>(
     out.chunks_exact_mut(inner.max(1)).take(n).enumerate()
 }
 
-/// `out[i·so] += g[i]` over `shape` (`g` contiguous; `so` 0 on summed axes).
+/// `out[i·so] += g[i]` over `shape` (at least one axis; `g` contiguous; `so`
+/// from [`bcast_strides`], 0 on summed axes, so the innermost stride is 0 or 1).
 pub(crate) fn sum_into<F: Scalar>(shape: &[usize], g: &[F], out: &mut [F], so: &[usize]) {
-    match shape.len() {
-        0 => out[0] += g[0],
-        1 => {
-            let n = shape[0];
-            match so[0] {
-                1 => out[..n].iter_mut().zip(&g[..n]).for_each(|(o, &x)| *o += x),
-                0 => out[0] += g[..n].iter().fold(F::zero(), |s, &x| s + x),
-                s => g[..n]
-                    .iter()
-                    .enumerate()
-                    .for_each(|(i, &x)| out[i * s] += x),
-            }
-        }
+    match *shape {
+        [n] => match so[0] {
+            0 => out[0] += g[..n].iter().fold(F::zero(), |s, &x| s + x),
+            1 => out[..n].iter_mut().zip(&g[..n]).for_each(|(o, &x)| *o += x),
+            s => unreachable!("innermost stride {s}: bcast_strides gives 0 or 1"),
+        },
         _ => {
             let inner: usize = shape[1..].iter().product();
             for (i, chunk) in g.chunks_exact(inner.max(1)).take(shape[0]).enumerate() {
@@ -96,21 +89,15 @@ pub(crate) fn sum_into<F: Scalar>(shape: &[usize], g: &[F], out: &mut [F], so: &
     }
 }
 
-/// `out[i] = src[i·ss]` over `shape` (`out` contiguous; `ss` 0 on broadcast axes).
+/// `out[i] = src[i·ss]` over `shape` (at least one axis; `out` contiguous; `ss`
+/// from [`bcast_strides`], 0 on broadcast axes, so the innermost stride is 0 or 1).
 pub(crate) fn broadcast_copy<F: Scalar>(shape: &[usize], src: &[F], ss: &[usize], out: &mut [F]) {
-    match shape.len() {
-        0 => out[0] = src[0],
-        1 => {
-            let n = shape[0];
-            match ss[0] {
-                1 => out[..n].copy_from_slice(&src[..n]),
-                0 => out[..n].fill(src[0]),
-                s => out[..n]
-                    .iter_mut()
-                    .enumerate()
-                    .for_each(|(i, o)| *o = src[i * s]),
-            }
-        }
+    match *shape {
+        [n] => match ss[0] {
+            0 => out[..n].fill(src[0]),
+            1 => out[..n].copy_from_slice(&src[..n]),
+            s => unreachable!("innermost stride {s}: bcast_strides gives 0 or 1"),
+        },
         _ => {
             for (i, chunk) in rows_mut(shape, out) {
                 broadcast_copy(&shape[1..], &src[i * ss[0]..], &ss[1..], chunk);
