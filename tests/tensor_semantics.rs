@@ -184,3 +184,103 @@ fn clear_and_truncate_keep_capacity() {
     assert!(t.is_empty());
     assert_eq!(t.nodes_capacity(), cap);
 }
+
+/// Each elementwise and reduction forward against its formula in plain f64 (a gradient check
+/// cannot see a forward that is wrong by a constant, e.g. `a + s` computed as `a − s`).
+#[test]
+fn forwards_match_their_formulas() {
+    let mut r = rng(11);
+    let x = uniform(&mut r, &[3, 4], -1.5, 1.5);
+    let pos = uniform(&mut r, &[3, 4], 0.3, 2.0);
+    let y = uniform(&mut r, &[4], 0.5, 1.5);
+    let close = |name: &str, got: &ArrayD<f64>, want: &ArrayD<f64>| {
+        assert_eq!(got.shape(), want.shape(), "{name}: shape");
+        for (g, w) in got.iter().zip(want.iter()) {
+            assert!(
+                (g - w).abs() <= 1e-13 * (1.0 + w.abs()),
+                "{name}: {g} vs {w}"
+            );
+        }
+    };
+    type U = fn(&mut Tape<f64>, uavmec::tensor::Var) -> uavmec::tensor::Var;
+    let unary: Vec<(&str, &ArrayD<f64>, U, fn(f64) -> f64)> = vec![
+        ("neg", &x, |t, a| t.neg(a), |v| -v),
+        ("add_scalar", &x, |t, a| t.add_scalar(a, 0.7), |v| v + 0.7),
+        ("mul_scalar", &x, |t, a| t.mul_scalar(a, -1.9), |v| v * -1.9),
+        ("exp", &x, |t, a| t.exp(a), f64::exp),
+        ("log", &pos, |t, a| t.log(a), f64::ln),
+        ("sqrt", &pos, |t, a| t.sqrt(a), f64::sqrt),
+        ("square", &x, |t, a| t.square(a), |v| v * v),
+        ("tanh", &x, |t, a| t.tanh(a), f64::tanh),
+        (
+            "sigmoid",
+            &x,
+            |t, a| t.sigmoid(a),
+            |v| 1.0 / (1.0 + (-v).exp()),
+        ),
+        ("relu", &x, |t, a| t.relu(a), |v| v.max(0.0)),
+        (
+            "leaky_relu",
+            &x,
+            |t, a| t.leaky_relu(a, 0.2),
+            |v| if v > 0.0 { v } else { 0.2 * v },
+        ),
+        (
+            "elu",
+            &x,
+            |t, a| t.elu(a, 1.3),
+            |v| if v > 0.0 { v } else { 1.3 * (v.exp() - 1.0) },
+        ),
+        (
+            "clamp",
+            &x,
+            |t, a| t.clamp(a, -0.5, 0.8),
+            |v| v.clamp(-0.5, 0.8),
+        ),
+    ];
+    for (name, input, op, f) in unary {
+        let mut t = Tape::<f64>::new();
+        let a = t.leaf(input.clone());
+        let out = op(&mut t, a);
+        close(name, t.value(out), &input.mapv(f));
+    }
+    // Binary ops, `[3, 4] ∘ [4]` broadcast over rows.
+    type B = fn(&mut Tape<f64>, uavmec::tensor::Var, uavmec::tensor::Var) -> uavmec::tensor::Var;
+    let binary: Vec<(&str, B, fn(f64, f64) -> f64)> = vec![
+        ("add", |t, a, b| t.add(a, b), |p, q| p + q),
+        ("sub", |t, a, b| t.sub(a, b), |p, q| p - q),
+        ("mul", |t, a, b| t.mul(a, b), |p, q| p * q),
+        ("div", |t, a, b| t.div(a, b), |p, q| p / q),
+        ("minimum", |t, a, b| t.minimum(a, b), f64::min),
+        ("maximum", |t, a, b| t.maximum(a, b), f64::max),
+    ];
+    for (name, op, f) in binary {
+        let mut t = Tape::<f64>::new();
+        let (a, b) = (t.leaf(x.clone()), t.leaf(y.clone()));
+        let out = op(&mut t, a, b);
+        let want = ArrayD::from_shape_fn(IxDyn(&[3, 4]), |i| f(x[[i[0], i[1]]], y[[i[1]]]));
+        close(name, t.value(out), &want);
+    }
+    // Reductions.
+    let mut t = Tape::<f64>::new();
+    let a = t.leaf(x.clone());
+    let rows = t.sum_axis(a, 1, false);
+    let cols = t.mean_axis(a, 0, true);
+    let all = t.sum_all(a);
+    let mean = t.mean_all(a);
+    let row_sum = |i: usize| (0..4).map(|j| x[[i, j]]).sum::<f64>();
+    close(
+        "sum_axis",
+        t.value(rows),
+        &ArrayD::from_shape_fn(IxDyn(&[3]), |i| row_sum(i[0])),
+    );
+    let col_mean = |j: usize| (0..3).map(|i| x[[i, j]]).sum::<f64>() / 3.0;
+    close(
+        "mean_axis",
+        t.value(cols),
+        &ArrayD::from_shape_fn(IxDyn(&[1, 4]), |i| col_mean(i[1])),
+    );
+    let total: f64 = (0..3).map(row_sum).sum();
+    assert!((t.scalar(all) - total).abs() < 1e-13, "sum_all");
+    assert!((t.scalar(mean) - total / 12.0).abs() < 1e-13, "mean_all");
+}
