@@ -284,3 +284,114 @@ fn forwards_match_their_formulas() {
     assert!((t.scalar(all) - total).abs() < 1e-13, "sum_all");
     assert!((t.scalar(mean) - total / 12.0).abs() < 1e-13, "mean_all");
 }
+
+/// The message of the panic `f` raises (`None` if it returns).
+fn panic_message(f: impl FnOnce()) -> Option<String> {
+    let prev = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    std::panic::set_hook(prev);
+    r.err().map(|e| {
+        e.downcast_ref::<String>()
+            .cloned()
+            .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
+            .unwrap_or_default()
+    })
+}
+
+/// A gather index that does not fit its input is refused by the shape check, by name,
+/// before any indexing: wrong rank, an axis past the last, a mismatch off the gather axis.
+#[test]
+fn gather_refuses_an_index_of_the_wrong_shape() {
+    let x = ArrayD::from_shape_fn(IxDyn(&[2, 3]), |i| (i[0] * 3 + i[1]) as f64);
+    let cases: [(&[usize], usize); 3] = [(&[2], 1), (&[2, 3], 2), (&[2, 4], 0)];
+    for (shape, axis) in cases {
+        let idx = ArrayD::<usize>::zeros(IxDyn(shape));
+        let msg = panic_message(|| {
+            let mut t = Tape::<f64>::new();
+            let a = t.leaf(x.clone());
+            t.gather(a, axis, &idx);
+        });
+        let msg = msg.unwrap_or_else(|| panic!("index {shape:?} on axis {axis} was accepted"));
+        assert!(
+            msg.contains("does not fit"),
+            "index {shape:?} on axis {axis}: {msg}"
+        );
+    }
+    // A fitting index (rows picked per column) passes the check and gathers.
+    let mut t = Tape::<f64>::new();
+    let a = t.leaf(x.clone());
+    let idx = array![[1usize, 0, 1]].into_dyn();
+    let g = t.gather(a, 0, &idx);
+    assert_eq!(t.value(g), &array![[3.0, 1.0, 5.0]].into_dyn());
+}
+
+/// `gemm` with an empty inner dimension: `C ← β·C`, and with β = 0 `C` is overwritten, not read.
+#[test]
+fn gemm_with_no_inner_terms_scales_or_clears_c() {
+    use uavmec::tensor::kernels::gemm;
+    let (a, b) = (
+        ndarray::Array2::<f64>::zeros((2, 0)),
+        ndarray::Array2::<f64>::zeros((0, 3)),
+    );
+    let mut c = array![[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]];
+    gemm(1.0, a.view(), b.view(), 2.5, c.view_mut());
+    assert_eq!(c, array![[2.5, 5.0, 7.5], [10.0, 12.5, 15.0]]);
+    c.fill(f64::NAN);
+    gemm(1.0, a.view(), b.view(), 0.0, c.view_mut());
+    assert_eq!(c, ndarray::Array2::<f64>::zeros((2, 3)));
+}
+
+/// matmul, bmm and the fused linear (each activation, with and without bias) against loops.
+#[test]
+fn products_match_their_loops() {
+    use uavmec::tensor::Act;
+    let mut r = rng(12);
+    let (n, k, m, bs) = (3, 4, 5, 2);
+    let x = uniform(&mut r, &[n, k], -1.0, 1.0);
+    let w = uniform(&mut r, &[k, m], -1.0, 1.0);
+    let bias = uniform(&mut r, &[m], -1.0, 1.0);
+    let xb = uniform(&mut r, &[bs, n, k], -1.0, 1.0);
+    let wb = uniform(&mut r, &[bs, k, m], -1.0, 1.0);
+    let dot = |i: usize, j: usize| (0..k).map(|l| x[[i, l]] * w[[l, j]]).sum::<f64>();
+    let close = |name: &str, got: &ArrayD<f64>, want: &ArrayD<f64>| {
+        assert_eq!(got.shape(), want.shape(), "{name}: shape");
+        for (g, w) in got.iter().zip(want.iter()) {
+            assert!((g - w).abs() <= 1e-13, "{name}: {g} vs {w}");
+        }
+    };
+    let mut t = Tape::<f64>::new();
+    let (xv, wv, bv) = (t.leaf(x.clone()), t.leaf(w.clone()), t.leaf(bias.clone()));
+    let p = t.matmul(xv, wv);
+    close(
+        "matmul",
+        t.value(p),
+        &ArrayD::from_shape_fn(IxDyn(&[n, m]), |i| dot(i[0], i[1])),
+    );
+    let acts: [(Act, fn(f64) -> f64); 3] = [
+        (Act::Identity, |v| v),
+        (Act::Relu, |v| v.max(0.0)),
+        (Act::Tanh, f64::tanh),
+    ];
+    for (act, f) in acts {
+        for with_bias in [false, true] {
+            let y = t.linear(xv, wv, with_bias.then_some(bv), act);
+            let want = ArrayD::from_shape_fn(IxDyn(&[n, m]), |i| {
+                f(dot(i[0], i[1]) + if with_bias { bias[[i[1]]] } else { 0.0 })
+            });
+            close(
+                &format!("linear {act:?} bias {with_bias}"),
+                t.value(y),
+                &want,
+            );
+        }
+    }
+    let (xbv, wbv) = (t.leaf(xb.clone()), t.leaf(wb.clone()));
+    let y = t.bmm(xbv, wbv);
+    let want = ArrayD::from_shape_fn(IxDyn(&[bs, n, m]), |i| {
+        (0..k)
+            .map(|l| xb[[i[0], i[1], l]] * wb[[i[0], l, i[2]]])
+            .sum::<f64>()
+    });
+    close("bmm", t.value(y), &want);
+}
