@@ -4,7 +4,11 @@ mod common;
 
 use common::{rng, uniform, weights};
 use ndarray::{array, ArrayD, IxDyn};
-use uavmec::tensor::{Tape, MASKED_LOG_PROB};
+use uavmec::tensor::{Tape, Var, MASKED_LOG_PROB};
+
+/// A scalar formula of one and of two arguments (the forwards' references).
+type F1 = fn(f64) -> f64;
+type F2 = fn(f64, f64) -> f64;
 
 fn mask_2x4() -> ArrayD<bool> {
     // Row 0 keeps entries 0 and 2; row 1 is fully masked.
@@ -202,8 +206,8 @@ fn forwards_match_their_formulas() {
             );
         }
     };
-    type U = fn(&mut Tape<f64>, uavmec::tensor::Var) -> uavmec::tensor::Var;
-    let unary: Vec<(&str, &ArrayD<f64>, U, fn(f64) -> f64)> = vec![
+    type U = fn(&mut Tape<f64>, Var) -> Var;
+    let unary: Vec<(&str, &ArrayD<f64>, U, F1)> = vec![
         ("neg", &x, |t, a| t.neg(a), |v| -v),
         ("add_scalar", &x, |t, a| t.add_scalar(a, 0.7), |v| v + 0.7),
         ("mul_scalar", &x, |t, a| t.mul_scalar(a, -1.9), |v| v * -1.9),
@@ -245,8 +249,8 @@ fn forwards_match_their_formulas() {
         close(name, t.value(out), &input.mapv(f));
     }
     // Binary ops, `[3, 4] ∘ [4]` broadcast over rows.
-    type B = fn(&mut Tape<f64>, uavmec::tensor::Var, uavmec::tensor::Var) -> uavmec::tensor::Var;
-    let binary: Vec<(&str, B, fn(f64, f64) -> f64)> = vec![
+    type B = fn(&mut Tape<f64>, Var, Var) -> Var;
+    let binary: Vec<(&str, B, F2)> = vec![
         ("add", |t, a, b| t.add(a, b), |p, q| p + q),
         ("sub", |t, a, b| t.sub(a, b), |p, q| p - q),
         ("mul", |t, a, b| t.mul(a, b), |p, q| p * q),
@@ -368,7 +372,7 @@ fn products_match_their_loops() {
         t.value(p),
         &ArrayD::from_shape_fn(IxDyn(&[n, m]), |i| dot(i[0], i[1])),
     );
-    let acts: [(Act, fn(f64) -> f64); 3] = [
+    let acts: [(Act, F1); 3] = [
         (Act::Identity, |v| v),
         (Act::Relu, |v| v.max(0.0)),
         (Act::Tanh, f64::tanh),
