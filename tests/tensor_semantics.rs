@@ -53,6 +53,10 @@ fn masked_log_softmax_is_finite_with_zero_gradient() {
     let v = t.value(lp).clone();
     assert!(v.iter().all(|x| x.is_finite()));
     assert_eq!(v[[0, 1]], MASKED_LOG_PROB as f32);
+    // A masked action has probability exactly 0: the kept ones still sum to 1.
+    assert_eq!(v[[0, 1]].exp(), 0.0);
+    assert!(((v[[0, 0]].exp() + v[[0, 2]].exp()) - 1.0).abs() < 1e-6);
+    assert_eq!((MASKED_LOG_PROB).exp(), 0.0);
     assert_eq!(
         v[[1, 3]],
         MASKED_LOG_PROB as f32,
