@@ -403,3 +403,30 @@ fn products_match_their_loops() {
     });
     close("bmm", t.value(y), &want);
 }
+
+/// Softmax and log-softmax subtract the lane's kept maximum, so logits far past `exp`'s range
+/// (e^800 overflows f64) give the exact answer wherever the maximum sits in the lane.
+#[test]
+fn softmax_is_exact_for_logits_past_exps_range() {
+    let x = array![[0.0, 800.0, -5.0], [800.0, 0.0, 790.0], [-5.0, 0.0, 800.0]].into_dyn();
+    let mut t = Tape::<f64>::new();
+    let a = t.leaf(x.clone());
+    let p = t.softmax(a, 1, None);
+    let lp = t.log_softmax(a, 1, None);
+    for i in 0..3 {
+        let mx = (0..3).map(|j| x[[i, j]]).fold(f64::MIN, f64::max);
+        let ln_z = mx + (0..3).map(|j| (x[[i, j]] - mx).exp()).sum::<f64>().ln();
+        for j in 0..3 {
+            let want = x[[i, j]] - ln_z;
+            let (got_p, got_lp) = (t.value(p)[[i, j]], t.value(lp)[[i, j]]);
+            assert!(
+                (got_lp - want).abs() < 1e-9,
+                "log_softmax [{i},{j}]: {got_lp} vs {want}"
+            );
+            assert!(
+                (got_p - want.exp()).abs() < 1e-12,
+                "softmax [{i},{j}]: {got_p}"
+            );
+        }
+    }
+}
