@@ -104,6 +104,10 @@ fn detach_blocks_the_gradient() {
     let x = t.leaf(array![1.0, -2.0, 3.0].into_dyn());
     let d = t.detach(x);
     assert_eq!(t.value(d), t.value(x));
+    assert!(
+        t.requires_grad(x) && !t.requires_grad(d),
+        "a detached value needs no gradient"
+    );
     let y = t.mul_scalar(d, 3.0);
     let l = t.sum_all(y);
     assert!(
@@ -180,6 +184,7 @@ fn clear_and_truncate_keep_capacity() {
         t.sum_all(q);
     }
     let cap = t.nodes_capacity();
+    assert!(cap >= 21, "21 nodes recorded, capacity {cap}");
     t.truncate(1);
     assert_eq!(t.len(), 1);
     let q = t.square(p);
@@ -188,9 +193,11 @@ fn clear_and_truncate_keep_capacity() {
         t.backward(l).get(p).unwrap(),
         &array![2.0f32, 4.0].into_dyn()
     );
+    assert!(!t.is_empty());
     t.clear();
     assert!(t.is_empty());
     assert_eq!(t.nodes_capacity(), cap);
+    assert!(Tape::<f32>::with_capacity(64).nodes_capacity() >= 64);
 }
 
 /// Each elementwise and reduction forward against its formula in plain f64 (a gradient check
