@@ -259,6 +259,18 @@ fn forwards_match_their_formulas() {
         let out = op(&mut t, a);
         close(name, t.value(out), &input.mapv(f));
     }
+    // The sigmoid takes the branch that cannot overflow on either side of 0.
+    let mut t = Tape::<f64>::new();
+    let big = t.leaf(array![-800.0, -30.0, 0.0, 30.0, 800.0].into_dyn());
+    let s = t.sigmoid(big);
+    let want = array![
+        0.0,
+        1.0 / (1.0 + 30f64.exp()),
+        0.5,
+        1.0 / (1.0 + (-30f64).exp()),
+        1.0
+    ];
+    close("sigmoid far out", t.value(s), &want.into_dyn());
     // Binary ops, `[3, 4] ∘ [4]` broadcast over rows.
     type B = fn(&mut Tape<f64>, Var, Var) -> Var;
     let binary: Vec<(&str, B, F2)> = vec![
