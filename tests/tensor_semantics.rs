@@ -449,3 +449,25 @@ fn softmax_is_exact_for_logits_past_exps_range() {
         }
     }
 }
+
+/// At a kink the backward takes the left-hand derivative, as each op's doc states: relu 0,
+/// leaky_relu the slope, elu `y + α` = α, clamp 1 on the closed range [lo, hi].
+#[test]
+fn kinks_take_the_documented_derivative_at_the_kink() {
+    type K = fn(&mut Tape<f64>, Var) -> Var;
+    let kinks: [(&str, f64, K, f64); 5] = [
+        ("relu", 0.0, |t, a| t.relu(a), 0.0),
+        ("leaky_relu", 0.0, |t, a| t.leaky_relu(a, 0.2), 0.2),
+        ("elu", 0.0, |t, a| t.elu(a, 1.3), 1.3),
+        ("clamp lo", -0.5, |t, a| t.clamp(a, -0.5, 0.8), 1.0),
+        ("clamp hi", 0.8, |t, a| t.clamp(a, -0.5, 0.8), 1.0),
+    ];
+    for (name, at, op, want) in kinks {
+        let mut t = Tape::<f64>::new();
+        let x = t.leaf(array![at].into_dyn());
+        let y = op(&mut t, x);
+        let l = t.sum_all(y);
+        let g = t.backward(l).get(x).unwrap()[[0]];
+        assert_eq!(g, want, "{name} at {at}");
+    }
+}
