@@ -471,3 +471,62 @@ fn kinks_take_the_documented_derivative_at_the_kink() {
         assert_eq!(g, want, "{name} at {at}");
     }
 }
+
+/// The fused GAT attention against its module doc's formula, written out per node, with
+/// `d = 11` so its 8-lane dot products have a remainder (and sample 0 has no neighbour).
+#[test]
+fn gat_attend_matches_its_formula() {
+    let (bs, kn, d, h, slope) = (3, 3, 11, 2, 0.2);
+    let mut r = rng(13);
+    let xs = uniform(&mut r, &[bs, d], -1.0, 1.0);
+    let xn = uniform(&mut r, &[bs, kn, d], -1.0, 1.0);
+    let wa = uniform(&mut r, &[d, h], -1.5, 1.5);
+    let mask = array![
+        [false, false, false],
+        [true, false, true],
+        [true, true, true]
+    ]
+    .into_dyn();
+    let mut t = Tape::<f64>::new();
+    let (a, b, w) = (t.leaf(xs.clone()), t.leaf(xn.clone()), t.leaf(wa.clone()));
+    let y = t.gat_attend(a, b, w, &mask, slope);
+    let got = t.value(y);
+    assert_eq!(got.shape(), &[bs, h * d]);
+    for s in 0..bs {
+        let node = |j: usize, i: usize| {
+            if j == 0 {
+                xs[[s, i]]
+            } else {
+                xn[[s, j - 1, i]]
+            }
+        };
+        let kept: Vec<usize> = (0..=kn).filter(|&j| j == 0 || mask[[s, j - 1]]).collect();
+        for k in 0..h {
+            let z: Vec<f64> = kept
+                .iter()
+                .map(|&j| {
+                    let e: f64 = (0..d).map(|i| node(j, i) * wa[[i, k]]).sum();
+                    if e > 0.0 {
+                        e
+                    } else {
+                        slope * e
+                    }
+                })
+                .collect();
+            let mx = z.iter().cloned().fold(f64::MIN, f64::max);
+            let total: f64 = z.iter().map(|v| (v - mx).exp()).sum();
+            for i in 0..d {
+                let want: f64 = kept
+                    .iter()
+                    .zip(&z)
+                    .map(|(&j, v)| (v - mx).exp() / total * node(j, i))
+                    .sum();
+                let g = got[[s, k * d + i]];
+                assert!(
+                    (g - want).abs() < 1e-12,
+                    "sample {s} head {k} entry {i}: {g} vs {want}"
+                );
+            }
+        }
+    }
+}
