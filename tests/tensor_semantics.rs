@@ -530,3 +530,46 @@ fn gat_attend_matches_its_formula() {
         }
     }
 }
+
+/// At a score of exactly 0 the fused GAT takes leaky_relu's derivative at its kink (the slope),
+/// as the same attention composed from tape ops does: the gradients agree to rounding.
+#[test]
+fn gat_attend_takes_leaky_relus_kink_at_a_zero_score() {
+    let slope = 0.2;
+    let xs = array![[0.0, 0.0]].into_dyn();
+    let xn = array![[[1.0, 2.0]]].into_dyn();
+    let wa = array![[0.5], [-0.3]].into_dyn();
+    let weights = array![[0.7, -1.1]].into_dyn();
+    let mut t = Tape::<f64>::new();
+    let (a, b, w) = (t.leaf(xs.clone()), t.leaf(xn.clone()), t.leaf(wa.clone()));
+    let c = t.constant(weights.clone());
+    let y = t.gat_attend(a, b, w, &array![[true]].into_dyn(), slope);
+    let yw = t.mul(y, c);
+    let l = t.sum_all(yw);
+    let g = t.backward(l);
+    let fused = g.get(a).unwrap().clone();
+    // The same attention from tape ops: nodes [2, d], e = nodes·wa, α = softmax(leaky(e)).
+    let mut t = Tape::<f64>::new();
+    let (a, b, w) = (t.leaf(xs), t.leaf(xn), t.leaf(wa));
+    let nb = t.reshape(b, &[1, 2]);
+    let nodes = t.concat(&[a, nb], 0);
+    let e = t.matmul(nodes, w);
+    let z = t.leaky_relu(e, slope);
+    let alpha = t.softmax(z, 0, None);
+    let at = t.transpose(alpha, 0, 1);
+    let y = t.matmul(at, nodes);
+    let c = t.constant(weights);
+    let yw = t.mul(y, c);
+    let l = t.sum_all(yw);
+    let composed = t.backward(l).get(a).unwrap().clone();
+    assert!(
+        fused.iter().any(|v| v.abs() > 1e-3),
+        "a non-zero gradient: {fused}"
+    );
+    for (f, c) in fused.iter().zip(composed.iter()) {
+        assert!(
+            (f - c).abs() < 1e-12,
+            "fused {fused} vs composed {composed}"
+        );
+    }
+}
