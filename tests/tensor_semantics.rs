@@ -473,14 +473,21 @@ fn kinks_take_the_documented_derivative_at_the_kink() {
 }
 
 /// The fused GAT attention against its module doc's formula, written out per node, with
-/// `d = 11` so its 8-lane dot products have a remainder (and sample 0 has no neighbour).
+/// `d = 11` so its 8-lane dot products have a remainder (and sample 0 has no neighbour); at
+/// scale 600 the scores pass `exp`'s range, so only the kept maximum's shift is exact.
 #[test]
 fn gat_attend_matches_its_formula() {
+    for scale in [1.0, 600.0] {
+        gat_attend_against_formula(scale);
+    }
+}
+
+fn gat_attend_against_formula(scale: f64) {
     let (bs, kn, d, h, slope) = (3, 3, 11, 2, 0.2);
     let mut r = rng(13);
     let xs = uniform(&mut r, &[bs, d], -1.0, 1.0);
     let xn = uniform(&mut r, &[bs, kn, d], -1.0, 1.0);
-    let wa = uniform(&mut r, &[d, h], -1.5, 1.5);
+    let wa = uniform(&mut r, &[d, h], -1.5, 1.5).mapv(|v| v * scale);
     let mask = array![
         [false, false, false],
         [true, false, true],
@@ -524,7 +531,7 @@ fn gat_attend_matches_its_formula() {
                 let g = got[[s, k * d + i]];
                 assert!(
                     (g - want).abs() < 1e-12,
-                    "sample {s} head {k} entry {i}: {g} vs {want}"
+                    "scale {scale}, sample {s} head {k} entry {i}: {g} vs {want}"
                 );
             }
         }
