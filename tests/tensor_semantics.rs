@@ -200,6 +200,14 @@ fn clear_and_truncate_keep_capacity() {
     assert!(Tape::<f32>::with_capacity(64).nodes_capacity() >= 64);
 }
 
+/// Same shape, and every entry within `atol + rtol·|want|`.
+fn assert_close(name: &str, got: &ArrayD<f64>, want: &ArrayD<f64>, atol: f64, rtol: f64) {
+    assert_eq!(got.shape(), want.shape(), "{name}: shape");
+    for (g, w) in got.iter().zip(want.iter()) {
+        assert!((g - w).abs() <= atol + rtol * w.abs(), "{name}: {g} vs {w}");
+    }
+}
+
 /// Each elementwise and reduction forward against its formula in plain f64 (a gradient check
 /// cannot see a forward that is wrong by a constant, e.g. `a + s` computed as `a − s`).
 #[test]
@@ -209,13 +217,7 @@ fn forwards_match_their_formulas() {
     let pos = uniform(&mut r, &[3, 4], 0.3, 2.0);
     let y = uniform(&mut r, &[4], 0.5, 1.5);
     let close = |name: &str, got: &ArrayD<f64>, want: &ArrayD<f64>| {
-        assert_eq!(got.shape(), want.shape(), "{name}: shape");
-        for (g, w) in got.iter().zip(want.iter()) {
-            assert!(
-                (g - w).abs() <= 1e-13 * (1.0 + w.abs()),
-                "{name}: {g} vs {w}"
-            );
-        }
+        assert_close(name, got, want, 1e-13, 1e-13)
     };
     type U = fn(&mut Tape<f64>, Var) -> Var;
     let unary: Vec<(&str, &ArrayD<f64>, U, F1)> = vec![
@@ -288,6 +290,18 @@ fn forwards_match_their_formulas() {
         let want = ArrayD::from_shape_fn(IxDyn(&[3, 4]), |i| f(x[[i[0], i[1]]], y[[i[1]]]));
         close(name, t.value(out), &want);
     }
+    // Both sides broadcast along the innermost axis: `[3, 1] + [1]`.
+    let mut t = Tape::<f64>::new();
+    let (a, b) = (
+        t.leaf(array![[1.0], [2.0], [3.0]].into_dyn()),
+        t.leaf(array![0.5].into_dyn()),
+    );
+    let sum = t.add(a, b);
+    close(
+        "add [3,1]+[1]",
+        t.value(sum),
+        &array![[1.5], [2.5], [3.5]].into_dyn(),
+    );
     // Reductions.
     let mut t = Tape::<f64>::new();
     let a = t.leaf(x.clone());
@@ -382,10 +396,7 @@ fn products_match_their_loops() {
     let wb = uniform(&mut r, &[bs, k, m], -1.0, 1.0);
     let dot = |i: usize, j: usize| (0..k).map(|l| x[[i, l]] * w[[l, j]]).sum::<f64>();
     let close = |name: &str, got: &ArrayD<f64>, want: &ArrayD<f64>| {
-        assert_eq!(got.shape(), want.shape(), "{name}: shape");
-        for (g, w) in got.iter().zip(want.iter()) {
-            assert!((g - w).abs() <= 1e-13, "{name}: {g} vs {w}");
-        }
+        assert_close(name, got, want, 1e-13, 0.0)
     };
     let mut t = Tape::<f64>::new();
     let (xv, wv, bv) = (t.leaf(x.clone()), t.leaf(w.clone()), t.leaf(bias.clone()));

@@ -22,7 +22,8 @@ pub(crate) fn bcast_strides(src: &[usize], out: &[usize]) -> Vec<usize> {
 }
 
 /// `f(&mut out[i], a[i·sa], b[i·sb])` over `shape` (at least one axis);
-/// `out` is contiguous. The innermost axis is the base case; outer axes recurse.
+/// `out` is contiguous; `sa`, `sb` from [`bcast_strides`] (innermost stride 0 or 1).
+/// The innermost axis is the base case; outer axes recurse.
 pub(crate) fn zip3<F: Scalar>(
     shape: &[usize],
     out: &mut [F],
@@ -47,10 +48,10 @@ pub(crate) fn zip3<F: Scalar>(
                     .iter_mut()
                     .zip(&b[..n])
                     .for_each(|(o, &y)| f(o, a[0], y)),
-                (ia, ib) => out
-                    .iter_mut()
-                    .enumerate()
-                    .for_each(|(i, o)| f(o, a[i * ia], b[i * ib])),
+                (0, 0) => out.iter_mut().for_each(|o| f(o, a[0], b[0])),
+                (ia, ib) => {
+                    unreachable!("innermost strides {ia}, {ib}: bcast_strides gives 0 or 1")
+                }
             }
         }
         _ => {
