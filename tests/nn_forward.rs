@@ -199,6 +199,17 @@ fn act_infer_never_samples_a_masked_choice_and_reports_its_logp() {
             + ws.last_log_probs()[out.choice];
         assert!((out.logp - want).abs() < 1e-12);
         assert_eq!(ws.last_log_probs()[1], f64::NEG_INFINITY);
+        // the kept choices' log-probs are the raw logits' masked log-softmax
+        let lg = ws.last_logits();
+        assert_eq!(lg.len(), 9);
+        let lse = (0..9)
+            .filter(|&c| mask[c])
+            .map(|c| lg[c].exp())
+            .sum::<f64>()
+            .ln();
+        for c in (0..9).filter(|&c| mask[c]) {
+            assert!((ws.last_log_probs()[c] - (lg[c] - lse)).abs() < 1e-12);
+        }
     }
     for (c, &n) in counts.iter().enumerate() {
         assert_eq!(n > 0, mask[c], "choice {c} drawn {n} times");

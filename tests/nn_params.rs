@@ -36,6 +36,41 @@ fn one_agent_has_109110_parameters_as_the_pytorch_peer() {
     assert_eq!(s.by_name("actor.log_std").unwrap().shape(), &[2]);
 }
 
+/// `ActorCriticConfig::num_params` counts from the shapes what `ActorCritic::new`
+/// allocates: at SPEC's widths and at odd widths where every term differs.
+#[test]
+fn num_params_counts_what_new_allocates() {
+    let odd = ActorCriticConfig {
+        grid: 10,
+        map_channels: 3,
+        conv1: 5,
+        conv2: 7,
+        cnn_out: 11,
+        n_feat: 13,
+        mlp: 17,
+        gat_heads: 3,
+        gat_width: 19,
+        k_nb: 2,
+        hidden: 23,
+        n_move: 2,
+        n_cat: 4,
+    };
+    // conv 3x3, stride 2, pad 1: side (g + 2 - 3) / 2 + 1
+    let side = |g: usize| (g - 1) / 2 + 1;
+    for cfg in [ActorCriticConfig::default(), odd] {
+        let store = ActorCritic::new::<f64>(cfg.clone(), 3).1;
+        assert_eq!(cfg.num_params(), store.num_scalars(), "{cfg:?}");
+        let (s1, s2) = (side(cfg.grid), side(side(cfg.grid)));
+        assert_eq!(cfg.conv_sides(), (s1, s2));
+        assert_eq!(cfg.cnn_flat(), cfg.conv2 * s2 * s2);
+        let fc = store.by_name("enc.fc.W").unwrap();
+        assert_eq!(fc.shape(), &[cfg.cnn_flat(), cfg.cnn_out]);
+    }
+    assert_eq!(ActorCriticConfig::default().conv_sides(), (8, 4));
+    assert_eq!(ActorCriticConfig::default().cnn_flat(), 256);
+    assert_eq!(ActorCriticConfig::default().num_params(), 109_110);
+}
+
 #[test]
 fn init_gains_follow_spec() {
     let s = ActorCritic::new::<f64>(ActorCriticConfig::default(), 4).1;

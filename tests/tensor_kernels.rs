@@ -119,10 +119,13 @@ fn naive_conv(
 #[test]
 fn conv2d_matches_direct_convolution() {
     let mut r = rng(3);
-    // The map CNN's first layer (2→8, 3×3, stride 2, pad 1 on 16×16) and an odd geometry.
+    // The map CNN's first layer (2→8, 3×3, stride 2, pad 1 on 16×16), odd geometries,
+    // no padding (an image as wide as the kernel; stride 3 skipping columns).
     for (xs, ws, stride, pad) in [
         ([3, 2, 16, 16], [8, 2, 3, 3], 2, 1),
         ([2, 3, 7, 6], [4, 3, 2, 3], 1, 2),
+        ([1, 2, 5, 3], [3, 2, 3, 3], 1, 0),
+        ([2, 1, 9, 8], [2, 1, 2, 2], 3, 0),
     ] {
         let x = uniform(&mut r, &xs, -1.0, 1.0)
             .into_dimensionality::<Ix4>()

@@ -247,6 +247,62 @@ mod tests {
         );
     }
 
+    fn two_tensors() -> ParamStore<f64> {
+        let mut store = ParamStore::<f64>::new();
+        store.add("a", arr1(&[1.0, -2.0, 0.5]).into_dyn());
+        store.add("b", Array::from_elem(IxDyn(&[2, 2]), 0.25));
+        store
+    }
+
+    #[test]
+    fn reset_returns_to_a_fresh_optimiser() {
+        let g = vec![
+            arr1(&[3.0, -0.5, 1.0]).into_dyn(),
+            Array::from_elem(IxDyn(&[2, 2]), -1.5),
+        ];
+        let (mut used, mut fresh) = (two_tensors(), two_tensors());
+        let mut adam = Adam::new(AdamConfig::default(), &used);
+        adam.step(&mut used, &g);
+        adam.step(&mut used, &g);
+        adam.reset();
+        assert_eq!(adam.steps(), 0);
+        let (m, v, t) = adam.state();
+        assert_eq!(t, 0);
+        assert!(m.iter().chain(v).all(|a| a.iter().all(|&x| x == 0.0)));
+        // from the same parameters, the step after reset is a first step
+        let before = used.clone();
+        adam.step(&mut used, &g);
+        let mut first = Adam::new(AdamConfig::default(), &fresh);
+        fresh.arrays_mut().clone_from_slice(before.arrays());
+        first.step(&mut fresh, &g);
+        assert_eq!(used.arrays(), fresh.arrays());
+    }
+
+    #[test]
+    fn set_state_takes_a_matching_layout_and_refuses_any_other() {
+        let store = two_tensors();
+        let mut adam = Adam::new(AdamConfig::default(), &store);
+        let like =
+            |x: f64| -> Vec<Array<f64>> { store.arrays().iter().map(|a| a.mapv(|_| x)).collect() };
+        adam.set_state(like(0.5), like(2.0), 7).unwrap();
+        let (m, v, t) = adam.state();
+        assert_eq!((m.to_vec(), v.to_vec(), t), (like(0.5), like(2.0), 7));
+        let short = like(1.0)[..1].to_vec();
+        let mut wrong_shape = like(1.0);
+        wrong_shape[1] = Array::zeros(IxDyn(&[4]));
+        for (m, v) in [
+            (short.clone(), like(1.0)),
+            (like(1.0), short),
+            (wrong_shape.clone(), like(1.0)),
+            (like(1.0), wrong_shape),
+        ] {
+            assert!(adam.set_state(m, v, 9).is_err());
+            // a refused state leaves the optimiser as it was
+            assert_eq!(adam.steps(), 7);
+            assert_eq!(adam.state().0, &like(0.5)[..]);
+        }
+    }
+
     #[test]
     fn clip_scales_to_max_norm_and_leaves_small_alone() {
         let mut g = vec![arr1(&[3.0f64, 0.0]).into_dyn(), arr1(&[4.0f64]).into_dyn()];
