@@ -304,6 +304,35 @@ mod tests {
     }
 
     #[test]
+    fn clip_norm_over_full_chunks_and_a_remainder_is_the_plain_norm() {
+        // 19 and 8 entries: two full chunks of 8 plus 3, and one chunk exactly;
+        // and a transposed (non-contiguous) [2, 3], scaled element by element
+        let a: Vec<f64> = (0..19).map(|i| 0.3 * i as f64 - 2.0).collect();
+        let b: Vec<f64> = (0..8).map(|i| 1.0 + 0.5 * i as f64).collect();
+        let c = ndarray::arr2(&[[1.0, -2.0, 3.0], [0.5, 4.0, -1.0]]).reversed_axes();
+        let want = a
+            .iter()
+            .chain(&b)
+            .chain(&c)
+            .map(|x| x * x)
+            .sum::<f64>()
+            .sqrt();
+        let mut g = vec![
+            arr1(&a).into_dyn(),
+            arr1(&b).into_dyn(),
+            c.clone().into_dyn(),
+        ];
+        assert!(g[2].as_slice_mut().is_none());
+        let n = clip_grad_norm(&mut g, 1.0);
+        assert!((n - want).abs() < 1e-12 * want, "{n} vs {want}");
+        let scale = 1.0 / (want + 1e-6);
+        let before = a.iter().chain(&b).chain(c.iter());
+        for (got, x) in g.iter().flat_map(|t| t.iter()).zip(before) {
+            assert!((got - x * scale).abs() < 1e-15);
+        }
+    }
+
+    #[test]
     fn clip_scales_to_max_norm_and_leaves_small_alone() {
         let mut g = vec![arr1(&[3.0f64, 0.0]).into_dyn(), arr1(&[4.0f64]).into_dyn()];
         let n = clip_grad_norm(&mut g, 0.5);
