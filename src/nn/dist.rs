@@ -194,6 +194,41 @@ mod tests {
     }
 
     #[test]
+    fn gaussian_entropy_is_half_log_of_2_pi_e_variance() {
+        let ls = [0.1f64, -0.7, 1.3];
+        let want: f64 = ls
+            .iter()
+            .map(|&l| {
+                0.5 * (2.0 * std::f64::consts::PI * std::f64::consts::E * (2.0 * l).exp()).ln()
+            })
+            .sum();
+        assert!((gaussian_entropy(&ls) - want).abs() < 1e-12);
+        let mut t = Tape::<f64>::new();
+        let v = t.constant(ndarray::arr1(&ls).into_dyn());
+        let h = gaussian_entropy_tape(&mut t, v);
+        assert!((t.value(h).sum() - want).abs() < 1e-12);
+    }
+
+    #[test]
+    fn gaussian_sample_is_mean_plus_std_times_the_next_normal() {
+        let (mu, ls) = ([0.5f64, -2.0, 0.0], [0.2, -1.0, 0.7]);
+        let mut rng = SmallRng::seed_from_u64(11);
+        let mut replay = rng.clone();
+        let mut out = [f64::NAN; 3];
+        for _ in 0..5 {
+            gaussian_sample(&mu, &ls, &mut rng, &mut out);
+            for d in 0..3 {
+                let want = mu[d] + ls[d].exp() * normal(&mut replay);
+                assert!(
+                    (out[d] - want).abs() < 1e-15,
+                    "dim {d}: {} vs {want}",
+                    out[d]
+                );
+            }
+        }
+    }
+
+    #[test]
     fn gaussian_logp_matches_closed_form() {
         let (a, mu, ls) = ([0.5f64, -1.0], [0.0, 0.2], [0.1, -0.3]);
         let want: f64 = (0..2)
