@@ -210,6 +210,25 @@ mod tests {
     }
 
     #[test]
+    fn categorical_entropy_is_minus_sum_p_log_p_over_allowed_choices() {
+        let logits = [0.3f64, 2.0, -1.0, 0.5];
+        let mask = [true, false, true, true];
+        let mut lp = [0.0; 4];
+        masked_log_softmax(&logits, &mask, &mut lp);
+        // p over the allowed choices, from the logits directly
+        let z: f64 = [0, 2, 3].iter().map(|&n| logits[n].exp()).sum();
+        let want: f64 = [0, 2, 3]
+            .iter()
+            .map(|&n| {
+                let p = logits[n].exp() / z;
+                -p * p.ln()
+            })
+            .sum();
+        assert!(want > 0.5);
+        assert!((categorical_entropy(&lp, &mask) - want).abs() < 1e-12);
+    }
+
+    #[test]
     fn gaussian_sample_is_mean_plus_std_times_the_next_normal() {
         let (mu, ls) = ([0.5f64, -2.0, 0.0], [0.2, -1.0, 0.7]);
         let mut rng = SmallRng::seed_from_u64(11);
