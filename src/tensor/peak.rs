@@ -69,17 +69,34 @@ fn loop_scalar(iters: u64) -> f32 {
     acc.iter().sum()
 }
 
+/// The loop for a CPU with these features: AVX-512F first, else AVX2 with FMA
+/// (both needed), else scalar.
+fn select(avx512f: bool, avx2: bool, fma: bool) -> &'static str {
+    if avx512f {
+        "fma_avx512"
+    } else if avx2 && fma {
+        "fma_avx2"
+    } else {
+        "scalar"
+    }
+}
+
 /// The widest loop this CPU runs and its f32 lanes.
 fn kernel() -> (&'static str, usize, fn(u64) -> f32) {
     #[cfg(target_arch = "x86_64")]
     {
-        if is_x86_feature_detected!("avx512f") {
+        let name = select(
+            is_x86_feature_detected!("avx512f"),
+            is_x86_feature_detected!("avx2"),
+            is_x86_feature_detected!("fma"),
+        );
+        if name == "fma_avx512" {
             // SAFETY: the feature was detected at run time.
-            return ("fma_avx512", 16, |n| unsafe { loop_avx512(n) });
+            return (name, 16, |n| unsafe { loop_avx512(n) });
         }
-        if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+        if name == "fma_avx2" {
             // SAFETY: the features were detected at run time.
-            return ("fma_avx2", 8, |n| unsafe { loop_avx2(n) });
+            return (name, 8, |n| unsafe { loop_avx2(n) });
         }
     }
     ("scalar", 1, loop_scalar)
@@ -111,5 +128,75 @@ pub fn fma_peak(threads: usize, min_seconds: f64) -> PeakResult {
         threads,
         gflops: (flops / best / 1e7).round() / 100.0,
         seconds: (best * 1e6).round() / 1e6,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One accumulator after `iters` steps of `x = x·a + b` from 1, in f32
+    /// (`fused`: one rounding per step, as an FMA).
+    fn recurrence(iters: u64, fused: bool) -> f32 {
+        let (a, b) = (0.999_999f32, 1e-7f32);
+        let mut x = 1.0f32;
+        for _ in 0..iters {
+            x = if fused { x.mul_add(a, b) } else { x * a + b };
+        }
+        x
+    }
+
+    #[test]
+    fn each_loop_returns_the_sum_of_its_accumulators() {
+        // 10^5 steps move x from 1 to ≈ 0.914 (a^n + b(1 − a^n)/(1 − a)); a wrong
+        // operator or constant moves it by ≥ 1 %.
+        let n = 100_000;
+        let close = |got: f32, want: f32| (got - want).abs() <= 1e-6 * want;
+        let x = recurrence(n, false);
+        assert!((0.91..0.92).contains(&x), "{x}");
+        assert!(close(loop_scalar(n), (ACC as f32) * x));
+        #[cfg(target_arch = "x86_64")]
+        {
+            let x = recurrence(n, true);
+            if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+                // SAFETY: the features were detected at run time.
+                let got = unsafe { loop_avx2(n) };
+                assert!(close(got, (ACC * 8) as f32 * x), "{got}");
+            }
+            if is_x86_feature_detected!("avx512f") {
+                // SAFETY: the feature was detected at run time.
+                let got = unsafe { loop_avx512(n) };
+                assert!(close(got, (ACC * 16) as f32 * x), "{got}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_widest_loop_with_all_its_features_is_chosen() {
+        for bits in 0..8u8 {
+            let (avx512f, avx2, fma) = (bits & 4 != 0, bits & 2 != 0, bits & 1 != 0);
+            let want = match (avx512f, avx2 && fma) {
+                (true, _) => "fma_avx512",
+                (false, true) => "fma_avx2",
+                (false, false) => "scalar",
+            };
+            assert_eq!(select(avx512f, avx2, fma), want, "{avx512f} {avx2} {fma}");
+        }
+        let (name, lanes, _) = kernel();
+        let want_lanes = match name {
+            "fma_avx512" => 16,
+            "fma_avx2" => 8,
+            _ => 1,
+        };
+        assert_eq!(lanes, want_lanes);
+        #[cfg(target_arch = "x86_64")]
+        assert_eq!(
+            name,
+            select(
+                is_x86_feature_detected!("avx512f"),
+                is_x86_feature_detected!("avx2"),
+                is_x86_feature_detected!("fma"),
+            )
+        );
     }
 }
