@@ -116,6 +116,19 @@ pub fn fma_peak(threads: usize, min_seconds: f64) -> PeakResult {
         });
         t.elapsed().as_secs_f64()
     };
+    measure(name, lanes, threads, min_seconds, run)
+}
+
+/// [`fma_peak`]'s arithmetic, given `run(iters)` → wall seconds of one run of
+/// `threads` loops: iterations doubled from 2^16 until a run takes
+/// ≥ `min_seconds / 4` (at most 2^40), then the best of 4 runs.
+fn measure(
+    name: &'static str,
+    lanes: usize,
+    threads: usize,
+    min_seconds: f64,
+    mut run: impl FnMut(u64) -> f64,
+) -> PeakResult {
     let mut iters = 1u64 << 16;
     while run(iters) < min_seconds / 4.0 && iters < 1 << 40 {
         iters *= 2;
@@ -169,6 +182,33 @@ mod tests {
                 assert!(close(got, (ACC * 16) as f32 * x), "{got}");
             }
         }
+    }
+
+    #[test]
+    fn iterations_double_until_a_run_takes_a_quarter_of_the_budget() {
+        // 1 ns per iteration: 0.4 s / 4 needs 10^8 iterations, so 2^27; 96 lanes × 2 flops
+        // per ns on 3 threads is 576 GFLOP/s
+        let r = measure("t", 8, 3, 0.4, |n| n as f64 * 1e-9);
+        assert_eq!(r.seconds, 0.134218); // 2^27 ns
+        assert_eq!(r.gflops, 576.0);
+        assert_eq!((r.impl_name, r.threads), ("t", 3));
+        // a run of exactly a quarter stops the doubling (2^20 iterations take 1 s)
+        let mut seen = Vec::new();
+        let r = measure("t", 1, 1, 4.0, |n| {
+            seen.push(n);
+            n as f64 / (1u64 << 20) as f64
+        });
+        assert_eq!(r.seconds, 1.0);
+        assert_eq!(seen.iter().filter(|&&n| n < 1 << 20).count(), 4); // 2^16 … 2^19
+        assert!(seen[4..].iter().all(|&n| n == 1 << 20)); // the last probe, then 4 timed
+        assert_eq!(seen.len(), 9);
+        // a clock that never advances stops at 2^40 iterations
+        let mut last = 0;
+        measure("t", 1, 1, 1.0, |n| {
+            last = n;
+            0.0
+        });
+        assert_eq!(last, 1 << 40);
     }
 
     #[test]
