@@ -274,6 +274,12 @@ fn the_small_sgemm_kernel_is_bitwise_matrixmultiply() {
         (11, 7, 8),
     ];
     let on = cpu_has_fma();
+    // the kernel's requirement is exactly both features (so on CI's AVX2 machines it runs)
+    #[cfg(target_arch = "x86_64")]
+    assert_eq!(
+        on,
+        is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
+    );
     let mut r = rng(18);
     let mut checked = 0;
     for &(m, k, n) in &shapes {

@@ -33,7 +33,12 @@ pub fn cpu_has_fma() -> bool {
 /// (docs/PERFORMANCE.md, issue 18); the bits are the same either way.
 pub fn enabled() -> bool {
     static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *ON.get_or_init(|| std::env::var("UAVMEC_GEMM").is_ok_and(|v| v == "small"))
+    *ON.get_or_init(|| opts_in(std::env::var("UAVMEC_GEMM").ok().as_deref()))
+}
+
+/// `UAVMEC_GEMM`'s value opts in exactly when it is `small`.
+fn opts_in(value: Option<&str>) -> bool {
+    value == Some("small")
 }
 
 /// `matrixmultiply`'s k-block for f32 (`S_KC`): sums restart every `KC` terms.
@@ -288,6 +293,25 @@ mod x86 {
                     _mm256_maskstore_ps(cr.add(8), m1, v1);
                 }
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::opts_in;
+
+    #[test]
+    fn only_uavmec_gemm_small_opts_in() {
+        assert!(opts_in(Some("small")));
+        for v in [
+            None,
+            Some(""),
+            Some("Small"),
+            Some("small "),
+            Some("matrixmultiply"),
+        ] {
+            assert!(!opts_in(v), "{v:?}");
         }
     }
 }
