@@ -219,6 +219,26 @@ mod tests {
     use super::*;
 
     #[test]
+    fn conv_out_size_counts_the_kernel_positions() {
+        // positions o with o·stride + k ≤ n + 2·pad, counted by hand
+        for (n, k, stride, pad, want) in [
+            (16, 3, 2, 1, 8),
+            (10, 3, 1, 0, 8),
+            (7, 2, 1, 2, 10),
+            (9, 2, 3, 0, 3),
+            (5, 3, 2, 3, 5),
+        ] {
+            let count = (0..).take_while(|o| o * stride + k <= n + 2 * pad).count();
+            assert_eq!(count, want);
+            assert_eq!(
+                conv_out_size(n, k, stride, pad),
+                want,
+                "{n} {k} {stride} {pad}"
+            );
+        }
+    }
+
+    #[test]
     fn conv_single_matches_naive() {
         let g = ConvGeom {
             c: 2,
