@@ -188,7 +188,13 @@ mod tests {
     fn iterations_double_until_a_run_takes_a_quarter_of_the_budget() {
         // 1 ns per iteration: 0.4 s / 4 needs 10^8 iterations, so 2^27; 96 lanes × 2 flops
         // per ns on 3 threads is 576 GFLOP/s
-        let r = measure("t", 8, 3, 0.4, |n| n as f64 * 1e-9);
+        // each fake clock fails fast if the doubling does not end (≤ 25 doublings + 4 runs)
+        let mut calls = 0;
+        let r = measure("t", 8, 3, 0.4, |n| {
+            calls += 1;
+            assert!(calls <= 29, "the doubling does not end");
+            n as f64 * 1e-9
+        });
         assert_eq!(r.seconds, 0.134218); // 2^27 ns
         assert_eq!(r.gflops, 576.0);
         assert_eq!((r.impl_name, r.threads), ("t", 3));
@@ -196,6 +202,7 @@ mod tests {
         let mut seen = Vec::new();
         let r = measure("t", 1, 1, 4.0, |n| {
             seen.push(n);
+            assert!(seen.len() <= 29, "the doubling does not end");
             n as f64 / (1u64 << 20) as f64
         });
         assert_eq!(r.seconds, 1.0);
@@ -203,12 +210,15 @@ mod tests {
         assert!(seen[4..].iter().all(|&n| n == 1 << 20)); // the last probe, then 4 timed
         assert_eq!(seen.len(), 9);
         // a clock that never advances stops at 2^40 iterations
-        let mut last = 0;
+        let (mut last, mut calls) = (0, 0);
         measure("t", 1, 1, 1.0, |n| {
+            calls += 1;
+            assert!(calls <= 29, "the doubling does not end");
             last = n;
             0.0
         });
         assert_eq!(last, 1 << 40);
+        assert_eq!(calls, 25 + 4); // 2^16 … 2^40, then 4 timed runs
     }
 
     #[test]
