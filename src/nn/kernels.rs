@@ -240,40 +240,45 @@ mod tests {
 
     #[test]
     fn conv_single_matches_naive() {
-        let g = ConvGeom {
-            c: 2,
-            h: 5,
-            w: 4,
-            o: 3,
-            k: 3,
-            stride: 2,
-            pad: 1,
-        };
-        let x: Vec<f64> = (0..40).map(|i| (i as f64 * 0.37).sin()).collect();
-        let w: Vec<f64> = (0..54).map(|i| (i as f64 * 0.11).cos()).collect();
-        let b = vec![0.1, -0.2, 0.3];
-        let mut cols = vec![0.0; g.cols_len()];
-        let mut out = vec![0.0; g.out_len()];
-        conv2d_single(&g, &x, &w, &b, &mut cols, &mut out);
-        let (oh, ow) = g.out_hw();
-        assert_eq!((oh, ow), (3, 2));
-        for o in 0..3 {
-            for oy in 0..oh {
-                for ox in 0..ow {
-                    let mut s = b[o];
-                    for c in 0..2 {
-                        for ky in 0..3 {
-                            for kx in 0..3 {
-                                let iy = (oy * 2 + ky) as isize - 1;
-                                let ix = (ox * 2 + kx) as isize - 1;
-                                if (0..5).contains(&iy) && (0..4).contains(&ix) {
-                                    s += w[((o * 2 + c) * 3 + ky) * 3 + kx]
-                                        * x[(c * 5 + iy as usize) * 4 + ix as usize];
+        // an odd height and then an odd width, so the padding below and right is read
+        for (h, w, out_hw) in [(5, 4, (3, 2)), (4, 5, (2, 3))] {
+            let g = ConvGeom {
+                c: 2,
+                h,
+                w,
+                o: 3,
+                k: 3,
+                stride: 2,
+                pad: 1,
+            };
+            let x: Vec<f64> = (0..2 * h * w).map(|i| (i as f64 * 0.37).sin()).collect();
+            let wt: Vec<f64> = (0..54).map(|i| (i as f64 * 0.11).cos()).collect();
+            let b = vec![0.1, -0.2, 0.3];
+            let mut cols = vec![0.0; g.cols_len()];
+            let mut out = vec![0.0; g.out_len()];
+            conv2d_single(&g, &x, &wt, &b, &mut cols, &mut out);
+            let (oh, ow) = g.out_hw();
+            assert_eq!((oh, ow), out_hw);
+            for o in 0..3 {
+                for oy in 0..oh {
+                    for ox in 0..ow {
+                        let mut s = b[o];
+                        for c in 0..2 {
+                            for ky in 0..3 {
+                                for kx in 0..3 {
+                                    let iy = (oy * 2 + ky) as isize - 1;
+                                    let ix = (ox * 2 + kx) as isize - 1;
+                                    if (0..h as isize).contains(&iy)
+                                        && (0..w as isize).contains(&ix)
+                                    {
+                                        s += wt[((o * 2 + c) * 3 + ky) * 3 + kx]
+                                            * x[(c * h + iy as usize) * w + ix as usize];
+                                    }
                                 }
                             }
                         }
+                        assert!((out[(o * oh + oy) * ow + ox] - s).abs() < 1e-12);
                     }
-                    assert!((out[(o * oh + oy) * ow + ox] - s).abs() < 1e-12);
                 }
             }
         }
