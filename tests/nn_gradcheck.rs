@@ -107,6 +107,7 @@ fn mlp_gradients_relu_and_tanh() {
     for act in [Activation::Relu, Activation::Tanh] {
         let mut s = ParamStore::<f64>::new();
         let mlp = Mlp::new(&mut s, "m", &[4, 6, 3], act, 2f64.sqrt(), &mut rng(1));
+        assert_eq!((mlp.layers.len(), mlp.d_out()), (2, 3));
         let x = normal_array(&[3, 4], 1.0, &mut rng(3));
         let n = s.len();
         check_full_gradients(
