@@ -168,12 +168,18 @@ mod tests {
     use super::*;
     use rand::SeedableRng;
 
-    #[test]
-    fn masked_choice_never_sampled_and_frequencies_match() {
+    /// Logits, a mask with choice 1 masked, and their masked log-softmax.
+    fn example_row() -> ([f64; 4], [bool; 4], [f64; 4]) {
         let logits = [0.3f64, 2.0, -1.0, 0.5];
         let mask = [true, false, true, true];
         let mut lp = [0.0; 4];
         masked_log_softmax(&logits, &mask, &mut lp);
+        (logits, mask, lp)
+    }
+
+    #[test]
+    fn masked_choice_never_sampled_and_frequencies_match() {
+        let (_, mask, lp) = example_row();
         assert_eq!(lp[1], f64::NEG_INFINITY);
         assert_eq!(lp[1].exp(), 0.0);
         let total: f64 = lp.iter().map(|l| l.exp()).sum();
@@ -211,10 +217,7 @@ mod tests {
 
     #[test]
     fn categorical_entropy_is_minus_sum_p_log_p_over_allowed_choices() {
-        let logits = [0.3f64, 2.0, -1.0, 0.5];
-        let mask = [true, false, true, true];
-        let mut lp = [0.0; 4];
-        masked_log_softmax(&logits, &mask, &mut lp);
+        let (logits, mask, lp) = example_row();
         // p over the allowed choices, from the logits directly
         let z: f64 = [0, 2, 3].iter().map(|&n| logits[n].exp()).sum();
         let want: f64 = [0, 2, 3]
