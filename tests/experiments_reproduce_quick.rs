@@ -264,6 +264,54 @@ fn quick_figures_write_documented_files_and_shards_merge_to_the_same_table() {
     let fourth = run(&args);
     assert!(fourth.starts_with("ran 0 points"), "{fourth}");
 
+    // A clone: git writes files in path order, so every training point is then
+    // newer than its evaluations. The model's `wall_s` each evaluation records,
+    // not the file times, keeps them current.
+    for f in fs::read_dir(out.join("points/train")).unwrap() {
+        let f = f.unwrap().path();
+        let bytes = fs::read(&f).unwrap();
+        fs::write(&f, bytes).unwrap();
+    }
+    let cloned = run(&args);
+    assert!(cloned.starts_with("ran 0 points"), "{cloned}");
+    // Nor are checkpoints committed: with every point done, none is missed.
+    for d in fs::read_dir(out.join("runs")).unwrap() {
+        let ckpt = d.unwrap().path().join("checkpoint");
+        if ckpt.is_dir() {
+            fs::remove_dir_all(ckpt).unwrap();
+        }
+    }
+    assert!(run(&args).starts_with("ran 0 points"));
+    // One evaluation to run and no checkpoint of its model: the model is trained
+    // again (deterministic: the same curve), then every evaluation of it runs,
+    // giving the same numbers.
+    let columns = |f: &Path| -> Vec<Vec<f64>> {
+        let t = CsvTable::read(f).unwrap();
+        t.header
+            .iter()
+            .filter(|c| *c != "wall_s")
+            .map(|c| t.column_f64(c).unwrap())
+            .collect()
+    };
+    let metrics = out.join(format!("runs/{model}/metrics.csv"));
+    let curve = columns(&metrics);
+    let read =
+        |f: &Path| -> serde_json::Value { serde_json::from_slice(&fs::read(f).unwrap()).unwrap() };
+    let kept = read(&model_evals[0]);
+    fs::remove_file(&model_evals[0]).unwrap();
+    let fifth = run(&args);
+    let want = 1 + model_evals.len();
+    assert!(
+        fifth.starts_with(&format!("ran {want} points"))
+            && fifth.contains("1 models trained again"),
+        "{fifth}"
+    );
+    assert_eq!(columns(&metrics), curve);
+    let again = read(&model_evals[0]);
+    assert_eq!(again["episodes"], kept["episodes"]);
+    assert_ne!(again["model_wall_s"], kept["model_wall_s"]);
+    assert!(run(&args).starts_with("ran 0 points"));
+
     // Two shards per stage, then merge: the same bytes as the unsharded run.
     let sh = tmp("shard");
     let s = sh.to_str().unwrap();

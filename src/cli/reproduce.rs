@@ -315,10 +315,11 @@ pub fn run(args: Args) -> Result<(), CliError> {
     };
     let rep = run_points(&out, &ts, &es, &opts, &|l| eprintln!("{l}"));
     println!(
-        "ran {} points in {:.1} s ({} of them stale: made with another config or model; {} already done, {} waiting for their model, {} failed)",
+        "ran {} points in {:.1} s ({} of them stale: made with another config or model; {} models trained again for want of a checkpoint; {} already done, {} waiting for their model, {} failed)",
         rep.done.len(),
         rep.wall_s,
         rep.stale,
+        rep.retrained,
         rep.skipped,
         rep.waiting.len(),
         rep.failed.len()

@@ -94,6 +94,12 @@ pub struct EvalPoint {
     /// it counts as stale.
     #[serde(default)]
     pub config: Option<Value>,
+    /// The model's training point `wall_s` when this ran: which training of the
+    /// model it played. A file-time comparison would not survive a clone (git
+    /// writes files in path order), this does. Absent for heuristics and in
+    /// older files (then the file times decide).
+    #[serde(default)]
+    pub model_wall_s: Option<f64>,
 }
 
 /// A point's file against the plan.
@@ -181,26 +187,42 @@ pub fn train_state(out: &Path, spec: &TrainSpec) -> PointState {
 }
 
 /// State of an evaluation point's file; `model` as in [`eval_fingerprint`].
-/// It is also stale if its model's point file is newer (trained again since).
+/// It is also stale if its model was trained again since: its training point's
+/// `wall_s` is not the one the evaluation recorded ([`EvalPoint::model_wall_s`];
+/// in older files without it, if the training point's file is newer).
 pub fn eval_state(out: &Path, spec: &EvalSpec, model: Option<&TrainSpec>) -> PointState {
     let path = eval_point_path(out, &spec.key);
     if !path.is_file() {
         return PointState::Missing;
     }
-    let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    let Ok(point) = read_json::<EvalPoint>(&path) else {
+        return PointState::Stale;
+    };
     if let Some(t) = model {
-        let (e, m) = (modified(&path), modified(&train_point_path(out, &t.key)));
-        if matches!((e, m), (Some(e), Some(m)) if m > e) {
+        let model_path = train_point_path(out, &t.key);
+        let retrained = match point.model_wall_s {
+            Some(w) => {
+                read_json::<TrainPoint>(&model_path).map_or(true, |m| !same_wall(m.wall_s, w))
+            }
+            None => {
+                let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+                matches!((modified(&path), modified(&model_path)), (Some(e), Some(m)) if m > e)
+            }
+        };
+        if retrained {
             return PointState::Stale;
         }
     }
-    let recorded = read_json::<EvalPoint>(&path)
-        .ok()
-        .and_then(|p| normalised(p.config));
-    match (recorded, eval_fingerprint(spec, model)) {
+    match (normalised(point.config), eval_fingerprint(spec, model)) {
         (Some(r), Ok(want)) if r == want => PointState::Current,
         _ => PointState::Stale,
     }
+}
+
+/// Two recorded `wall_s` of one training (equal up to a JSON round trip; two
+/// trainings differ by far more).
+fn same_wall(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-9 * a.abs().max(1.0)
 }
 
 /// The training point of each trained player among `evals`, by key.
@@ -252,6 +274,9 @@ pub struct ExecReport {
     pub skipped: usize,
     /// Points found stale and run again.
     pub stale: usize,
+    /// Current training points trained again because their evaluations had
+    /// to run and their checkpoint was not here (see [`run_points`]).
+    pub retrained: usize,
     /// Evaluations whose model is not trained yet.
     pub waiting: Vec<String>,
     /// `(key, error)`.
@@ -548,6 +573,14 @@ fn run_eval(
     model: Option<&TrainSpec>,
 ) -> Result<EvalPoint, EvalError> {
     let (cfg, mut learner, mut policy) = eval_setup(out, spec, model)?;
+    let model_wall_s = match &spec.player {
+        PlayerSpec::Trained(k) => Some(
+            read_json::<TrainPoint>(&train_point_path(out, k))
+                .map_err(EvalError::Failed)?
+                .wall_s,
+        ),
+        PlayerSpec::Heuristic(_) => None,
+    };
     let t0 = Instant::now();
     let mut env = Env::new(cfg.env.clone()).map_err(|e| EvalError::Failed(e.to_string()))?;
     let base = eval_base_seed(cfg.train.seed, cfg.eval.seed_offset);
@@ -585,38 +618,21 @@ fn run_eval(
         mean,
         trace,
         config: Some(fingerprint(&cfg).map_err(EvalError::Failed)?),
+        model_wall_s,
     };
     write_json(&eval_point_path(out, &spec.key), &p).map_err(EvalError::Failed)?;
     Ok(p)
 }
 
-/// The points of `items` to run (missing or stale), counting the current ones
-/// as skipped and the stale ones (each also passed to `on_stale`) in `rep`.
-fn to_run<T>(
-    items: Vec<T>,
-    rep: &Mutex<ExecReport>,
-    state: impl Fn(&T) -> PointState,
-    on_stale: impl Fn(&T),
-) -> Vec<T> {
-    items
-        .into_iter()
-        .filter(|p| match state(p) {
-            PointState::Current => {
-                rep.lock().unwrap().skipped += 1;
-                false
-            }
-            PointState::Stale => {
-                on_stale(p);
-                rep.lock().unwrap().stale += 1;
-                true
-            }
-            PointState::Missing => true,
-        })
-        .collect()
-}
-
 /// Runs the selected points of `trains` and `evals` (already deduplicated and
 /// sorted, e.g. by [`super::plan::points_of`]). `log` gets one line per point.
+///
+/// With [`Stage::All`] each model's evaluations run right after its training,
+/// in the same worker, so a finished model is finished with: its point files
+/// are complete and its checkpoint is no longer needed (a session can commit
+/// the point files and drop the checkpoints). A model whose point is current
+/// but has evaluations to run and no checkpoint here (a fresh clone) is trained
+/// again: training is deterministic for a seed, so it is the same model.
 pub fn run_points(
     out: &Path,
     trains: &[TrainSpec],
@@ -628,18 +644,100 @@ pub fn run_points(
     let rep = Mutex::new(ExecReport::default());
     let (i, n) = opts.shard;
     let models = models_by_key(trains);
+    let evals = match opts.stage {
+        Stage::Train => Vec::new(),
+        Stage::Eval | Stage::All => shard(evals, i, n),
+    };
+    let state_of = |e: &EvalSpec| eval_state(out, e, model_of(e, &models));
+    let mut evals_of: BTreeMap<&str, Vec<&EvalSpec>> = BTreeMap::new();
+    for e in &evals {
+        if let PlayerSpec::Trained(k) = &e.player {
+            evals_of.entry(k.as_str()).or_default().push(e);
+        }
+    }
+    let pending = |key: &str| {
+        evals_of
+            .get(key)
+            .is_some_and(|es| es.iter().any(|e| state_of(e) != PointState::Current))
+    };
+
+    let mut trains_todo = Vec::new();
     if opts.stage != Stage::Eval {
-        let todo = to_run(
-            shard(trains, i, n),
-            &rep,
-            |t| train_state(out, t),
-            |t| log(&format!("[stale] {}: made with another config", t.key)),
-        );
-        let total = todo.len();
-        let count = AtomicUsize::new(0);
-        pool(&todo, opts.jobs, &|t: &TrainSpec| {
-            let r = run_train(out, t, opts.threads);
-            let k = count.fetch_add(1, Ordering::Relaxed) + 1;
+        let mut g = rep.lock().unwrap();
+        for t in shard(trains, i, n) {
+            match train_state(out, &t) {
+                PointState::Missing => trains_todo.push(t),
+                PointState::Stale => {
+                    log(&format!("[stale] {}: made with another config", t.key));
+                    g.stale += 1;
+                    trains_todo.push(t);
+                }
+                PointState::Current => {
+                    let no_checkpoint = train::find_checkpoint(&run_dir(out, &t.key)).is_err();
+                    if opts.stage == Stage::All && no_checkpoint && pending(&t.key) {
+                        log(&format!(
+                            "[retrain] {}: evaluations to run and no checkpoint here",
+                            t.key
+                        ));
+                        g.retrained += 1;
+                        trains_todo.push(t);
+                    } else {
+                        g.skipped += 1;
+                    }
+                }
+            }
+        }
+    }
+
+    // Every evaluation of a model trained now runs (after the training it is
+    // stale), so the count is known before the first one.
+    let training_now: std::collections::BTreeSet<&str> =
+        trains_todo.iter().map(|t| t.key.as_str()).collect();
+    let plays_new_model = |e: &EvalSpec| matches!(&e.player, PlayerSpec::Trained(k) if training_now.contains(k.as_str()));
+    let eval_total = evals
+        .iter()
+        .filter(|e| plays_new_model(e) || state_of(e) != PointState::Current)
+        .count();
+    let eval_count = AtomicUsize::new(0);
+    let attempted = Mutex::new(std::collections::BTreeSet::<String>::new());
+    let run_one_eval = |e: &EvalSpec| {
+        attempted.lock().unwrap().insert(e.key.clone());
+        let r = run_eval(out, e, model_of(e, &models));
+        let mut g = rep.lock().unwrap();
+        match r {
+            Ok(p) => {
+                let k = eval_count.fetch_add(1, Ordering::Relaxed) + 1;
+                if p.wall_s > 1.0 {
+                    log(&format!(
+                        "[eval {k}/{eval_total}] {} ({:.1} s)",
+                        e.key, p.wall_s
+                    ));
+                }
+                g.done.push(e.key.clone());
+            }
+            Err(EvalError::Waiting) => g.waiting.push(e.key.clone()),
+            Err(EvalError::Failed(msg)) => {
+                let k = eval_count.fetch_add(1, Ordering::Relaxed) + 1;
+                log(&format!("[eval {k}/{eval_total}] {} FAILED: {msg}", e.key));
+                g.failed.push((e.key.clone(), msg));
+            }
+        }
+    };
+    let run_if_needed = |e: &EvalSpec| match state_of(e) {
+        PointState::Current => rep.lock().unwrap().skipped += 1,
+        PointState::Stale => {
+            rep.lock().unwrap().stale += 1;
+            run_one_eval(e);
+        }
+        PointState::Missing => run_one_eval(e),
+    };
+
+    let total = trains_todo.len();
+    let count = AtomicUsize::new(0);
+    pool(&trains_todo, opts.jobs, &|t: &TrainSpec| {
+        let r = run_train(out, t, opts.threads);
+        let k = count.fetch_add(1, Ordering::Relaxed) + 1;
+        let ok = {
             let mut g = rep.lock().unwrap();
             match r {
                 Ok(p) => {
@@ -648,38 +746,27 @@ pub fn run_points(
                         t.key, p.episodes_done, p.wall_s
                     ));
                     g.done.push(t.key.clone());
+                    true
                 }
                 Err(e) => {
                     log(&format!("[train {k}/{total}] {} FAILED: {e}", t.key));
                     g.failed.push((t.key.clone(), e));
+                    false
                 }
             }
-        });
-    }
-    if opts.stage != Stage::Train {
-        let state = |e: &EvalSpec| eval_state(out, e, model_of(e, &models));
-        let todo = to_run(shard(evals, i, n), &rep, state, |_| {});
-        let total = todo.len();
-        let count = AtomicUsize::new(0);
-        pool(&todo, opts.jobs, &|e: &EvalSpec| {
-            let r = run_eval(out, e, model_of(e, &models));
-            let k = count.fetch_add(1, Ordering::Relaxed) + 1;
-            let mut g = rep.lock().unwrap();
-            match r {
-                Ok(p) => {
-                    if p.wall_s > 1.0 {
-                        log(&format!("[eval {k}/{total}] {} ({:.1} s)", e.key, p.wall_s));
-                    }
-                    g.done.push(e.key.clone());
-                }
-                Err(EvalError::Waiting) => g.waiting.push(e.key.clone()),
-                Err(EvalError::Failed(msg)) => {
-                    log(&format!("[eval {k}/{total}] {} FAILED: {msg}", e.key));
-                    g.failed.push((e.key.clone(), msg));
-                }
+        };
+        if ok {
+            for e in evals_of.get(t.key.as_str()).into_iter().flatten() {
+                run_if_needed(e);
             }
-        });
-    }
+        }
+    });
+    // The rest: heuristics and models trained before this run.
+    let rest: Vec<&EvalSpec> = {
+        let seen = attempted.lock().unwrap();
+        evals.iter().filter(|e| !seen.contains(&e.key)).collect()
+    };
+    pool(&rest, opts.jobs, &|e: &&EvalSpec| run_if_needed(e));
     let mut r = rep.into_inner().unwrap();
     r.wall_s = t0.elapsed().as_secs_f64();
     r
