@@ -377,6 +377,15 @@ fn plans_are_consistent_at_full_size() {
     assert_eq!(figs[7].trains.len(), 10 * 3, "Fig. 13: M = 1..10 × 3 seeds");
     let (ts, es) = plan::points_of(&figs);
     let keys: std::collections::BTreeSet<&str> = ts.iter().map(|t| t.key.as_str()).collect();
+    // Training points come figure by figure, each once: Fig. 6's first, so a
+    // long `--all` finishes the headline models before the sweeps.
+    assert_eq!(keys.len(), ts.len());
+    let fig6: std::collections::BTreeSet<&str> =
+        figs[0].trains.iter().map(|t| t.key.as_str()).collect();
+    let first: std::collections::BTreeSet<&str> =
+        ts[..fig6.len()].iter().map(|t| t.key.as_str()).collect();
+    assert_eq!(figs[0].id, "6");
+    assert_eq!(first, fig6);
     // An overlay equal to the defaults is the shared `default` point: Fig. 13 at
     // M = 10 and the trade-off at w1 = 0.2 reuse the headline runs.
     let fig13: std::collections::BTreeSet<&str> =

@@ -78,6 +78,46 @@ fn gat_direct_equals_factored_on_tape_and_in_inference() {
 }
 
 #[test]
+fn gat_inference_softmax_is_stable_at_scores_past_exp_overflow() {
+    // Inputs × 10⁴ give attention scores of ±10⁴–10⁵, far past exp's overflow
+    // (≈ 709 in f64): the max subtracted before exp (eq. 7's softmax written
+    // stably) keeps both forms finite and equal to the tape's forward.
+    let mut s = ParamStore::<f64>::new();
+    let gat = GatLayer::new(&mut s, "gat", 16, 2, 8, &mut rng(5));
+    let k = 3;
+    let xs: Vec<f64> = (0..16)
+        .map(|i| 1e4 * ((i as f64) * 0.7).sin().max(0.0))
+        .collect();
+    let xn: Vec<f64> = (0..k * 16)
+        .map(|i| 1e4 * ((i as f64) * 1.3).cos().max(0.0))
+        .collect();
+    let mask = [true, true, false];
+    let mut t = Tape::new();
+    let v = s.to_tape(&mut t);
+    let a = t.constant(ArrayD::from_shape_vec(IxDyn(&[1, 16]), xs.clone()).unwrap());
+    let n = t.constant(ArrayD::from_shape_vec(IxDyn(&[1, k, 16]), xn.clone()).unwrap());
+    let m = ArrayD::from_shape_vec(IxDyn(&[1, k]), mask.to_vec()).unwrap();
+    let y = gat.forward_tape(&mut t, &v, a, n, &m, GatForm::Direct);
+    let want = t.value(y).clone();
+    assert!(want.iter().all(|x| x.is_finite()), "tape: {want:?}");
+    let pre = gat.precompute(&s);
+    let mut sc = gat.scratch(k);
+    for (form, p) in [(GatForm::Direct, None), (GatForm::Factored, Some(&pre))] {
+        let mut out = vec![0.0; 8];
+        gat.infer(&s, p, form, &xs, &xn, &mask, &mut sc, &mut out);
+        for c in 0..8 {
+            let tol = 1e-9 * want[[0, c]].abs().max(1.0);
+            assert!(
+                (out[c] - want[[0, c]]).abs() <= tol,
+                "{form:?} ch {c}: {} vs {}",
+                out[c],
+                want[[0, c]]
+            );
+        }
+    }
+}
+
+#[test]
 fn masked_neighbour_input_does_not_change_the_output() {
     let mut s = ParamStore::<f64>::new();
     let gat = GatLayer::new(&mut s, "gat", 8, 2, 3, &mut rng(1));

@@ -285,6 +285,28 @@ mod tests {
     }
 
     #[test]
+    fn gemv_acc_matches_the_plain_sum_at_every_width_and_offset() {
+        // Integer-valued entries: every sum is exact, so any wrong column,
+        // block or offset shows as an inequality.
+        for n in 1..=100 {
+            for off in [0, 5] {
+                let (rows, rs) = (3, n + off + 2);
+                let x: Vec<f64> = (0..rows).map(|i| (i as f64) - 1.5).collect();
+                let w: Vec<f64> = (0..rows * rs)
+                    .map(|i| ((i * 7) % 11) as f64 - 5.0)
+                    .collect();
+                let mut out: Vec<f64> = (0..n).map(|j| j as f64).collect();
+                gemv_acc(&x, &w, rs, off, &mut out);
+                for j in 0..n {
+                    let want =
+                        j as f64 + (0..rows).map(|i| x[i] * w[i * rs + off + j]).sum::<f64>();
+                    assert_eq!(out[j], want, "n {n}, off {off}, column {j}");
+                }
+            }
+        }
+    }
+
+    #[test]
     fn linear_and_dot() {
         let x = [1.0, 0.0, -2.0];
         let w = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];

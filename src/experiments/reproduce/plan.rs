@@ -1018,20 +1018,28 @@ fn is_default_overlay(algo: AlgoName, overlay: &Value) -> bool {
     }
 }
 
-/// Unique training and evaluation points of several figures, sorted by key
-/// (the deterministic order `--shard` splits).
+/// Unique training and evaluation points of several figures, in the
+/// deterministic order `--shard` splits and the workers take: training points
+/// figure by figure in `figs` order (a point listed by an earlier figure comes
+/// with it), by key within a figure, so `--all` trains the headline figures'
+/// models first; evaluation points by key.
 pub fn points_of(figs: &[Figure]) -> (Vec<TrainSpec>, Vec<EvalSpec>) {
-    let mut t = BTreeMap::new();
+    let mut t: Vec<TrainSpec> = Vec::new();
+    let mut seen = std::collections::BTreeSet::new();
     let mut e = BTreeMap::new();
     for f in figs {
-        for x in &f.trains {
-            t.insert(x.key.clone(), x.clone());
+        let mut own: Vec<&TrainSpec> = f.trains.iter().filter(|x| !seen.contains(&x.key)).collect();
+        own.sort_by(|a, b| a.key.cmp(&b.key));
+        own.dedup_by(|a, b| a.key == b.key);
+        for x in own {
+            seen.insert(x.key.clone());
+            t.push(x.clone());
         }
         for x in &f.evals {
             e.insert(x.key.clone(), x.clone());
         }
     }
-    (t.into_values().collect(), e.into_values().collect())
+    (t, e.into_values().collect())
 }
 
 /// Seconds per training episode on one core at M = 10: medians of the points of
