@@ -235,7 +235,8 @@ fn load_errors_name_the_tensor_and_leave_the_store_unchanged() {
 #[test]
 fn cast_and_flat_helpers() {
     let empty = ParamStore::<f64>::new();
-    assert!(empty.is_empty() && empty.len() == 0 && empty.num_scalars() == 0);
+    assert!(empty.is_empty() && empty.num_scalars() == 0);
+    assert_eq!(empty.len(), 0);
     let s = small();
     assert!(!s.is_empty() && s.len() == 2 && s.num_scalars() == 9);
     let s32: ParamStore<f32> = s.cast();
