@@ -239,6 +239,22 @@ fn cast_and_flat_helpers() {
     assert_eq!(empty.len(), 0);
     let s = small();
     assert!(!s.is_empty() && s.len() == 2 && s.num_scalars() == 9);
+    // same_layout: names and shapes, in order, whatever the float type.
+    assert!(s.same_layout(&s.cast::<f32>()));
+    let mut renamed = ParamStore::<f64>::new();
+    renamed.add("lin.W", s.get(0).clone());
+    renamed.add("lin.c", s.get(1).clone());
+    assert!(!s.same_layout(&renamed), "a name differs");
+    let mut reshaped = ParamStore::<f64>::new();
+    reshaped.add(
+        "lin.W",
+        s.get(0)
+            .clone()
+            .into_shape_with_order(IxDyn(&[3, 2]))
+            .unwrap(),
+    );
+    reshaped.add("lin.b", s.get(1).clone());
+    assert!(!s.same_layout(&reshaped), "a shape differs");
     let s32: ParamStore<f32> = s.cast();
     assert_eq!(s32.get(0)[[1, 2]], 6.0f32);
     let back: ParamStore<f64> = s32.cast();
@@ -247,10 +263,11 @@ fn cast_and_flat_helpers() {
     // gossip: mean of two stores via scale + axpy
     let mut a = small();
     let mut b = small();
-    b.scale(3.0);
+    // (x + 5x) / 2 = 3x; a no-op scale would give x + x = 2x.
+    b.scale(5.0);
     a.axpy(1.0, &b);
     a.scale(0.5);
-    let want: Vec<f64> = small().iter_scalars().map(|x| 2.0 * x).collect();
+    let want: Vec<f64> = small().iter_scalars().map(|x| 3.0 * x).collect();
     assert_eq!(a.iter_scalars().collect::<Vec<_>>(), want);
     assert_eq!(
         a.zeros_like().iter_scalars().filter(|&x| x != 0.0).count(),

@@ -304,6 +304,10 @@ mod tests {
                 }
             }
         }
+        // No inputs: nothing to add (and no row to index).
+        let mut out = [1.0, 2.0];
+        gemv_acc(&[], &[], 3, 0, &mut out);
+        assert_eq!(out, [1.0, 2.0]);
     }
 
     #[test]
