@@ -110,6 +110,9 @@ fn bad_files_are_refused_with_the_reason_and_leave_the_store_unchanged() {
     let json = p.to_json();
     let legacy = load(json.as_bytes());
     assert!(legacy.contains("JSON parameter file"), "{legacy}");
+    // Another JSON document is not taken for one of ours.
+    let other = load(br#"{"format": "something-else", "tensors": []}"#);
+    assert!(other.contains("not a readable safetensors file"), "{other}");
     // extra, missing and reshaped tensors name the tensor
     let mut more = store::<f32>(0.5);
     more.add("z.extra", ArrayD::zeros(IxDyn(&[2])));
