@@ -5,12 +5,13 @@
 
 use ndarray::{ArrayD, IxDyn};
 use rand::rngs::SmallRng;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use uavmec::algo::ctde::{self, params_as_constants};
 use uavmec::algo::learner::Learner;
 use uavmec::algo::maddpg::{
-    actor_loss_tape, batch_actions, critic_loss_tape, straight_through_gumbel_tape, td_target,
-    ActorLossInputs, ActorNoise, Maddpg, MaddpgActor, MaddpgConfig, MaddpgCritic,
+    actor_loss_tape, batch_actions, critic_loss_tape, gumbel, row_action,
+    straight_through_gumbel_tape, td_target, ActorLossInputs, ActorNoise, Maddpg, MaddpgActor,
+    MaddpgConfig, MaddpgCritic,
 };
 use uavmec::env::{Action, Env, EnvConfig};
 use uavmec::nn::{init::normal_array, ParamStore};
@@ -221,6 +222,65 @@ fn straight_through_forward_is_one_hot_and_backward_is_softmax() {
         }
     }
     assert_eq!(g_st, g_soft);
+}
+
+#[test]
+fn gumbel_noise_is_minus_log_minus_log_uniform_drawn_after_the_move_normals() {
+    // Each draw is −ln(−ln u) of the next uniform (replayed on a cloned rng) ...
+    let mut r = SmallRng::seed_from_u64(41);
+    let mut replay = r.clone();
+    let n = 20_000;
+    let mut sum = 0.0;
+    for _ in 0..n {
+        let u: f64 = replay.random();
+        let g = gumbel(&mut r);
+        assert_eq!(g, -(-u.ln()).ln());
+        sum += g;
+    }
+    // ... so the mean is Euler's γ ≈ 0.5772 (sd of the mean π/√6/√n ≈ 0.009).
+    assert!(
+        (sum / n as f64 - 0.577_215_664_9).abs() < 0.04,
+        "{}",
+        sum / n as f64
+    );
+    // ActorNoise: all B·n_move normals first, then the B·n_cat Gumbels.
+    let noise = ActorNoise::<f64>::draw(B, N_MOVE, N_CAT, &mut SmallRng::seed_from_u64(42));
+    let mut replay = SmallRng::seed_from_u64(42);
+    for i in 0..B * N_MOVE {
+        assert_eq!(
+            noise.move_eps.as_slice().unwrap()[i],
+            uavmec::nn::init::normal(&mut replay)
+        );
+    }
+    for i in 0..B * N_CAT {
+        assert_eq!(noise.gumbel.as_slice().unwrap()[i], gumbel(&mut replay));
+    }
+}
+
+#[test]
+fn straight_through_breaks_ties_as_acting_does_first_allowed_choice() {
+    // Tied logits: the tape's one-hot and `row_action` both take the first
+    // allowed maximum, so the critic is trained on the action that was played.
+    let logits =
+        Array::<f64>::from_shape_vec(IxDyn(&[2, 4]), vec![1., 3., 3., 0., 2., 2., 2., 2.]).unwrap();
+    let m = ArrayD::from_shape_vec(
+        IxDyn(&[2, 4]),
+        vec![true, true, true, true, false, true, true, true],
+    )
+    .unwrap();
+    let mut tape = Tape::new();
+    let l = tape.leaf(logits.clone());
+    let y = straight_through_gumbel_tape(&mut tape, l, None, &m, 1.0);
+    let hard = tape.value(y).clone();
+    for (r, want) in [(0, 1), (1, 1)] {
+        let row: Vec<f64> = (0..4).map(|k| hard[[r, k]]).collect();
+        let mut one_hot = vec![0.0; 4];
+        one_hot[want] = 1.0;
+        assert_eq!(row, one_hot, "row {r}");
+        let out: Vec<f64> = (0..4).map(|k| logits[[r, k]]).collect();
+        let mask: Vec<bool> = (0..4).map(|k| m[[r, k]]).collect();
+        assert_eq!(row_action(&out, &mask, None, None, 0.0, &mut []), want);
+    }
 }
 
 #[test]

@@ -1276,3 +1276,21 @@ impl Learner for Maddpg {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_optimisers_take_the_configured_step_size_and_epsilon() {
+        let cfg = MaddpgConfig {
+            lr: 0.0123,
+            adam_eps: 3e-7,
+            ..MaddpgConfig::default()
+        };
+        let a = cfg.adam();
+        assert_eq!((a.lr, a.eps), (0.0123, 3e-7));
+        let d = AdamConfig::default();
+        assert_eq!((a.beta1, a.beta2), (d.beta1, d.beta2));
+    }
+}
