@@ -69,44 +69,75 @@ fn loop_scalar(iters: u64) -> f32 {
     acc.iter().sum()
 }
 
-/// The loop for a CPU with these features: AVX-512F first, else AVX2 with FMA
-/// (both needed), else scalar.
-fn select(avx512f: bool, avx2: bool, fma: bool) -> &'static str {
-    if avx512f {
-        "fma_avx512"
-    } else if avx2 && fma {
-        "fma_avx2"
-    } else {
-        "scalar"
+/// The peak loops, widest first.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Loop {
+    /// 16 f32 lanes, AVX-512F.
+    Avx512,
+    /// 8 f32 lanes, AVX2 + FMA.
+    Avx2,
+    /// 1 lane, plain multiply-add (no vector FMA found).
+    Scalar,
+}
+
+impl Loop {
+    /// Its name in [`PeakResult::impl_name`].
+    fn name(self) -> &'static str {
+        match self {
+            Loop::Avx512 => "fma_avx512",
+            Loop::Avx2 => "fma_avx2",
+            Loop::Scalar => "scalar",
+        }
+    }
+
+    /// f32 lanes of one vector FMA.
+    fn lanes(self) -> usize {
+        match self {
+            Loop::Avx512 => 16,
+            Loop::Avx2 => 8,
+            Loop::Scalar => 1,
+        }
     }
 }
 
-/// The widest loop this CPU runs and its f32 lanes.
-fn kernel() -> (&'static str, usize, fn(u64) -> f32) {
+/// The loop for a CPU with these features: AVX-512F first, else AVX2 with FMA
+/// (both needed), else scalar.
+fn select(avx512f: bool, avx2: bool, fma: bool) -> Loop {
+    if avx512f {
+        Loop::Avx512
+    } else if avx2 && fma {
+        Loop::Avx2
+    } else {
+        Loop::Scalar
+    }
+}
+
+/// The widest loop this CPU runs, and the function that runs it.
+fn kernel() -> (Loop, fn(u64) -> f32) {
     #[cfg(target_arch = "x86_64")]
     {
-        let name = select(
+        let chosen = select(
             is_x86_feature_detected!("avx512f"),
             is_x86_feature_detected!("avx2"),
             is_x86_feature_detected!("fma"),
         );
-        if name == "fma_avx512" {
+        match chosen {
             // SAFETY: the feature was detected at run time.
-            return (name, 16, |n| unsafe { loop_avx512(n) });
-        }
-        if name == "fma_avx2" {
+            Loop::Avx512 => (chosen, |n| unsafe { loop_avx512(n) }),
             // SAFETY: the features were detected at run time.
-            return (name, 8, |n| unsafe { loop_avx2(n) });
+            Loop::Avx2 => (chosen, |n| unsafe { loop_avx2(n) }),
+            Loop::Scalar => (chosen, loop_scalar),
         }
     }
-    ("scalar", 1, loop_scalar)
+    #[cfg(not(target_arch = "x86_64"))]
+    (Loop::Scalar, loop_scalar)
 }
 
 /// f32 FMA peak of `threads` threads at once, GFLOP/s: iterations are grown
 /// until one run takes ≥ `min_seconds` / 4, then the best of 4 runs is kept.
 pub fn fma_peak(threads: usize, min_seconds: f64) -> PeakResult {
     let threads = threads.max(1);
-    let (name, lanes, f) = kernel();
+    let (chosen, f) = kernel();
     let run = |iters: u64| -> f64 {
         let t = Instant::now();
         std::thread::scope(|sc| {
@@ -116,7 +147,7 @@ pub fn fma_peak(threads: usize, min_seconds: f64) -> PeakResult {
         });
         t.elapsed().as_secs_f64()
     };
-    measure(name, lanes, threads, min_seconds, run)
+    measure(chosen.name(), chosen.lanes(), threads, min_seconds, run)
 }
 
 /// [`fma_peak`]'s arithmetic, given `run(iters)` → wall seconds of one run of
@@ -230,18 +261,20 @@ mod tests {
                 (false, true) => "fma_avx2",
                 (false, false) => "scalar",
             };
-            assert_eq!(select(avx512f, avx2, fma), want, "{avx512f} {avx2} {fma}");
+            assert_eq!(
+                select(avx512f, avx2, fma).name(),
+                want,
+                "{avx512f} {avx2} {fma}"
+            );
         }
-        let (name, lanes, _) = kernel();
-        let want_lanes = match name {
-            "fma_avx512" => 16,
-            "fma_avx2" => 8,
-            _ => 1,
-        };
-        assert_eq!(lanes, want_lanes);
+        let lanes: Vec<usize> = [Loop::Avx512, Loop::Avx2, Loop::Scalar]
+            .iter()
+            .map(|l| l.lanes())
+            .collect();
+        assert_eq!(lanes, [16, 8, 1]);
         #[cfg(target_arch = "x86_64")]
         assert_eq!(
-            name,
+            kernel().0,
             select(
                 is_x86_feature_detected!("avx512f"),
                 is_x86_feature_detected!("avx2"),
