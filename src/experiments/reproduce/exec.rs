@@ -5,8 +5,8 @@
 //! point with a checkpoint but no file resumes from the checkpoint, if the run
 //! was made with the planned config). A point made with another config (a
 //! default changed since) is *stale*: it is run again (a training run from
-//! scratch unless its run directory already matches the plan). `--shard i/n` runs the points whose index in the sorted
-//! point list is ≡ i (mod n). An evaluation of a trained model waits until that
+//! scratch unless its run directory already matches the plan). `--shard i/n` runs the points whose index in the plan's
+//! point list (`plan::points_of`'s order) is ≡ i (mod n). An evaluation of a trained model waits until that
 //! model's training point is current (reported as "waiting", not run).
 
 use super::{merge_json, EvalKind, EvalSpec, PlayerSpec, TrainSpec};
@@ -625,7 +625,7 @@ fn run_eval(
 }
 
 /// Runs the selected points of `trains` and `evals` (already deduplicated and
-/// sorted, e.g. by [`super::plan::points_of`]). `log` gets one line per point.
+/// ordered, e.g. by [`super::plan::points_of`]). `log` gets one line per point.
 ///
 /// With [`Stage::All`] each model's evaluations run right after its training,
 /// in the same worker, so a finished model is finished with: its point files
