@@ -7,8 +7,9 @@
 use serde_json::Value;
 use std::fs;
 use std::path::Path;
-use uavmec::report::claims::{check_claims, Claim, ClaimsFile};
-use uavmec::report::stats::{mean, normalized_score};
+use uavmec::report::claims::{check_claims, compute, parse_scores, Claim, ClaimsFile};
+use uavmec::report::csv::CsvTable;
+use uavmec::report::stats::{mean, normalized_score, std};
 
 mod common;
 use common::{reproduce_tiny, s, scratch, uavmec};
@@ -84,9 +85,15 @@ fn the_checker_recomputes_quick_figures_and_catches_a_wrong_number() {
             value,
         }
     };
+    // The paired interval at n = 2 is Student's t with 1 degree of freedom
+    // (t_0.975 = 12.7062047361747, a table value).
+    let d = [gat[0] - greedy[0], gat[1] - greedy[1]];
+    let half = 12.706_204_736_174_7 * std(&d) / 2f64.sqrt();
     let claims = vec![
         claim("mean", mean(&gat), 2),
         claim("paired_mean:greedy", diff, 3),
+        claim("paired_ci_lo:greedy", diff - half, 3),
+        claim("paired_ci_hi:greedy", diff + half, 3),
         claim("normalized", norm, 2),
         claim("n", 2.0, 0),
     ];
@@ -128,9 +135,247 @@ fn the_checker_recomputes_quick_figures_and_catches_a_wrong_number() {
     fs::write(&cf, serde_json::to_string(&file).unwrap()).unwrap();
     let (c, so, se) = uavmec(&["claims", "--file", s(&cf), "--repo", s(&out)]);
     assert_eq!(c, 0, "{so}\n{se}");
-    assert!(so.contains("4 of 4 claims hold"), "{so}");
+    assert!(so.contains("6 of 6 claims hold"), "{so}");
     fs::write(&cf, serde_json::to_string(&wrong).unwrap()).unwrap();
     let (c, so, _) = uavmec(&["claims", "--file", s(&cf), "--repo", s(&out)]);
     assert_eq!(c, 1, "{so}");
     let _ = fs::remove_dir_all(&out);
+}
+
+/// The pairs of `x` beating `y`, ties ½, over all pairs: the probability of
+/// improvement by enumeration.
+fn poi_by_enumeration(x: &[f64], y: &[f64]) -> f64 {
+    let mut s = 0.0;
+    for a in x {
+        for b in y {
+            s += if a > b {
+                1.0
+            } else if a == b {
+                0.5
+            } else {
+                0.0
+            };
+        }
+    }
+    s / (x.len() * y.len()) as f64
+}
+
+fn synthetic(series: &str, metric: &str, values: &[f64]) -> Vec<uavmec::report::claims::Score> {
+    values
+        .iter()
+        .enumerate()
+        .map(|(i, v)| uavmec::report::claims::Score {
+            figure: "7".into(),
+            series: series.into(),
+            x: f64::NAN,
+            seed: 100 + i as u64,
+            metric: metric.into(),
+            value: *v,
+        })
+        .collect()
+}
+
+fn stat(
+    scores: &[uavmec::report::claims::Score],
+    series: &str,
+    metric: &str,
+    statistic: &str,
+) -> Result<f64, String> {
+    compute(
+        scores,
+        &Claim {
+            doc: String::new(),
+            text: String::new(),
+            figure: "7".into(),
+            series: series.into(),
+            x: None,
+            metric: metric.into(),
+            statistic: statistic.into(),
+            decimals: 2,
+            value: String::new(),
+        },
+    )
+}
+
+#[test]
+fn probability_of_improvement_is_signed_by_the_metric_and_its_ci_needs_six_seeds() {
+    // Collisions: fewer is better, so A (fewer) improves on B.
+    let a = [0.0, 1.0, 3.0, 2.0, 0.5, 1.0, 0.0];
+    let b = [2.0, 1.0, 4.0, 3.0, 5.0, 0.0, 6.0];
+    let mut sc = synthetic("A", "collisions", &a);
+    sc.extend(synthetic("B", "collisions", &b));
+    let neg = |v: &[f64]| v.iter().map(|x| -x).collect::<Vec<_>>();
+    let want = poi_by_enumeration(&neg(&a), &neg(&b));
+    assert!(want > 0.5);
+    assert_eq!(stat(&sc, "A", "collisions", "poi:B").unwrap(), want);
+    // Processed %: larger is better, unsigned.
+    let mut sp = synthetic("A", "processed_pct", &a);
+    sp.extend(synthetic("B", "processed_pct", &b));
+    assert_eq!(
+        stat(&sp, "A", "processed_pct", "poi:B").unwrap(),
+        poi_by_enumeration(&a, &b)
+    );
+    // The bootstrap CI holds the point, within [0, 1]; all of A better → [1, 1].
+    let lo = stat(&sc, "A", "collisions", "poi_ci_lo:B").unwrap();
+    let hi = stat(&sc, "A", "collisions", "poi_ci_hi:B").unwrap();
+    assert!(
+        0.0 <= lo && lo <= want && want <= hi && hi <= 1.0,
+        "{lo} {want} {hi}"
+    );
+    assert!(hi - lo > 0.05, "an interval, not a point: {lo} {hi}");
+    let mut all = synthetic("A", "processed_pct", &[9.0; 6]);
+    all.extend(synthetic(
+        "B",
+        "processed_pct",
+        &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+    ));
+    assert_eq!(
+        stat(&all, "A", "processed_pct", "poi_ci_lo:B").unwrap(),
+        1.0
+    );
+    // At five seeds there is no bootstrap CI of the PoI or of the IQM.
+    let mut few = synthetic("A", "processed_pct", &a[..5]);
+    few.extend(synthetic("B", "processed_pct", &b));
+    assert!(stat(&few, "A", "processed_pct", "poi_ci_lo:B").is_err());
+    assert!(stat(&few, "A", "processed_pct", "iqm_ci_lo").is_err());
+    assert!(stat(&few, "A", "processed_pct", "poi:B").is_ok());
+    // A constant series' IQM interval is that constant.
+    assert_eq!(stat(&all, "A", "processed_pct", "iqm_ci_hi").unwrap(), 9.0);
+    assert!(
+        stat(&all, "A", "processed_pct", "paired_ci_lo").is_err(),
+        "needs a series"
+    );
+    assert!(
+        stat(&all, "A", "processed_pct", "poi:C").is_err(),
+        "no such series"
+    );
+}
+
+/// Every interval, normalised score, paired difference and probability of
+/// improvement a figure's tables state, recomputed by the claims checker
+/// from the figure's `scores.csv`: the checker and the tables agree.
+fn tables_agree_with_the_checker(dir: &Path) -> usize {
+    let scores = parse_scores(&CsvTable::read(&dir.join("scores.csv")).unwrap()).unwrap();
+    let figure = dir
+        .file_name()
+        .unwrap()
+        .to_str()
+        .unwrap()
+        .trim_start_matches("fig")
+        .to_string();
+    let mut checked = 0;
+    let mut check = |series: &str, x: f64, metric: &str, statistic: &str, want: f64| {
+        if !want.is_finite() {
+            return;
+        }
+        let claim = Claim {
+            doc: String::new(),
+            text: String::new(),
+            figure: figure.clone(),
+            series: series.into(),
+            x: if x.is_nan() { None } else { Some(x) },
+            metric: metric.into(),
+            statistic: statistic.into(),
+            decimals: 0,
+            value: String::new(),
+        };
+        let got = compute(&scores, &claim).unwrap_or_else(|e| panic!("{dir:?} {claim:?}: {e}"));
+        assert!(
+            (got - want).abs() <= 1e-9 * want.abs().max(1.0),
+            "{dir:?} {series} {metric} x={x} {statistic}: table {want}, checker {got}"
+        );
+        checked += 1;
+    };
+    let read = |name: &str| CsvTable::read(&dir.join(name)).unwrap();
+    let t = read("table.csv");
+    let col = |t: &CsvTable, r: &[String], c: &str| r[t.column_index(c).unwrap()].clone();
+    let num = |t: &CsvTable, r: &[String], c: &str| col(t, r, c).parse::<f64>().unwrap();
+    for r in &t.rows {
+        let (m, sr, x) = (col(&t, r, "metric"), col(&t, r, "series"), num(&t, r, "x"));
+        if num(&t, r, "n_seeds") == 0.0 {
+            continue;
+        }
+        for (stat, c) in [
+            ("mean", "mean"),
+            ("std", "std"),
+            ("iqm", "iqm"),
+            ("mean_ci_lo", "mean_ci_lo"),
+            ("mean_ci_hi", "mean_ci_hi"),
+            ("normalized", "normalized"),
+        ] {
+            check(&sr, x, &m, stat, num(&t, r, c));
+        }
+        if col(&t, r, "iqm_ci_kind") == "bootstrap" {
+            check(&sr, x, &m, "iqm_ci_lo", num(&t, r, "iqm_ci_lo"));
+            check(&sr, x, &m, "iqm_ci_hi", num(&t, r, "iqm_ci_hi"));
+        }
+    }
+    let p = read("paired.csv");
+    for r in &p.rows {
+        let (m, sr, x, b) = (
+            col(&p, r, "metric"),
+            col(&p, r, "series"),
+            num(&p, r, "x"),
+            col(&p, r, "baseline"),
+        );
+        check(
+            &sr,
+            x,
+            &m,
+            &format!("paired_mean:{b}"),
+            num(&p, r, "mean_diff"),
+        );
+        check(
+            &sr,
+            x,
+            &m,
+            &format!("paired_ci_lo:{b}"),
+            num(&p, r, "ci_lo"),
+        );
+        check(
+            &sr,
+            x,
+            &m,
+            &format!("paired_ci_hi:{b}"),
+            num(&p, r, "ci_hi"),
+        );
+    }
+    let i = read("improvement.csv");
+    for r in &i.rows {
+        let (m, sr, x, b) = (
+            col(&i, r, "metric"),
+            col(&i, r, "series"),
+            num(&i, r, "x"),
+            col(&i, r, "baseline"),
+        );
+        check(&sr, x, &m, &format!("poi:{b}"), num(&i, r, "poi"));
+        check(&sr, x, &m, &format!("poi_ci_lo:{b}"), num(&i, r, "ci_lo"));
+        check(&sr, x, &m, &format!("poi_ci_hi:{b}"), num(&i, r, "ci_hi"));
+    }
+    checked
+}
+
+#[test]
+fn the_checker_recomputes_every_number_of_the_tables_of_a_quick_figure() {
+    let out = scratch("claims", "tables");
+    reproduce_tiny("7", &out);
+    let n = tables_agree_with_the_checker(&out.join("fig7"));
+    assert!(n > 50, "only {n} numbers checked");
+    let _ = fs::remove_dir_all(&out);
+}
+
+/// The committed full-size figures (those merged with per-seed scores).
+#[test]
+fn the_checker_recomputes_every_number_of_the_committed_tables() {
+    let root = repo().join("results/full");
+    let Ok(dirs) = fs::read_dir(&root) else {
+        return;
+    };
+    for d in dirs.flatten() {
+        let dir = d.path();
+        if dir.join("scores.csv").exists() {
+            let n = tables_agree_with_the_checker(&dir);
+            assert!(n > 0, "{dir:?}: nothing checked");
+        }
+    }
 }

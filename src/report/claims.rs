@@ -11,8 +11,9 @@
 
 use super::csv::{format_f64, CsvTable};
 use super::stats::{
-    interval_of_mean, iqm, mean, median, normalized_score, probability_of_improvement, std,
-    BOOTSTRAP_RESAMPLES,
+    higher_is_better, interval_of_mean, iqm, iqm_in_place, mean, median, normalized_score,
+    probability_of_improvement, probability_of_improvement_ci, std, stratified_bootstrap_ci,
+    BOOTSTRAP_RESAMPLES, T_INTERVAL_MAX_N,
 };
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -135,10 +136,15 @@ pub struct Claim {
     /// Metric column.
     pub metric: String,
     /// `mean`, `iqm`, `std`, `median`, `min`, `max`, `n`, `mean_ci_lo`,
-    /// `mean_ci_hi` (the tables' interval of the mean), `normalized` (mean with
-    /// local greedy = 0, oracle = 1 at the same x), `paired_mean:<series>` (the
-    /// mean over seeds of the seed-paired difference to `<series>`) or
-    /// `poi:<series>` (probability of improvement P(series > `<series>`)).
+    /// `mean_ci_hi` (the tables' interval of the mean), `iqm_ci_lo`,
+    /// `iqm_ci_hi` (the tables' IQM bootstrap, n > 5 only), `normalized` (mean
+    /// with local greedy = 0, oracle = 1 at the same x), `paired_mean:<series>`
+    /// (the mean over seeds of the seed-paired difference to `<series>`),
+    /// `paired_ci_lo:<series>`, `paired_ci_hi:<series>` (its interval, as in
+    /// `paired.csv`), `poi:<series>` (probability that this series is better
+    /// than `<series>`: larger for processed % and returns, smaller for counts
+    /// and energies, as `improvement.csv`) or `poi_ci_lo:<series>`,
+    /// `poi_ci_hi:<series>` (its bootstrap CI, both series with n > 5).
     pub statistic: String,
     /// Decimals the number is written with.
     pub decimals: usize,
@@ -155,7 +161,8 @@ pub struct ClaimsFile {
     pub claims: Vec<Claim>,
 }
 
-/// The statistic of `claim` recomputed from `scores` (the figure's rows).
+/// The statistic of `claim` recomputed from `scores` (the figure's rows), by
+/// the same functions and bootstrap seed (0) as the figure's tables.
 pub fn compute(scores: &[Score], claim: &Claim) -> Result<f64, String> {
     let x = claim.x.unwrap_or(f64::NAN);
     let pick = |series: &str| select(scores, series, x, &claim.metric);
@@ -175,8 +182,36 @@ pub fn compute(scores: &[Score], claim: &Claim) -> Result<f64, String> {
             Ok(o)
         }
     };
+    // The seed-paired differences to `base`, as `paired.csv` (finite only).
+    let paired = |base: &str| -> Result<Vec<f64>, String> {
+        let d: Vec<f64> = paired_by_seed(&own, &other(base)?)
+            .into_iter()
+            .filter(|d| d.is_finite())
+            .collect();
+        if d.is_empty() {
+            return Err(format!("`{}` and `{base}` share no seed", claim.series));
+        }
+        Ok(d)
+    };
+    // Both series signed so that larger is better, as `improvement.csv`.
+    let sign = if higher_is_better(&claim.metric) {
+        1.0
+    } else {
+        -1.0
+    };
+    let signed = |o: &[(u64, f64)]| -> Vec<f64> {
+        o.iter()
+            .map(|p| sign * p.1)
+            .filter(|v| v.is_finite())
+            .collect()
+    };
     let stat = claim.statistic.as_str();
-    Ok(match stat {
+    let (name, base) = match stat.split_once(':') {
+        Some((n, b)) => (n, Some(b)),
+        None => (stat, None),
+    };
+    let needs_base = || base.ok_or_else(|| format!("`{stat}` needs `:<series>`"));
+    Ok(match name {
         "mean" => mean(&v),
         "iqm" => iqm(&v),
         "std" => std(&v),
@@ -186,7 +221,27 @@ pub fn compute(scores: &[Score], claim: &Claim) -> Result<f64, String> {
         "n" => v.len() as f64,
         "mean_ci_lo" | "mean_ci_hi" => {
             let (ci, _) = interval_of_mean(&v, BOOTSTRAP_RESAMPLES, 0.95, 0);
-            if stat == "mean_ci_lo" {
+            if name == "mean_ci_lo" {
+                ci.lo
+            } else {
+                ci.hi
+            }
+        }
+        "iqm_ci_lo" | "iqm_ci_hi" => {
+            if v.len() <= T_INTERVAL_MAX_N {
+                return Err(format!(
+                    "`{stat}`: {} seeds; the IQM has a bootstrap CI above {T_INTERVAL_MAX_N} only",
+                    v.len()
+                ));
+            }
+            let ci = stratified_bootstrap_ci(
+                std::slice::from_ref(&v),
+                iqm_in_place,
+                BOOTSTRAP_RESAMPLES,
+                0.95,
+                0,
+            );
+            if name == "iqm_ci_lo" {
                 ci.lo
             } else {
                 ci.hi
@@ -197,20 +252,39 @@ pub fn compute(scores: &[Score], claim: &Claim) -> Result<f64, String> {
                 |name: &str| other(name).map(|o| mean(&o.iter().map(|p| p.1).collect::<Vec<_>>()));
             normalized_score(mean(&v), m("greedy")?, m("oracle")?)
         }
-        _ => {
-            if let Some(base) = stat.strip_prefix("paired_mean:") {
-                let d = paired_by_seed(&own, &other(base)?);
-                if d.is_empty() {
-                    return Err(format!("`{}` and `{base}` share no seed", claim.series));
-                }
-                mean(&d)
-            } else if let Some(base) = stat.strip_prefix("poi:") {
-                let y: Vec<f64> = other(base)?.iter().map(|p| p.1).collect();
-                probability_of_improvement(&[v], &[y])
+        "paired_mean" => mean(&paired(needs_base()?)?),
+        "paired_ci_lo" | "paired_ci_hi" => {
+            let (ci, _) = interval_of_mean(&paired(needs_base()?)?, BOOTSTRAP_RESAMPLES, 0.95, 0);
+            if name == "paired_ci_lo" {
+                ci.lo
             } else {
-                return Err(format!("unknown statistic `{stat}`"));
+                ci.hi
             }
         }
+        "poi" | "poi_ci_lo" | "poi_ci_hi" => {
+            let (xs, ys) = (signed(&own), signed(&other(needs_base()?)?));
+            if xs.is_empty() || ys.is_empty() {
+                return Err(format!("`{stat}`: no finite scores"));
+            }
+            let (a, b) = ([xs], [ys]);
+            if name == "poi" {
+                probability_of_improvement(&a, &b)
+            } else {
+                let n = a[0].len().min(b[0].len());
+                if n <= T_INTERVAL_MAX_N {
+                    return Err(format!(
+                        "`{stat}`: {n} seeds; the CI is bootstrapped above {T_INTERVAL_MAX_N} only"
+                    ));
+                }
+                let ci = probability_of_improvement_ci(&a, &b, BOOTSTRAP_RESAMPLES, 0.95, 0);
+                if name == "poi_ci_lo" {
+                    ci.lo
+                } else {
+                    ci.hi
+                }
+            }
+        }
+        _ => return Err(format!("unknown statistic `{stat}`")),
     })
 }
 

@@ -38,6 +38,12 @@ pub fn percentile_sorted(sorted: &[f64], q: f64) -> f64 {
     sorted[lo] + (sorted[hi] - sorted[lo]) * frac
 }
 
+/// Whether a larger value of `metric` is better (processed %, returns); a
+/// smaller one is for counts and energies (probability of improvement's sign).
+pub fn higher_is_better(metric: &str) -> bool {
+    metric.starts_with("processed") || metric.starts_with("return")
+}
+
 /// Median of `xs` (copies and sorts).
 pub fn median(xs: &[f64]) -> f64 {
     let mut v = xs.to_vec();

@@ -62,10 +62,7 @@ pub const EPISODE_FIGURES: [&str; 5] = ["6", "7", "8", "gat2x2", "sensing"];
 /// The series whose probability of improvement over the others is reported.
 pub const FOCUS: &str = "GAT-EPS-PPO";
 
-/// Whether a larger value of `metric` is better (processed %, returns).
-pub fn higher_is_better(metric: &str) -> bool {
-    metric.starts_with("processed") || metric.starts_with("return")
-}
+pub use crate::report::stats::higher_is_better;
 
 /// One evaluation point's per-test-episode values of one metric.
 #[derive(Clone, Debug, PartialEq)]
