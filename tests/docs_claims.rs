@@ -7,7 +7,9 @@
 use serde_json::Value;
 use std::fs;
 use std::path::Path;
-use uavmec::report::claims::{check_claims, compute, parse_scores, Claim, ClaimsFile};
+use uavmec::report::claims::{
+    check_claims, compute, compute_curve, parse_scores, Claim, ClaimsFile,
+};
 use uavmec::report::csv::CsvTable;
 use uavmec::report::stats::{mean, normalized_score, std};
 
@@ -89,7 +91,22 @@ fn the_checker_recomputes_quick_figures_and_catches_a_wrong_number() {
     // (t_0.975 = 12.7062047361747, a table value).
     let d = [gat[0] - greedy[0], gat[1] - greedy[1]];
     let half = 12.706_204_736_174_7 * std(&d) / 2f64.sqrt();
+    // The learning curve at episode 0 (1 episode, window 3): the seeds' mean
+    // of their first episode in the runs' metrics.csv.
+    let first: Vec<f64> = seeds
+        .iter()
+        .map(|s| {
+            let m = CsvTable::read(
+                &out.join(format!("runs/gat-eps-ppo__default__s{s}__e1/metrics.csv")),
+            )
+            .unwrap();
+            m.column_f64("processed_pct").unwrap()[0]
+        })
+        .collect();
+    let mut curve = claim("curve:0", mean(&first), 3);
+    curve.series = "GAT-EPS-PPO".into();
     let claims = vec![
+        curve,
         claim("mean", mean(&gat), 2),
         claim("paired_mean:greedy", diff, 3),
         claim("paired_ci_lo:greedy", diff - half, 3),
@@ -110,20 +127,20 @@ fn the_checker_recomputes_quick_figures_and_catches_a_wrong_number() {
     // A number off by one unit of its last decimal fails, and so does a claim
     // whose text is not in its document.
     let mut wrong = file.clone();
-    let v: f64 = wrong.claims[0].value.parse().unwrap();
+    let v: f64 = wrong.claims[1].value.parse().unwrap();
     let bumped = format!("{:.2}", v + 0.01);
-    wrong.claims[0].text = wrong.claims[0]
+    wrong.claims[1].text = wrong.claims[1]
         .text
-        .replace(&wrong.claims[0].value, &bumped);
-    wrong.claims[0].value = bumped;
+        .replace(&wrong.claims[1].value, &bumped);
+    wrong.claims[1].value = bumped;
     fs::write(
         out.join("doc.md"),
-        doc.replace(&file.claims[0].text, &wrong.claims[0].text),
+        doc.replace(&file.claims[1].text, &wrong.claims[1].text),
     )
     .unwrap();
     let checks = check_claims(&out, &wrong);
-    assert!(!checks[0].ok, "a wrong number passed: {:?}", checks[0]);
-    assert!(checks[1..].iter().all(|c| c.ok));
+    assert!(!checks[1].ok, "a wrong number passed: {:?}", checks[1]);
+    assert!(checks.iter().enumerate().all(|(i, c)| i == 1 || c.ok));
     fs::write(out.join("doc.md"), "").unwrap();
     assert!(
         check_claims(&out, &file).iter().all(|c| !c.ok),
@@ -135,7 +152,7 @@ fn the_checker_recomputes_quick_figures_and_catches_a_wrong_number() {
     fs::write(&cf, serde_json::to_string(&file).unwrap()).unwrap();
     let (c, so, se) = uavmec(&["claims", "--file", s(&cf), "--repo", s(&out)]);
     assert_eq!(c, 0, "{so}\n{se}");
-    assert!(so.contains("6 of 6 claims hold"), "{so}");
+    assert!(so.contains("7 of 7 claims hold"), "{so}");
     fs::write(&cf, serde_json::to_string(&wrong).unwrap()).unwrap();
     let (c, so, _) = uavmec(&["claims", "--file", s(&cf), "--repo", s(&out)]);
     assert_eq!(c, 1, "{so}");
@@ -308,6 +325,35 @@ fn tables_agree_with_the_checker(dir: &Path) -> usize {
         if col(&t, r, "iqm_ci_kind") == "bootstrap" {
             check(&sr, x, &m, "iqm_ci_lo", num(&t, r, "iqm_ci_lo"));
             check(&sr, x, &m, "iqm_ci_hi", num(&t, r, "iqm_ci_hi"));
+        }
+    }
+    // A learning curve's last point is its series' final score.
+    if dir.join("curves.csv").exists() {
+        let c = read("curves.csv");
+        let mut last: Vec<(String, String, u64, f64)> = Vec::new();
+        for r in &c.rows {
+            let key = (col(&c, r, "metric"), col(&c, r, "series"));
+            let e: u64 = col(&c, r, "episode").parse().unwrap();
+            match last.iter_mut().find(|l| (&l.0, &l.1) == (&key.0, &key.1)) {
+                Some(l) if e > l.2 => *l = (key.0, key.1, e, num(&c, r, "mean")),
+                Some(_) => {}
+                None => last.push((key.0, key.1, e, num(&c, r, "mean"))),
+            }
+        }
+        for (m, sr, e, v) in &last {
+            check(sr, f64::NAN, m, "mean", *v);
+            let claim = Claim {
+                doc: String::new(),
+                text: String::new(),
+                figure: figure.clone(),
+                series: sr.clone(),
+                x: None,
+                metric: m.clone(),
+                statistic: format!("curve:{e}"),
+                decimals: 0,
+                value: String::new(),
+            };
+            assert_eq!(compute_curve(&c, &claim).unwrap(), *v);
         }
     }
     let p = read("paired.csv");

@@ -144,7 +144,9 @@ pub struct Claim {
     /// `paired.csv`), `poi:<series>` (probability that this series is better
     /// than `<series>`: larger for processed % and returns, smaller for counts
     /// and energies, as `improvement.csv`) or `poi_ci_lo:<series>`,
-    /// `poi_ci_hi:<series>` (its bootstrap CI, both series with n > 5).
+    /// `poi_ci_hi:<series>` (its bootstrap CI, both series with n > 5); or
+    /// `curve:<episode>`, a learning curve's mean over seeds at that 0-based
+    /// episode of `curves.csv` (the trailing window ending there; no `x`).
     pub statistic: String,
     /// Decimals the number is written with.
     pub decimals: usize,
@@ -288,6 +290,42 @@ pub fn compute(scores: &[Score], claim: &Claim) -> Result<f64, String> {
     })
 }
 
+/// A `curve:<episode>` claim read from a figure's `curves.csv`
+/// (`metric,series,episode,mean,std,n_seeds`): the row's `mean`.
+pub fn compute_curve(curves: &CsvTable, claim: &Claim) -> Result<f64, String> {
+    let episode: u64 = claim
+        .statistic
+        .strip_prefix("curve:")
+        .and_then(|e| e.parse().ok())
+        .ok_or_else(|| format!("`{}`: want curve:<episode>", claim.statistic))?;
+    if claim.x.is_some() {
+        return Err("a curve has no x".into());
+    }
+    let col = |name: &str| {
+        curves
+            .column_index(name)
+            .ok_or_else(|| format!("curves.csv: no column `{name}`"))
+    };
+    let (m, s, e, v) = (
+        col("metric")?,
+        col("series")?,
+        col("episode")?,
+        col("mean")?,
+    );
+    curves
+        .rows
+        .iter()
+        .find(|r| r[m] == claim.metric && r[s] == claim.series && r[e].parse() == Ok(episode))
+        .ok_or_else(|| {
+            format!(
+                "fig {}: no curve `{}` / {} at episode {episode}",
+                claim.figure, claim.series, claim.metric
+            )
+        })?[v]
+        .parse()
+        .map_err(|_| "curves.csv: mean is not a number".into())
+}
+
 /// The outcome of checking one claim.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ClaimCheck {
@@ -305,15 +343,19 @@ pub fn check_claims(repo: &Path, file: &ClaimsFile) -> Vec<ClaimCheck> {
     file.claims
         .iter()
         .map(|c| {
-            let path = repo
-                .join(&file.root)
-                .join(format!("fig{}", c.figure))
-                .join("scores.csv");
-            let computed = CsvTable::read(&path)
-                .map_err(|e| format!("{}: {e}", path.display()))
-                .and_then(|t| parse_scores(&t))
-                .and_then(|s| compute(&s, c))
-                .map(|v| format!("{v:.*}", c.decimals));
+            let dir = repo.join(&file.root).join(format!("fig{}", c.figure));
+            let read = |name: &str| {
+                let path = dir.join(name);
+                CsvTable::read(&path).map_err(|e| format!("{}: {e}", path.display()))
+            };
+            let computed = if c.statistic.starts_with("curve:") {
+                read("curves.csv").and_then(|t| compute_curve(&t, c))
+            } else {
+                read("scores.csv")
+                    .and_then(|t| parse_scores(&t))
+                    .and_then(|s| compute(&s, c))
+            }
+            .map(|v| format!("{v:.*}", c.decimals));
             let in_doc = std::fs::read_to_string(repo.join(&c.doc))
                 .map(|d| d.contains(&c.text))
                 .unwrap_or(false);
