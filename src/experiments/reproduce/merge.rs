@@ -1077,7 +1077,7 @@ fn draw_trajectories(
         labels: Vec::new(),
     };
     let caption = vec![format!(
-        "one test episode ({} slots) of the seed-0 model; dashed circles: R_cov = {} m",
+        "one test episode ({} slots) of the first seed's model; dashed circles: R_cov = {} m",
         tr.uavs.first().map_or(0, |p| p.len().saturating_sub(1)),
         tr.r_cov_m
     )];
@@ -1188,7 +1188,7 @@ fn draw_coverage(
     h.y_label = "y (m)".into();
     h.value_label = "fraction of slots covered".into();
     h.value_range = Some((0.0, 1.0));
-    h.caption = vec!["one test episode of the seed-0 model; no smoothing".into()];
+    h.caption = vec!["one test episode of the first seed's model; no smoothing".into()];
     let psvg = dir.join("coverage.svg");
     heat_map(&psvg, &h).map_err(|e| figure_err(&psvg, e))?;
     Ok(psvg)

@@ -514,7 +514,8 @@ fn fig_training_curves(id: &str, s: &Scale) -> Figure {
     )
 }
 
-/// Fig. 9–10: trajectories and coverage of one test episode of GAT-EPS-PPO (seed 0).
+/// Fig. 9–10: trajectories and coverage of one test episode of GAT-EPS-PPO
+/// (the first seed of the seed set: 0, or 5 000 000 000 on the evaluation seeds).
 fn fig_test_episode(id: &str, s: &Scale) -> Figure {
     let mut p = Points::default();
     let run = p.train(AlgoName::GatEpsPpo, "default", json!({}), 0, s);
@@ -529,14 +530,14 @@ fn fig_test_episode(id: &str, s: &Scale) -> Figure {
     if id == "9" {
         p.figure(
             id,
-            "Fig. 9 (GAT-EPS-PPO, seed 0, test ep. 0)",
+            "Fig. 9 (GAT-EPS-PPO, the first seed's model, test ep. 0)",
             "UAVs spread out and adjust trajectories to minimise overlap",
             Draw::Trajectories { eval: e },
         )
     } else {
         p.figure(
             id,
-            "Fig. 10: coverage (GAT-EPS-PPO, seed 0, test ep. 0)",
+            "Fig. 10: coverage (GAT-EPS-PPO, the first seed's model, test ep. 0)",
             "the swarm covers the area comprehensively",
             Draw::Coverage { eval: e },
         )
