@@ -425,3 +425,20 @@ fn the_checker_recomputes_every_number_of_the_committed_tables() {
         }
     }
 }
+
+#[test]
+fn non_finite_scores_are_dropped_as_the_tables_drop_them() {
+    let mut sc = synthetic("A", "processed_pct", &[1.0, 2.0, f64::NAN]);
+    sc.extend(synthetic("B", "processed_pct", &[0.5, f64::NAN, 4.0]));
+    assert_eq!(stat(&sc, "A", "processed_pct", "mean").unwrap(), 1.5);
+    assert_eq!(stat(&sc, "A", "processed_pct", "n").unwrap(), 2.0);
+    // Paired over the seeds both have finite: only the first (1 − 0.5).
+    assert_eq!(
+        stat(&sc, "A", "processed_pct", "paired_mean:B").unwrap(),
+        0.5
+    );
+    // PoI over finite values: A {1, 2} vs B {0.5, 4}: 2 of 4 pairs.
+    assert_eq!(stat(&sc, "A", "processed_pct", "poi:B").unwrap(), 0.5);
+    let none = synthetic("C", "processed_pct", &[f64::NAN]);
+    assert!(stat(&none, "C", "processed_pct", "mean").is_err());
+}

@@ -175,7 +175,17 @@ pub fn compute(scores: &[Score], claim: &Claim) -> Result<f64, String> {
             claim.figure, claim.series, claim.metric
         ));
     }
-    let v: Vec<f64> = own.iter().map(|p| p.1).collect();
+    // Non-finite scores dropped, as the tables do (`TableRow::of`).
+    let finite = |o: &[(u64, f64)]| -> Vec<f64> {
+        o.iter().map(|p| p.1).filter(|x| x.is_finite()).collect()
+    };
+    let v = finite(&own);
+    if v.is_empty() {
+        return Err(format!(
+            "fig {}: no finite score of `{}` / {}",
+            claim.figure, claim.series, claim.metric
+        ));
+    }
     let other = |name: &str| {
         let o = pick(name);
         if o.is_empty() {
@@ -250,8 +260,7 @@ pub fn compute(scores: &[Score], claim: &Claim) -> Result<f64, String> {
             }
         }
         "normalized" => {
-            let m =
-                |name: &str| other(name).map(|o| mean(&o.iter().map(|p| p.1).collect::<Vec<_>>()));
+            let m = |name: &str| other(name).map(|o| mean(&finite(&o)));
             normalized_score(mean(&v), m("greedy")?, m("oracle")?)
         }
         "paired_mean" => mean(&paired(needs_base()?)?),
