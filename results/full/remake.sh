@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
-# Issue 20's remake of every figure on the evaluation seeds (docs/REPRODUCTION.md, "Remake
-# status"), resumable across sessions and machines: finished points are skipped, and with
-# COMMIT_EVERY=S (seconds) the finished points are committed every S seconds and once more at
+# Issue 20's remake of every figure (`--all`'s and the ablation) on the evaluation seeds
+# (docs/REPRODUCTION.md, "Remake status"), resumable across sessions and machines: finished
+# points are skipped, and with COMMIT_EVERY=S (seconds) the finished points are committed every S seconds and once more at
 # the end (point files and each finished run's metrics.csv and manifest.json; no checkpoint).
 #   BIN=target/release/uavmec COMMIT_EVERY=900 bash results/full/remake.sh
 set -u
 cd "$(dirname "$0")/../.."
 BIN=${BIN:-target/release/uavmec}
-FIGS=6,7,8,gat2x2,sensing,9,10,11,12,13,14,15,robust-ground,robust-links,reward-scale,literal,tradeoff
+FIGS=6,7,8,gat2x2,sensing,9,10,11,12,13,14,15,robust-ground,robust-links,reward-scale,literal,tradeoff,ablation
 commit_points() {
   local paths=(results/full/points) f k
   for f in results/full/points/train/*.json; do
