@@ -159,22 +159,21 @@ fn the_checker_recomputes_quick_figures_and_catches_a_wrong_number() {
     let _ = fs::remove_dir_all(&out);
 }
 
-/// The pairs of `x` beating `y`, ties ½, over all pairs: the probability of
-/// improvement by enumeration.
+/// The probability of improvement counted another way than the library's
+/// double loop: for each x, the y strictly below it (a binary search in the
+/// sorted y) plus half the y equal to it, over all pairs.
 fn poi_by_enumeration(x: &[f64], y: &[f64]) -> f64 {
-    let mut s = 0.0;
-    for a in x {
-        for b in y {
-            s += if a > b {
-                1.0
-            } else if a == b {
-                0.5
-            } else {
-                0.0
-            };
-        }
-    }
-    s / (x.len() * y.len()) as f64
+    let mut ys = y.to_vec();
+    ys.sort_by(f64::total_cmp);
+    let wins: f64 = x
+        .iter()
+        .map(|a| {
+            let below = ys.partition_point(|b| b < a);
+            let not_above = ys.partition_point(|b| b <= a);
+            below as f64 + 0.5 * (not_above - below) as f64
+        })
+        .sum();
+    wins / (x.len() * y.len()) as f64
 }
 
 fn synthetic(series: &str, metric: &str, values: &[f64]) -> Vec<uavmec::report::claims::Score> {
@@ -356,47 +355,37 @@ fn tables_agree_with_the_checker(dir: &Path) -> usize {
             assert_eq!(compute_curve(&c, &claim).unwrap(), *v);
         }
     }
-    let p = read("paired.csv");
-    for r in &p.rows {
-        let (m, sr, x, b) = (
-            col(&p, r, "metric"),
-            col(&p, r, "series"),
-            num(&p, r, "x"),
-            col(&p, r, "baseline"),
-        );
-        check(
-            &sr,
-            x,
-            &m,
-            &format!("paired_mean:{b}"),
-            num(&p, r, "mean_diff"),
-        );
-        check(
-            &sr,
-            x,
-            &m,
-            &format!("paired_ci_lo:{b}"),
-            num(&p, r, "ci_lo"),
-        );
-        check(
-            &sr,
-            x,
-            &m,
-            &format!("paired_ci_hi:{b}"),
-            num(&p, r, "ci_hi"),
-        );
-    }
-    let i = read("improvement.csv");
-    for r in &i.rows {
-        let (m, sr, x, b) = (
-            col(&i, r, "metric"),
-            col(&i, r, "series"),
-            num(&i, r, "x"),
-            col(&i, r, "baseline"),
-        );
-        check(&sr, x, &m, &format!("poi:{b}"), num(&i, r, "poi"));
-        check(&sr, x, &m, &format!("poi_ci_lo:{b}"), num(&i, r, "ci_lo"));
-        check(&sr, x, &m, &format!("poi_ci_hi:{b}"), num(&i, r, "ci_hi"));
+    // Each row's (statistic prefix, column) pairs of paired.csv and improvement.csv.
+    for (file, stats) in [
+        (
+            "paired.csv",
+            [
+                ("paired_mean", "mean_diff"),
+                ("paired_ci_lo", "ci_lo"),
+                ("paired_ci_hi", "ci_hi"),
+            ],
+        ),
+        (
+            "improvement.csv",
+            [
+                ("poi", "poi"),
+                ("poi_ci_lo", "ci_lo"),
+                ("poi_ci_hi", "ci_hi"),
+            ],
+        ),
+    ] {
+        let t = read(file);
+        for r in &t.rows {
+            let (m, sr, x, b) = (
+                col(&t, r, "metric"),
+                col(&t, r, "series"),
+                num(&t, r, "x"),
+                col(&t, r, "baseline"),
+            );
+            for (stat, c) in stats {
+                check(&sr, x, &m, &format!("{stat}:{b}"), num(&t, r, c));
+            }
+        }
     }
     checked
 }
