@@ -11,9 +11,8 @@
 
 use super::csv::{format_f64, CsvTable};
 use super::stats::{
-    higher_is_better, interval_of_mean, iqm, iqm_in_place, mean, median, normalized_score,
-    probability_of_improvement, probability_of_improvement_ci, std, stratified_bootstrap_ci,
-    BOOTSTRAP_RESAMPLES, T_INTERVAL_MAX_N,
+    higher_is_better, interval_of_mean, iqm, iqm_interval, mean, median, normalized_score,
+    poi_interval, probability_of_improvement, std, BOOTSTRAP_RESAMPLES, T_INTERVAL_MAX_N,
 };
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -240,19 +239,12 @@ pub fn compute(scores: &[Score], claim: &Claim) -> Result<f64, String> {
             }
         }
         "iqm_ci_lo" | "iqm_ci_hi" => {
-            if v.len() <= T_INTERVAL_MAX_N {
-                return Err(format!(
+            let ci = iqm_interval(&v).ok_or_else(|| {
+                format!(
                     "`{stat}`: {} seeds; the IQM has a bootstrap CI above {T_INTERVAL_MAX_N} only",
                     v.len()
-                ));
-            }
-            let ci = stratified_bootstrap_ci(
-                std::slice::from_ref(&v),
-                iqm_in_place,
-                BOOTSTRAP_RESAMPLES,
-                0.95,
-                0,
-            );
+                )
+            })?;
             if name == "iqm_ci_lo" {
                 ci.lo
             } else {
@@ -277,17 +269,15 @@ pub fn compute(scores: &[Score], claim: &Claim) -> Result<f64, String> {
             if xs.is_empty() || ys.is_empty() {
                 return Err(format!("`{stat}`: no finite scores"));
             }
-            let (a, b) = ([xs], [ys]);
             if name == "poi" {
-                probability_of_improvement(&a, &b)
+                probability_of_improvement(&[xs], &[ys])
             } else {
-                let n = a[0].len().min(b[0].len());
-                if n <= T_INTERVAL_MAX_N {
-                    return Err(format!(
+                let ci = poi_interval(&xs, &ys).ok_or_else(|| {
+                    let n = xs.len().min(ys.len());
+                    format!(
                         "`{stat}`: {n} seeds; the CI is bootstrapped above {T_INTERVAL_MAX_N} only"
-                    ));
-                }
-                let ci = probability_of_improvement_ci(&a, &b, BOOTSTRAP_RESAMPLES, 0.95, 0);
+                    )
+                })?;
                 if name == "poi_ci_lo" {
                     ci.lo
                 } else {

@@ -268,6 +268,31 @@ pub fn probability_of_improvement_ci(
     percentile_interval(point, stats, confidence)
 }
 
+/// The IQM's 95 % percentile bootstrap CI of runs `xs` `[n]`
+/// ([`BOOTSTRAP_RESAMPLES`] resamples, seed 0), as the figures' tables report
+/// it: only for n > [`T_INTERVAL_MAX_N`] (fewer runs give no honest "95 %").
+pub fn iqm_interval(xs: &[f64]) -> Option<ConfidenceInterval> {
+    (xs.len() > T_INTERVAL_MAX_N).then(|| {
+        stratified_bootstrap_ci(
+            std::slice::from_ref(&xs.to_vec()),
+            iqm_in_place,
+            BOOTSTRAP_RESAMPLES,
+            0.95,
+            0,
+        )
+    })
+}
+
+/// The 95 % bootstrap CI of P(X > Y) for runs `xs` `[n]`, `ys` `[m]` of one
+/// task ([`probability_of_improvement_ci`], [`BOOTSTRAP_RESAMPLES`], seed 0), as
+/// `improvement.csv` reports it: only when both have more than
+/// [`T_INTERVAL_MAX_N`] runs.
+pub fn poi_interval(xs: &[f64], ys: &[f64]) -> Option<ConfidenceInterval> {
+    (xs.len().min(ys.len()) > T_INTERVAL_MAX_N).then(|| {
+        probability_of_improvement_ci(&[xs.to_vec()], &[ys.to_vec()], BOOTSTRAP_RESAMPLES, 0.95, 0)
+    })
+}
+
 /// Paired differences `a[i] − b[i]` `[n]` (e.g. a learner and a heuristic on the
 /// same test episodes, or their per-seed means on the same episode seeds).
 pub fn paired_differences(a: &[f64], b: &[f64]) -> Vec<f64> {

@@ -10,8 +10,8 @@ use super::plan::TEST_SUFFIX;
 use crate::report::claims::{paired_by_seed, same_x, select, Score};
 use crate::report::csv::{format_f64, CsvTable};
 use crate::report::stats::{
-    interval_of_mean, mean, probability_of_improvement, probability_of_improvement_ci, t_interval,
-    IntervalKind, BOOTSTRAP_RESAMPLES, T_INTERVAL_MAX_N,
+    interval_of_mean, mean, poi_interval, probability_of_improvement, t_interval, IntervalKind,
+    BOOTSTRAP_RESAMPLES, T_INTERVAL_MAX_N,
 };
 use serde_json::{json, Map, Value};
 
@@ -288,14 +288,9 @@ pub fn improvement_rows(scores: &[Score], tested: &dyn Fn(&str) -> bool) -> Vec<
             if xs.is_empty() || ys.is_empty() {
                 continue;
             }
-            let (a, b) = ([xs.clone()], [ys.clone()]);
-            let poi = probability_of_improvement(&a, &b);
-            let ci = if xs.len().min(ys.len()) > T_INTERVAL_MAX_N {
-                let c = probability_of_improvement_ci(&a, &b, BOOTSTRAP_RESAMPLES, 0.95, 0);
-                (c.lo, c.hi)
-            } else {
-                (f64::NAN, f64::NAN)
-            };
+            let poi =
+                probability_of_improvement(std::slice::from_ref(&xs), std::slice::from_ref(&ys));
+            let ci = poi_interval(&xs, &ys).map_or((f64::NAN, f64::NAN), |c| (c.lo, c.hi));
             out.push(ImprovementRow {
                 metric: metric.clone(),
                 x: *x,

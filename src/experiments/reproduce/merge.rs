@@ -20,8 +20,8 @@ use crate::report::claims::{same_x, scores_table, Score};
 use crate::report::csv::{format_f64, CsvTable};
 use crate::report::files::atomic_write;
 use crate::report::stats::{
-    interval_of_mean, iqm, iqm_in_place, mean, mean_std_across, moving_average, normalized_score,
-    std, stratified_bootstrap_ci, IntervalKind, BOOTSTRAP_RESAMPLES, T_INTERVAL_MAX_N,
+    interval_of_mean, iqm, iqm_interval, mean, mean_std_across, moving_average, normalized_score,
+    std, IntervalKind, BOOTSTRAP_RESAMPLES, T_INTERVAL_MAX_N,
 };
 use crate::report::style::lookup;
 use crate::report::svg::{
@@ -109,14 +109,7 @@ impl TableRow {
             };
         }
         let (m, kind) = interval_of_mean(&v, BOOTSTRAP_RESAMPLES, 0.95, 0);
-        let (q, q_kind) = if v.len() > T_INTERVAL_MAX_N {
-            let q = stratified_bootstrap_ci(
-                std::slice::from_ref(&v),
-                iqm_in_place,
-                BOOTSTRAP_RESAMPLES,
-                0.95,
-                0,
-            );
+        let (q, q_kind) = if let Some(q) = iqm_interval(&v) {
             ((q.lo, q.hi), "bootstrap")
         } else {
             let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
