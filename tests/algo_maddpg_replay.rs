@@ -213,3 +213,63 @@ fn binary_round_trip_and_memory_is_lean() {
     };
     assert!(72_000 * big.bytes_per_slot() < 400 << 20);
 }
+
+/// Every field of every row of a gathered batch (repeated slots, a done slot,
+/// one UAV's current observations only) against the pushed slots themselves.
+#[test]
+fn gather_returns_each_drawn_slot_and_its_successor_field_by_field() {
+    let l = layout();
+    let (m, c, ad) = (l.num_agents, l.n_cat, l.action_dim());
+    let mut buf = ReplayBuffer::new(l.clone(), 100);
+    let slots: Vec<Slot> = (0..6).map(|t| slot(t, t == 2)).collect();
+    for s in &slots {
+        push(&mut buf, s);
+    }
+    let index = [3, 0, 2, 3, 1];
+    let next = |i: usize| if slots[i].done { i } else { i + 1 };
+    for obs_agents in [vec![1], vec![0, 1]] {
+        let batch = buf.gather(&index, &obs_agents);
+        assert_eq!(batch.index, index);
+        for a in 0..m {
+            let rows = if obs_agents.contains(&a) {
+                index.len()
+            } else {
+                0
+            };
+            assert_eq!(batch.obs[a].dim(), (rows, l.obs_dim()), "UAV {a}'s obs");
+            assert_eq!(batch.next_obs[a].dim(), (index.len(), l.obs_dim()));
+            assert_eq!(batch.mask[a].shape(), &[index.len(), c]);
+        }
+        for (r, &i) in index.iter().enumerate() {
+            let (s, n) = (&slots[i], &slots[next(i)]);
+            assert_eq!(batch.state.row(r).to_vec(), s.state);
+            assert_eq!(batch.next_state.row(r).to_vec(), n.state);
+            assert_eq!(batch.done[r], s.done);
+            assert_eq!(batch.rewards.row(r).to_vec(), s.rewards);
+            for a in 0..m {
+                let obs_of = |x: &Slot| -> Vec<f32> {
+                    let f = &x.feats[a * l.n_feat..(a + 1) * l.n_feat];
+                    let map = &x.maps[a * l.map_len..(a + 1) * l.map_len];
+                    f.iter().chain(map).copied().collect()
+                };
+                if obs_agents.contains(&a) {
+                    assert_eq!(batch.obs[a].row(r).to_vec(), obs_of(s), "obs {a} row {r}");
+                }
+                assert_eq!(
+                    batch.next_obs[a].row(r).to_vec(),
+                    obs_of(n),
+                    "next obs {a} row {r}"
+                );
+                for k in 0..c {
+                    assert_eq!(batch.mask[a][[r, k]], s.masks[a * c + k]);
+                    assert_eq!(batch.next_mask[a][[r, k]], n.masks[a * c + k]);
+                }
+                let row = batch.actions.row(r).to_vec();
+                assert_eq!(row[a * ad..a * ad + l.n_move], s.moves[a * 2..a * 2 + 2]);
+                let mut one_hot = vec![0.0; c];
+                one_hot[s.choices[a]] = 1.0;
+                assert_eq!(row[a * ad + l.n_move..(a + 1) * ad], one_hot[..]);
+            }
+        }
+    }
+}

@@ -291,8 +291,12 @@ impl ReplayBuffer {
         out[..l.n_feat].copy_from_slice(&self.feats[f0..f0 + l.n_feat]);
         let words = l.map_words();
         let w = &self.maps[(i * m + a) * words..(i * m + a + 1) * words];
-        for (j, o) in out[l.n_feat..l.n_feat + l.map_len].iter_mut().enumerate() {
-            *o = ((w[j / 64] >> (j % 64)) & 1) as f32;
+        // One word at a time: bit `b` of word `k` is map cell `64 k + b`.
+        let map = &mut out[l.n_feat..l.n_feat + l.map_len];
+        for (cells, &word) in map.chunks_mut(64).zip(w) {
+            for (b, o) in cells.iter_mut().enumerate() {
+                *o = ((word >> b) & 1) as f32;
+            }
         }
     }
 
@@ -337,66 +341,66 @@ impl ReplayBuffer {
         let l = &self.layout;
         let (b, m, d, o, c) = (index.len(), l.num_agents, l.state_dim, l.obs_dim(), l.n_cat);
         let a_dim = l.action_dim();
-        let mut state = Array2::<f32>::zeros((b, d));
-        let mut next_state = Array2::<f32>::zeros((b, d));
-        let mut obs: Vec<Array2<f32>> = (0..m).map(|_| Array2::zeros((0, o))).collect();
-        for &a in obs_agents {
-            obs[a] = Array2::zeros((b, o));
-        }
-        let mut next_obs: Vec<Array2<f32>> = (0..m).map(|_| Array2::zeros((b, o))).collect();
-        let mut mask: Vec<ArrayD<bool>> = (0..m)
-            .map(|_| ArrayD::from_elem(IxDyn(&[b, c]), false))
-            .collect();
+        let wanted: Vec<bool> = (0..m).map(|a| obs_agents.contains(&a)).collect();
+        // Rows are appended in batch order (no zero-fill of the large arrays).
+        let mut state = Vec::with_capacity(b * d);
+        let mut next_state = Vec::with_capacity(b * d);
+        let rows = |on: bool| Vec::with_capacity(if on { b * o } else { 0 });
+        let mut obs: Vec<Vec<f32>> = wanted.iter().map(|&on| rows(on)).collect();
+        let mut next_obs: Vec<Vec<f32>> = (0..m).map(|_| rows(true)).collect();
+        let mut mask: Vec<Vec<bool>> = (0..m).map(|_| Vec::with_capacity(b * c)).collect();
         let mut next_mask = mask.clone();
         let mut actions = Array2::<f32>::zeros((b, m * a_dim));
-        let mut rewards = Array2::<f32>::zeros((b, m));
+        let mut rewards = Vec::with_capacity(b * m);
         let mut done = Vec::with_capacity(b);
+        // Appends slot `i`'s observation by UAV `a` to `v`.
+        let push_obs = |v: &mut Vec<f32>, i: usize, a: usize| {
+            let n = v.len();
+            v.resize(n + o, 0.0);
+            self.obs_into(i, a, &mut v[n..]);
+        };
         for (r, &i) in index.iter().enumerate() {
             debug_assert!(self.sampleable(i), "slot {i} is not sampleable");
             let j = self.next_of(i);
-            state
-                .row_mut(r)
-                .as_slice_mut()
-                .expect("row")
-                .copy_from_slice(self.state(i));
-            next_state
-                .row_mut(r)
-                .as_slice_mut()
-                .expect("row")
-                .copy_from_slice(self.state(j));
-            for &a in obs_agents {
-                self.obs_into(i, a, obs[a].row_mut(r).as_slice_mut().expect("row"));
-            }
+            state.extend_from_slice(self.state(i));
+            next_state.extend_from_slice(self.state(j));
             let (mi, mj) = (self.masks(i), self.masks(j));
             let mv = self.moves(i);
             let act = actions.row_mut(r).into_slice().expect("row");
             for a in 0..m {
-                self.obs_into(j, a, next_obs[a].row_mut(r).as_slice_mut().expect("row"));
-                for k in 0..c {
-                    mask[a][[r, k]] = mi[a * c + k];
-                    next_mask[a][[r, k]] = mj[a * c + k];
+                if wanted[a] {
+                    push_obs(&mut obs[a], i, a);
                 }
+                push_obs(&mut next_obs[a], j, a);
+                mask[a].extend_from_slice(&mi[a * c..(a + 1) * c]);
+                next_mask[a].extend_from_slice(&mj[a * c..(a + 1) * c]);
                 let base = a * a_dim;
                 act[base..base + l.n_move].copy_from_slice(&mv[a * l.n_move..(a + 1) * l.n_move]);
                 act[base + l.n_move + self.choice(i, a)] = 1.0;
             }
-            rewards
-                .row_mut(r)
-                .as_slice_mut()
-                .expect("row")
-                .copy_from_slice(self.rewards(i));
+            rewards.extend_from_slice(self.rewards(i));
             done.push(self.done[i]);
         }
+        let matrix = |v: Vec<f32>, rows: usize, cols: usize| {
+            Array2::from_shape_vec((rows, cols), v).expect("[rows, cols]")
+        };
+        let masks = |v: Vec<Vec<bool>>| -> Vec<ArrayD<bool>> {
+            v.into_iter()
+                .map(|x| ArrayD::from_shape_vec(IxDyn(&[b, c]), x).expect("[B, n_cat]"))
+                .collect()
+        };
         ReplayBatch {
             index: index.to_vec(),
-            state,
-            next_state,
-            obs,
-            next_obs,
-            mask,
-            next_mask,
+            state: matrix(state, b, d),
+            next_state: matrix(next_state, b, d),
+            obs: (obs.into_iter().zip(&wanted))
+                .map(|(v, &on)| matrix(v, if on { b } else { 0 }, o))
+                .collect(),
+            next_obs: next_obs.into_iter().map(|v| matrix(v, b, o)).collect(),
+            mask: masks(mask),
+            next_mask: masks(next_mask),
             actions,
-            rewards,
+            rewards: matrix(rewards, b, m),
             done,
         }
     }
