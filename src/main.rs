@@ -65,6 +65,7 @@ fn dispatch(command: Command) -> Result<(), cli::CliError> {
 /// Exit codes (docs/RUNS.md): 0 ok (also when the reader closes stdout early),
 /// 1 a failure while running, 2 bad input.
 fn main() -> ExitCode {
+    cli::alloc::keep_freed_memory();
     let cli = Cli::parse();
     // A closed stdout ends the command quietly: the panic of `println!` is not
     // printed, unwinding flushes and closes the files being written, exit 0.

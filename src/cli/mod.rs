@@ -1,5 +1,6 @@
 //! One file per subcommand. Each has `Args` (clap) and `run(Args) -> Result<(), CliError>`.
 
+pub mod alloc;
 pub mod bench;
 pub mod cartpole;
 pub mod claims;
