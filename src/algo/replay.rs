@@ -348,8 +348,10 @@ impl ReplayBuffer {
         let rows = |on: bool| Vec::with_capacity(if on { b * o } else { 0 });
         let mut obs: Vec<Vec<f32>> = wanted.iter().map(|&on| rows(on)).collect();
         let mut next_obs: Vec<Vec<f32>> = (0..m).map(|_| rows(true)).collect();
-        let mut mask: Vec<Vec<bool>> = (0..m).map(|_| Vec::with_capacity(b * c)).collect();
-        let mut next_mask = mask.clone();
+        let mask_rows =
+            || -> Vec<Vec<bool>> { (0..m).map(|_| Vec::with_capacity(b * c)).collect() };
+        // (A clone of empty `Vec`s would drop their capacity.)
+        let (mut mask, mut next_mask) = (mask_rows(), mask_rows());
         let mut actions = Array2::<f32>::zeros((b, m * a_dim));
         let mut rewards = Vec::with_capacity(b * m);
         let mut done = Vec::with_capacity(b);
