@@ -4,8 +4,8 @@
 //! the heap's top to the system above its trim threshold, so a loop that frees
 //! and reallocates multi-megabyte arrays, as MADDPG's `[1024, O]` minibatches
 //! are, takes page faults on every pass. Measured on 40 MADDPG episodes
-//! (docs/PERFORMANCE.md): system time 2.8 s → 0.03 s, with the leaner gather
-//! the leaner gather. Values are
+//! (docs/PERFORMANCE.md): system time 2.8 s → 0.03 s; with the leaner gather,
+//! ≈ 19 % less CPU in all. Values are
 //! unaffected: where memory comes from changes no arithmetic.
 
 /// Largest block served by `mmap` (glibc's maximum, 32 MiB on 64-bit).
