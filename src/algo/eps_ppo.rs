@@ -542,26 +542,36 @@ impl EpsPpo {
             } else {
                 LossKind::Ppo
             };
-            let work = |first: usize, agents: &mut [Agent], res: &mut [PpoStats]| {
-                for (k, (a, r)) in agents.iter_mut().zip(res.iter_mut()).enumerate() {
-                    let m = first + k;
-                    let seed = derive_seed(seed_base, m as u64);
-                    *r = update_agent(a, m, trajs, net, ppo, cfg, seed, kind);
-                }
+            let sizes = shared_buffer_sizes(trajs, cfg.share_experience);
+            let one = |m: usize, a: &mut Agent| {
+                let seed = derive_seed(seed_base, m as u64);
+                let stats = update_agent(a, m, trajs, net, ppo, cfg, seed, kind);
+                debug_assert_eq!(a.buf.len(), sizes[m], "|D_{m}|");
+                stats
             };
             let threads = self.threads.clamp(1, m_all.max(1));
             if threads == 1 {
-                work(0, &mut self.agents, &mut results);
+                for (m, (a, r)) in self.agents.iter_mut().zip(&mut results).enumerate() {
+                    *r = one(m, a);
+                }
             } else {
-                let chunk = m_all.div_ceil(threads);
+                // Longest D_m first, each thread taking the next agent when it is free
+                // (an agent's result depends on its index and inputs only, not on the thread).
+                let mut queue: Vec<_> = self
+                    .agents
+                    .iter_mut()
+                    .zip(&mut results)
+                    .enumerate()
+                    .collect();
+                queue.sort_by_key(|(m, _)| (std::cmp::Reverse(sizes[*m]), *m));
+                let queue = std::sync::Mutex::new(queue.into_iter());
                 std::thread::scope(|sc| {
-                    for (i, (ag, rs)) in self
-                        .agents
-                        .chunks_mut(chunk)
-                        .zip(results.chunks_mut(chunk))
-                        .enumerate()
-                    {
-                        sc.spawn(move || work(i * chunk, ag, rs));
+                    for _ in 0..threads {
+                        sc.spawn(|| loop {
+                            let next = queue.lock().expect("no panic holds the queue").next();
+                            let Some((m, (a, r))) = next else { break };
+                            *r = one(m, a);
+                        });
                     }
                 });
             }
@@ -616,6 +626,23 @@ impl EpsPpo {
         self.update_index += 1;
         Ok(())
     }
+}
+
+/// `|D_m|` of every UAV m (Algorithm 1 line 13): its own samples plus, with
+/// experience sharing, those its neighbours sent it. The PPO update's cost is
+/// proportional to it.
+fn shared_buffer_sizes(trajs: &[Trajectory], share_experience: bool) -> Vec<usize> {
+    let mut sizes: Vec<usize> = trajs.iter().map(Trajectory::len).collect();
+    if share_experience {
+        for (j, t) in trajs.iter().enumerate() {
+            for &(_, r) in &t.receivers {
+                if r != j {
+                    sizes[r] += 1;
+                }
+            }
+        }
+    }
+    sizes
 }
 
 /// Builds D_m (own samples, then — with sharing — every neighbour's samples of the
