@@ -546,7 +546,7 @@ impl EpsPpo {
             let one = |m: usize, a: &mut Agent| {
                 let seed = derive_seed(seed_base, m as u64);
                 let stats = update_agent(a, m, trajs, net, ppo, cfg, seed, kind);
-                debug_assert_eq!(a.buf.len(), sizes[m], "|D_{m}|");
+                assert_eq!(a.buf.len(), sizes[m], "|D_{m}| is not the size scheduled");
                 stats
             };
             let threads = self.threads.clamp(1, m_all.max(1));
