@@ -273,3 +273,127 @@ fn gather_returns_each_drawn_slot_and_its_successor_field_by_field() {
         }
     }
 }
+
+#[test]
+fn obs_terms_are_the_features_and_the_set_map_bits_in_order() {
+    let l = layout();
+    let mut buf = ReplayBuffer::new(l.clone(), 10);
+    let slots: Vec<Slot> = (0..4).map(|t| slot(t, t == 3)).collect();
+    for s in &slots {
+        push(&mut buf, s);
+    }
+    let mut dense = vec![0.0; l.obs_dim()];
+    for i in 0..slots.len() {
+        for a in 0..l.num_agents {
+            buf.obs_into(i, a, &mut dense);
+            let want: Vec<(u32, f32)> = dense
+                .iter()
+                .enumerate()
+                .filter(|&(p, &x)| p < l.n_feat || x != 0.0)
+                .map(|(p, &x)| (p as u32, x))
+                .collect();
+            let mut got = vec![(99, 9.0)];
+            buf.push_obs_terms(i, a, &mut got);
+            assert_eq!(got[0], (99, 9.0), "appends");
+            assert_eq!(got[1..], want[..], "slot {i} UAV {a}");
+        }
+    }
+}
+
+#[test]
+fn gather_with_unpacks_only_the_next_observations_asked_for() {
+    let l = layout();
+    let mut buf = ReplayBuffer::new(l.clone(), 10);
+    for t in 0..5 {
+        push(&mut buf, &slot(t, t == 4));
+    }
+    let index = [0, 2, 4];
+    let full = buf.gather(&index, &[0]);
+    let part = buf.gather_with(&index, &[0], &[1]);
+    assert_eq!(part.next_obs[0].dim(), (0, l.obs_dim()));
+    assert_eq!(part.next_obs[1], full.next_obs[1]);
+    assert_eq!(
+        (part.obs[0].clone(), part.next_state.clone()),
+        (full.obs[0].clone(), full.next_state.clone())
+    );
+    let none = buf.gather_with(&index, &[], &[]);
+    assert!(none.next_obs.iter().all(|o| o.nrows() == 0));
+    assert_eq!(none.next_mask, full.next_mask);
+}
+
+/// The MADDPG target actors read the packed replay (`forward_replay`): the same
+/// bits as the tape forward on the unpacked rows, at the default sizes (57
+/// features, a 2×16×16 map: 569 inputs, across three of matrixmultiply's k-blocks).
+#[test]
+fn the_actor_on_the_packed_replay_equals_the_tape_forward_bit_for_bit() {
+    use rand::Rng;
+    use uavmec::algo::maddpg::MaddpgActor;
+    use uavmec::nn::ParamStore;
+    use uavmec::tensor::{sgemm, Tape};
+    let l = ReplayLayout {
+        num_agents: 3,
+        n_feat: 57,
+        map_len: 512,
+        n_cat: 11,
+        n_move: 2,
+        state_dim: 5,
+    };
+    let mut r = SmallRng::seed_from_u64(5);
+    let mut store = ParamStore::<f32>::new();
+    let actor = MaddpgActor::new(&mut store, l.obs_dim(), 64, l.n_move, l.n_cat, &mut r);
+    // Biases away from zero, so that they count.
+    for arr in store.arrays_mut() {
+        arr.mapv_inplace(|v| v + r.random_range(-0.1f32..0.1));
+    }
+    let mut buf = ReplayBuffer::new(l.clone(), 64);
+    let m = l.num_agents;
+    for t in 0..40 {
+        let density = [0.0, 0.5, 0.95][t % 3];
+        let maps: Vec<f32> = (0..m * l.map_len)
+            .map(|_| r.random_bool(density) as u8 as f32)
+            .collect();
+        let feats: Vec<f32> = (0..m * l.n_feat)
+            .map(|i| {
+                if i % 9 == 0 {
+                    0.0
+                } else {
+                    r.random_range(-1.0..1.0)
+                }
+            })
+            .collect();
+        buf.push(&SlotRef {
+            state: &vec![0.0; l.state_dim],
+            feats: &feats,
+            maps: &maps,
+            masks: &vec![true; m * l.n_cat],
+            moves: &vec![0.0; m * l.n_move],
+            choices: &vec![0; m],
+            rewards: &vec![0.0; m],
+            done: t % 10 == 9,
+        });
+    }
+    let slots: Vec<usize> = (0..37).map(|i| (i * 7) % 40).collect();
+    for a in 0..m {
+        let got = actor.forward_replay(&store, &buf, &slots, a);
+        let mut x = ndarray::Array2::<f32>::zeros((slots.len(), l.obs_dim()));
+        for (row, &i) in slots.iter().enumerate() {
+            buf.obs_into(i, a, x.row_mut(row).into_slice().unwrap());
+        }
+        let mut tape = Tape::new();
+        let vars = store.to_tape(&mut tape);
+        let xv = tape.constant(x.into_dyn());
+        let out = actor.forward_tape(&mut tape, &vars, xv);
+        let want = tape.value(out);
+        assert_eq!(got.shape(), want.shape());
+        for (g, w) in got.iter().zip(want.iter()) {
+            if sgemm::cpu_has_fma() {
+                assert_eq!(g.to_bits(), w.to_bits(), "UAV {a}: {g} vs {w}");
+            } else {
+                assert!(
+                    (g - w).abs() <= 1e-4 * (1.0 + w.abs()),
+                    "UAV {a}: {g} vs {w}"
+                );
+            }
+        }
+    }
+}

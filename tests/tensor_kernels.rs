@@ -359,3 +359,92 @@ fn the_small_sgemm_kernel_is_bitwise_matrixmultiply() {
     // Most of the cases above take the kernel where it is enabled (AVX2 + FMA).
     assert!(!on || checked > shapes.len() * 4, "{checked} cases checked");
 }
+
+/// `sparse_rows_fma` against `matrixmultiply::sgemm` (β = 1) on the dense rows:
+/// rows of 0/1 map bits after float features (the MADDPG actor's first layer),
+/// k across several KC blocks and sub-blocks, full and partial 64-column chunks,
+/// row counts not a multiple of the 16-row group, empty rows.
+#[test]
+fn the_sparse_rows_kernel_is_bitwise_matrixmultiply_on_its_terms() {
+    use rand::Rng;
+    use uavmec::tensor::sgemm::{cpu_has_fma, sparse_rows_fma, SparseRows, KC};
+    let mut r = rng(31);
+    for &(rows_n, k, n, density) in &[
+        (37, 569, 64, 0.5),
+        (16, 569, 64, 0.05),
+        (5, 2 * KC + 1, 128, 0.9),
+        (3, 70, 100, 0.3),
+        (20, KC, 64, 1.0),
+        (1, 1, 1, 1.0),
+        (4, 600, 64, 0.0),
+    ] {
+        let n_feat = 7.min(k);
+        let mut dense = vec![0f32; rows_n * k];
+        let mut rows = SparseRows::new();
+        for i in 0..rows_n {
+            for p in 0..k {
+                let x = if p < n_feat {
+                    r.random_range(-2.0f32..2.0)
+                } else if r.random_bool(density) {
+                    1.0
+                } else {
+                    0.0
+                };
+                dense[i * k + p] = x;
+                if x != 0.0 || p < n_feat {
+                    rows.terms.push((p as u32, x));
+                }
+            }
+            rows.end_row();
+        }
+        let w = gemm_values(&mut r, k * n)
+            .into_iter()
+            .map(|v| v.clamp(-4.0, 4.0))
+            .collect::<Vec<_>>();
+        let bias = gemm_values(&mut r, rows_n * n);
+        let mut want = bias.clone();
+        // SAFETY: row-major buffers of the stated shapes.
+        unsafe {
+            matrixmultiply::sgemm(
+                rows_n,
+                k,
+                n,
+                1.0,
+                dense.as_ptr(),
+                k as isize,
+                1,
+                w.as_ptr(),
+                n as isize,
+                1,
+                1.0,
+                want.as_mut_ptr(),
+                n as isize,
+                1,
+            );
+        }
+        let mut got = bias.clone();
+        sparse_rows_fma(&rows, k, &w, &mut got);
+        for (e, (g, w_)) in got.iter().zip(&want).enumerate() {
+            if cpu_has_fma() {
+                // Bit for bit, but for the sign of an exact zero.
+                assert!(
+                    g.to_bits() == w_.to_bits() || (*g == 0.0 && *w_ == 0.0),
+                    "{rows_n}x{k}x{n} element {e}: {g} vs {w_}"
+                );
+            } else {
+                assert!((g - w_).abs() <= 1e-4 * (1.0 + w_.abs()), "{g} vs {w_}");
+            }
+        }
+    }
+}
+
+#[test]
+#[should_panic(expected = "out of order or range")]
+fn the_sparse_rows_kernel_refuses_unordered_terms() {
+    use uavmec::tensor::sgemm::{sparse_rows_fma, SparseRows};
+    let mut rows = SparseRows::new();
+    rows.terms.extend([(3, 1.0), (1, 1.0)]);
+    rows.end_row();
+    let mut out = vec![0f32; 2];
+    sparse_rows_fma(&rows, 4, &[0.0; 8], &mut out);
+}

@@ -26,7 +26,8 @@ use crate::env::physics::derive_seed;
 use crate::env::{Action, ConfigError, Env, EnvConfig, StepOutcome};
 use crate::nn::{clip_grad_norm, collect_grads, init::normal, Activation, Adam, AdamConfig};
 use crate::nn::{Linear, Mlp, ParamStore};
-use crate::tensor::{Array, Scalar, Tape, Var};
+use crate::tensor::sgemm::{self, sparse_rows_fma, SparseRows};
+use crate::tensor::{kernels, Array, Scalar, Tape, Var};
 use ndarray::{concatenate, s, Array2, ArrayD, Axis, IxDyn};
 use rand::rngs::SmallRng;
 use rand::Rng;
@@ -206,6 +207,60 @@ impl MaddpgActor {
     pub fn forward_tape<F: Scalar>(&self, tape: &mut Tape<F>, vars: &[Var], obs: Var) -> Var {
         let h = self.mlp.forward_tape(tape, vars, obs);
         self.out.forward_tape(tape, vars, h)
+    }
+
+    /// Raw outputs `[B, n_move + n_cat]` on UAV `a`'s observations of the replay
+    /// slots `slots`, with no tape and no unpacking: the first layer is
+    /// [`sparse_rows_fma`] over each row's features and set map bits
+    /// ([`ReplayBuffer::push_obs_terms`]), the rest as in [`Self::forward_tape`]. With
+    /// AVX2 + FMA ([`sgemm::cpu_has_fma`]) the values are `forward_tape`'s on the
+    /// unpacked rows bit for bit (the ReLU makes the zeros' signs equal);
+    /// `tests/algo_maddpg_replay.rs` checks it.
+    pub fn forward_replay(
+        &self,
+        store: &ParamStore<f32>,
+        replay: &ReplayBuffer,
+        slots: &[usize],
+        a: usize,
+    ) -> Array2<f32> {
+        let [l1, l2] = &self.mlp.layers[..] else {
+            panic!("forward_replay: the actor has two hidden layers")
+        };
+        assert_eq!(
+            self.mlp.act,
+            Activation::Relu,
+            "forward_replay: ReLU layers"
+        );
+        let (w1, b1, h) = (store.slice(l1.w), store.slice(l1.b), l1.d_out);
+        let mut h1: Vec<f32> = Vec::with_capacity(slots.len() * h);
+        let mut rows = SparseRows::new();
+        // 16 rows at a time: their terms stay in cache for the kernel.
+        for group in slots.chunks(16) {
+            rows.clear();
+            for &i in group {
+                replay.push_obs_terms(i, a, &mut rows.terms);
+                rows.end_row();
+                h1.extend_from_slice(b1);
+            }
+            let n0 = h1.len() - group.len() * h;
+            sparse_rows_fma(&rows, l1.d_in, w1, &mut h1[n0..]);
+        }
+        let mut h1 = Array2::from_shape_vec((slots.len(), h), h1).expect("[B, H]");
+        kernels::relu_inplace(h1.view_mut());
+        let dense = |l: &Linear, x: &Array2<f32>| {
+            let mut y = Array2::zeros((x.nrows(), l.d_out));
+            let w = store
+                .get(l.w)
+                .view()
+                .into_dimensionality()
+                .expect("[in, out]");
+            let b = store.get(l.b).view().into_dimensionality().expect("[out]");
+            kernels::linear_into(x.view(), w, Some(b), y.view_mut());
+            y
+        };
+        let mut h2 = dense(l2, &h1);
+        kernels::relu_inplace(h2.view_mut());
+        dense(&self.out, &h2)
     }
 
     /// One sample: `obs [O]` → `out [n_move + n_cat]`; `bufs` from `self.mlp.buffers()`.
@@ -738,10 +793,10 @@ impl Maddpg {
                 Some(index) => {
                     let all: Vec<usize> = (0..m).collect();
                     let mut tape = Tape::new();
-                    let batch = replay.gather(&index, &all);
+                    let batch = replay.gather_with(&index, &all, &next_obs_to_unpack(m));
                     let l = replay.layout();
                     let (parts, next_x) =
-                        split_batch(batch, l, cfg, actor, targets, &mut rng0, &mut tape);
+                        split_batch(batch, replay, cfg, actor, targets, &mut rng0, &mut tape);
                     let mut rngs = vec![rng0];
                     rngs.extend(
                         (1..m)
@@ -881,13 +936,26 @@ struct AgentBatch {
     done: Vec<bool>,
 }
 
+/// The UAVs whose next observations a gather unpacks: none where
+/// [`MaddpgActor::forward_replay`] reads them from the packed buffer with the
+/// same values (AVX2 + FMA), else all (the target actors then run on the tape).
+fn next_obs_to_unpack(m: usize) -> Vec<usize> {
+    if sgemm::cpu_has_fma() {
+        Vec::new()
+    } else {
+        (0..m).collect()
+    }
+}
+
 /// The critic input at s': `[B, D + M·A]` = (s', a'_1..a'_M) with
-/// a'_j = μ'_j(o'_j) sampled from every UAV's target actor.
+/// a'_j = μ'_j(o'_j) sampled from every UAV's target actor, for the slots
+/// `index`; o'_j is `next_obs[j]` where it was unpacked, else read from `replay`.
 #[allow(clippy::too_many_arguments)]
 fn target_next_input(
     cfg: &MaddpgConfig,
     actor: &MaddpgActor,
-    l: &ReplayLayout,
+    replay: &ReplayBuffer,
+    index: &[usize],
     targets: &[Target],
     next_state: Array2<f32>,
     next_obs: Vec<Array2<f32>>,
@@ -895,17 +963,26 @@ fn target_next_input(
     rng: &mut SmallRng,
     tape: &mut Tape<f32>,
 ) -> Array2<f32> {
+    let l = replay.layout();
     let b = next_state.nrows();
+    let next_slots: Vec<usize> = index.iter().map(|&i| replay.next_of(i)).collect();
     let mut blocks = Vec::with_capacity(l.num_agents + 1);
     blocks.push(next_state);
     for (j, (nobs, nmask)) in next_obs.into_iter().zip(next_mask).enumerate() {
-        tape.clear();
-        let vars = ctde::params_as_constants(&targets[j].actor, tape);
-        let x = tape.constant(nobs.into_dyn());
-        let out = actor.forward_tape(tape, &vars, x);
+        let out = if nobs.nrows() == b {
+            tape.clear();
+            let vars = ctde::params_as_constants(&targets[j].actor, tape);
+            let x = tape.constant(nobs.into_dyn());
+            let out = actor.forward_tape(tape, &vars, x);
+            tape.value(out).clone()
+        } else {
+            actor
+                .forward_replay(&targets[j].actor, replay, &next_slots, j)
+                .into_dyn()
+        };
         let noise = ActorNoise::<f32>::draw(b, l.n_move, l.n_cat, rng);
         blocks.push(batch_actions(
-            tape.value(out),
+            &out,
             nmask,
             Some(&noise),
             l.n_move,
@@ -920,7 +997,7 @@ fn target_next_input(
 /// with the shared critic input at s' ([`target_next_input`]).
 fn split_batch(
     batch: ReplayBatch,
-    l: &ReplayLayout,
+    replay: &ReplayBuffer,
     cfg: &MaddpgConfig,
     actor: &MaddpgActor,
     targets: &[Target],
@@ -930,7 +1007,8 @@ fn split_batch(
     let next_x = target_next_input(
         cfg,
         actor,
-        l,
+        replay,
+        &batch.index,
         targets,
         batch.next_state,
         batch.next_obs,
@@ -985,17 +1063,13 @@ fn update_agent(
         rewards,
         done,
         ..
-    } = replay.gather(&index, &[m]);
+    } = replay.gather_with(
+        &index,
+        &[m],
+        &next_obs_to_unpack(replay.layout().num_agents),
+    );
     let next_x = target_next_input(
-        cfg,
-        actor,
-        replay.layout(),
-        targets,
-        next_state,
-        next_obs,
-        &next_mask,
-        &mut rng,
-        tape,
+        cfg, actor, replay, &index, targets, next_state, next_obs, &next_mask, &mut rng, tape,
     );
     let part = AgentBatch {
         state,

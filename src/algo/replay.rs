@@ -87,7 +87,7 @@ pub struct ReplayBatch {
     pub next_state: Array2<f32>,
     /// Per UAV `[B, O]` (features then unpacked map).
     pub obs: Vec<Array2<f32>>,
-    /// Per UAV `[B, O]`.
+    /// Per UAV `[B, O]` (`[0, O]` for a UAV not asked for).
     pub next_obs: Vec<Array2<f32>>,
     /// Per UAV `[B, n_cat]`.
     pub mask: Vec<ArrayD<bool>>,
@@ -300,6 +300,33 @@ impl ReplayBuffer {
         }
     }
 
+    /// Appends UAV `a`'s observation of slot `i` to `terms` as `(p, x_p)` in
+    /// increasing `p`: every feature, then `(n_feat + cell, 1.0)` for each set map
+    /// bit (the zeros left out), read from the packed words. One row of
+    /// [`crate::tensor::sgemm::SparseRows`]; the same row as [`Self::obs_into`].
+    pub fn push_obs_terms(&self, i: usize, a: usize, terms: &mut Vec<(u32, f32)>) {
+        let l = &self.layout;
+        let (m, nf) = (l.num_agents, l.n_feat);
+        let f0 = (i * m + a) * nf;
+        let words = l.map_words();
+        let w = &self.maps[(i * m + a) * words..(i * m + a + 1) * words];
+        terms.reserve(nf + l.map_len);
+        terms.extend(
+            self.feats[f0..f0 + nf]
+                .iter()
+                .enumerate()
+                .map(|(p, &x)| (p as u32, x)),
+        );
+        for (k, &word) in w.iter().enumerate() {
+            let base = (nf + 64 * k) as u32;
+            let mut bits = word;
+            while bits != 0 {
+                terms.push((base + bits.trailing_zeros(), 1.0));
+                bits &= bits - 1;
+            }
+        }
+    }
+
     /// Global state of slot `i` `[D]`.
     pub fn state(&self, i: usize) -> &[f32] {
         let d = self.layout.state_dim;
@@ -336,18 +363,31 @@ impl ReplayBuffer {
 
     /// Gathers the slots `index` (each sampleable) into a [`ReplayBatch`].
     /// `obs_agents` selects whose current observations are unpacked (the
-    /// others' stay empty `[0, O]`; every UAV's next observation is unpacked).
+    /// others' stay empty `[0, O]`); every UAV's next observation is unpacked.
     pub fn gather(&self, index: &[usize], obs_agents: &[usize]) -> ReplayBatch {
+        let all: Vec<usize> = (0..self.layout.num_agents).collect();
+        self.gather_with(index, obs_agents, &all)
+    }
+
+    /// [`Self::gather`] with `next_obs_agents` selecting whose next observations
+    /// are unpacked too (the others' stay empty `[0, O]`).
+    pub fn gather_with(
+        &self,
+        index: &[usize],
+        obs_agents: &[usize],
+        next_obs_agents: &[usize],
+    ) -> ReplayBatch {
         let l = &self.layout;
         let (b, m, d, o, c) = (index.len(), l.num_agents, l.state_dim, l.obs_dim(), l.n_cat);
         let a_dim = l.action_dim();
         let wanted: Vec<bool> = (0..m).map(|a| obs_agents.contains(&a)).collect();
+        let next_wanted: Vec<bool> = (0..m).map(|a| next_obs_agents.contains(&a)).collect();
         // Rows are appended in batch order (no zero-fill of the large arrays).
         let mut state = Vec::with_capacity(b * d);
         let mut next_state = Vec::with_capacity(b * d);
         let rows = |on: bool| Vec::with_capacity(if on { b * o } else { 0 });
         let mut obs: Vec<Vec<f32>> = wanted.iter().map(|&on| rows(on)).collect();
-        let mut next_obs: Vec<Vec<f32>> = (0..m).map(|_| rows(true)).collect();
+        let mut next_obs: Vec<Vec<f32>> = next_wanted.iter().map(|&on| rows(on)).collect();
         let mask_rows =
             || -> Vec<Vec<bool>> { (0..m).map(|_| Vec::with_capacity(b * c)).collect() };
         // (A clone of empty `Vec`s would drop their capacity.)
@@ -373,7 +413,9 @@ impl ReplayBuffer {
                 if wanted[a] {
                     push_obs(&mut obs[a], i, a);
                 }
-                push_obs(&mut next_obs[a], j, a);
+                if next_wanted[a] {
+                    push_obs(&mut next_obs[a], j, a);
+                }
                 mask[a].extend_from_slice(&mi[a * c..(a + 1) * c]);
                 next_mask[a].extend_from_slice(&mj[a * c..(a + 1) * c]);
                 let base = a * a_dim;
@@ -398,7 +440,9 @@ impl ReplayBuffer {
             obs: (obs.into_iter().zip(&wanted))
                 .map(|(v, &on)| matrix(v, if on { b } else { 0 }, o))
                 .collect(),
-            next_obs: next_obs.into_iter().map(|v| matrix(v, b, o)).collect(),
+            next_obs: (next_obs.into_iter().zip(&next_wanted))
+                .map(|(v, &on)| matrix(v, if on { b } else { 0 }, o))
+                .collect(),
             mask: masks(mask),
             next_mask: masks(next_mask),
             actions,

@@ -9,7 +9,8 @@
 //! - [`gradcheck`]: finite-difference gradient checks (used by tests);
 //! - [`bench_gemm`]: gemm throughput through the tape vs raw `matrixmultiply`;
 //! - [`fma_peak`]: the machine's own f32 FMA peak, the bound benchmarks report against.
-//! - [`sgemm`]: an opt-in small-matrix f32 gemm, bitwise `matrixmultiply::sgemm`'s.
+//! - [`sgemm`]: an opt-in small-matrix f32 gemm, and a gemm over rows' non-zero terms,
+//!   both bitwise `matrixmultiply::sgemm`'s.
 
 mod attention;
 mod bench;

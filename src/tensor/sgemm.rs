@@ -14,6 +14,10 @@
 //! Opt-in ([`enabled`]): on this project's 2-core Zen 3 the PPO update spent
 //! ≈ 5 % more CPU time with it than with `matrixmultiply` (issue 18,
 //! docs/PERFORMANCE.md), so the default path is unchanged.
+//!
+//! [`sparse_rows_fma`] is the same arithmetic for rows given by their non-zero
+//! terms (MADDPG's target actors on the bit-packed replay maps): zeros cost
+//! nothing.
 
 /// AVX2 + FMA detected at run time (the kernel's requirement).
 pub fn cpu_has_fma() -> bool {
@@ -132,8 +136,65 @@ pub unsafe fn small_sgemm(
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::KC;
+    use super::{SparseRows, KC, SPARSE_NC, SPARSE_RG, SPARSE_SB};
     use std::arch::x86_64::*;
+
+    /// [`super::sparse_rows_fma`] for a group of rows and a full chunk of 64
+    /// output columns, with each row's 64 accumulators in 8 registers while its
+    /// terms of a sub-block stream past.
+    ///
+    /// # Safety
+    /// AVX2 and FMA available; every row's terms in order and `< k`;
+    /// `j0 + 64 ≤ n`; `w [k, n]`, `out [rows, n]`.
+    #[allow(clippy::too_many_arguments)]
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn sparse_group(
+        rows: &SparseRows,
+        g0: usize,
+        g: usize,
+        k: usize,
+        w: &[f32],
+        n: usize,
+        j0: usize,
+        out: &mut [f32],
+    ) {
+        let mut acc = [[0f32; SPARSE_NC]; SPARSE_RG];
+        let mut cur: [usize; SPARSE_RG] = std::array::from_fn(|r| rows.offsets[g0 + r.min(g - 1)]);
+        let (terms, wp) = (&rows.terms, w.as_ptr());
+        for b0 in (0..k).step_by(KC) {
+            let b1 = (b0 + KC).min(k);
+            for s1 in (b0 + SPARSE_SB..b1 + SPARSE_SB).step_by(SPARSE_SB) {
+                let s1 = s1.min(b1);
+                for r in 0..g {
+                    let end = rows.offsets[g0 + r + 1];
+                    let mut a = acc[r];
+                    let mut c = cur[r];
+                    while c < end {
+                        let (p, x) = terms[c];
+                        if p as usize >= s1 {
+                            break;
+                        }
+                        // SAFETY: p < k (checked by the caller), j0 + 64 ≤ n.
+                        let row =
+                            unsafe { &*(wp.add(p as usize * n + j0) as *const [f32; SPARSE_NC]) };
+                        for j in 0..SPARSE_NC {
+                            a[j] = x.mul_add(row[j], a[j]);
+                        }
+                        c += 1;
+                    }
+                    acc[r] = a;
+                    cur[r] = c;
+                }
+            }
+            for (r, a) in acc.iter_mut().enumerate().take(g) {
+                let o = &mut out[(g0 + r) * n + j0..(g0 + r) * n + j0 + SPARSE_NC];
+                for (o, a) in o.iter_mut().zip(a.iter_mut()) {
+                    *o += *a;
+                    *a = 0.0;
+                }
+            }
+        }
+    }
 
     /// Rows of C per tile (6 × 16 accumulators: 12 of the 16 ymm registers).
     const MR: usize = 6;
@@ -292,6 +353,142 @@ mod x86 {
                     _mm256_maskstore_ps(cr, m0, v0);
                     _mm256_maskstore_ps(cr.add(8), m1, v1);
                 }
+            }
+        }
+    }
+}
+
+/// Rows of `x` in compressed form for [`sparse_rows_fma`]: row `r`'s terms
+/// `(p, x_p)` are `terms[offsets[r]..offsets[r + 1]]`, in increasing `p`;
+/// every left-out `x_p` is 0.
+#[derive(Clone, Debug, Default)]
+pub struct SparseRows {
+    /// `R + 1` offsets into `terms`, starting at 0.
+    pub offsets: Vec<usize>,
+    /// `(p, x_p)`, row after row.
+    pub terms: Vec<(u32, f32)>,
+}
+
+impl SparseRows {
+    /// No rows (`offsets = [0]`).
+    pub fn new() -> Self {
+        SparseRows {
+            offsets: vec![0],
+            terms: Vec::new(),
+        }
+    }
+
+    /// Empties it, keeping the allocations.
+    pub fn clear(&mut self) {
+        self.offsets.clear();
+        self.offsets.push(0);
+        self.terms.clear();
+    }
+
+    /// Ends the row whose terms were pushed since the last one.
+    pub fn end_row(&mut self) {
+        self.offsets.push(self.terms.len());
+    }
+
+    /// Rows ended so far.
+    pub fn rows(&self) -> usize {
+        self.offsets.len() - 1
+    }
+}
+
+/// Rows of `x` per group in [`sparse_rows_fma`] (their accumulators: 4 KiB).
+const SPARSE_RG: usize = 16;
+/// Columns of `x` (rows of `W`) per sub-block: 64 × 64 f32 = 16 KiB of `W`, kept in L1.
+const SPARSE_SB: usize = 64;
+/// Output columns per pass (64 accumulators: 8 ymm registers).
+const SPARSE_NC: usize = 64;
+
+/// `out ← out + x·W` for the rows of `x` in `rows` (`x [R, k]`, `W [k, n]`
+/// row-major with `w.len() == k·n`, `out [R, n]` row-major). The arithmetic per
+/// element is that of `matrixmultiply`'s FMA kernels with β = 1, over the
+/// terms present: an FMA chain in increasing `p` from 0, restarted every
+/// [`KC`] columns of `x`, each block's sum added to `out` (empty blocks too).
+/// So, where `matrixmultiply` runs its FMA kernels ([`cpu_has_fma`]) and `W` is
+/// finite, `out` equals [`sgemm`]'s on the dense rows bit for bit, except that
+/// an element whose sum is zero may differ in the sign of that zero (a
+/// left-out `fma(0, w, acc)` can turn −0 into +0). `tests/tensor_kernels.rs`
+/// checks it against `matrixmultiply`.
+///
+/// Zeros cost nothing, so a row of 0/1 features (a bit-packed map) costs its
+/// set bits. Rows go in groups of 16 and `W` in sub-blocks of 64 rows, so that
+/// each sub-block of `W` is read from L1 by the whole group.
+///
+/// # Panics
+/// If a row's terms are out of order or `p ≥ k`, or the shapes disagree.
+pub fn sparse_rows_fma(rows: &SparseRows, k: usize, w: &[f32], out: &mut [f32]) {
+    let r_all = rows.rows();
+    assert_eq!(w.len() * r_all, k * out.len(), "sparse_rows_fma: shapes");
+    if r_all == 0 {
+        return;
+    }
+    let n = out.len() / r_all;
+    for r in 0..r_all {
+        let t = &rows.terms[rows.offsets[r]..rows.offsets[r + 1]];
+        assert!(
+            t.windows(2).all(|p| p[0].0 < p[1].0) && t.last().is_none_or(|l| (l.0 as usize) < k),
+            "sparse_rows_fma: row {r}'s terms are out of order or range"
+        );
+    }
+    #[cfg(target_arch = "x86_64")]
+    let full = n.is_multiple_of(SPARSE_NC) && cpu_has_fma();
+    for g0 in (0..r_all).step_by(SPARSE_RG) {
+        let g = SPARSE_RG.min(r_all - g0);
+        for j0 in (0..n).step_by(SPARSE_NC) {
+            let nc = SPARSE_NC.min(n - j0);
+            #[cfg(target_arch = "x86_64")]
+            if full {
+                // SAFETY: AVX2 and FMA were detected; the terms were checked.
+                unsafe { x86::sparse_group(rows, g0, g, k, w, n, j0, out) };
+                continue;
+            }
+            sparse_group_any(rows, g0, g, k, w, n, j0, nc, out);
+        }
+    }
+}
+
+/// The group of rows `g0..g0 + g`, output columns `j0..j0 + nc`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn sparse_group_any(
+    rows: &SparseRows,
+    g0: usize,
+    g: usize,
+    k: usize,
+    w: &[f32],
+    n: usize,
+    j0: usize,
+    nc: usize,
+    out: &mut [f32],
+) {
+    let mut acc = [[0f32; SPARSE_NC]; SPARSE_RG];
+    let mut cur: [usize; SPARSE_RG] = std::array::from_fn(|r| rows.offsets[g0 + r.min(g - 1)]);
+    for b0 in (0..k).step_by(KC) {
+        let b1 = (b0 + KC).min(k);
+        for s1 in (b0 + SPARSE_SB..b1 + SPARSE_SB).step_by(SPARSE_SB) {
+            let s1 = s1.min(b1);
+            for r in 0..g {
+                let end = rows.offsets[g0 + r + 1];
+                let a = &mut acc[r][..nc];
+                while cur[r] < end && (rows.terms[cur[r]].0 as usize) < s1 {
+                    let (p, x) = rows.terms[cur[r]];
+                    let row = &w[p as usize * n + j0..p as usize * n + j0 + nc];
+                    for (a, &wv) in a.iter_mut().zip(row) {
+                        *a = x.mul_add(wv, *a);
+                    }
+                    cur[r] += 1;
+                }
+            }
+        }
+        for (r, a) in acc.iter_mut().enumerate().take(g) {
+            let o = &mut out[(g0 + r) * n + j0..(g0 + r) * n + j0 + nc];
+            for (o, a) in o.iter_mut().zip(a.iter_mut()) {
+                *o += *a;
+                *a = 0.0;
             }
         }
     }
