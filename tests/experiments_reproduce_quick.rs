@@ -366,7 +366,21 @@ fn quick_figures_write_documented_files_and_shards_merge_to_the_same_table() {
 
 #[test]
 fn plans_are_consistent_at_full_size() {
-    let s = Scale::full();
+    // Today's full size is 10 headline and 5 other seeds of the evaluation set
+    // (what `results/full` holds); --quick stays on the tuning seeds.
+    let d = Scale::full();
+    assert_eq!(
+        (d.seeds, d.headline_seeds, d.seed_set),
+        (5, 10, SeedSet::Evaluation)
+    );
+    assert_eq!(Scale::quick().seed_set, SeedSet::Tuning);
+    // The checks below on readable keys (seed 0): the tuning set, 3 and 5 seeds.
+    let s = Scale {
+        seeds: 3,
+        headline_seeds: 5,
+        seed_set: SeedSet::Tuning,
+        ..Scale::full()
+    };
     let figs: Vec<_> = FIGURES
         .iter()
         .chain(EXTRA_FIGURES.iter())

@@ -25,11 +25,11 @@ pub struct FigArgs {
     /// Smoke-test sizes (6 episodes, 2 seeds, 8 test episodes, window 3); default --out results/quick.
     #[arg(long)]
     pub quick: bool,
-    /// Seeds of every figure but the headline curves (default 3; quick 2).
+    /// Seeds of every figure but the headline curves (default 5; quick 2).
     #[arg(long)]
     pub seeds: Option<usize>,
     /// Seeds of the headline curves, Fig. 6–8, the GAT 2×2, and of the sweeps of the headline
-    /// models (Fig. 11–12, robustness) (default 5; quick 2).
+    /// models (Fig. 11–12, robustness) (default 10; quick 2).
     #[arg(long)]
     pub headline_seeds: Option<usize>,
     /// Training episodes (default 900; quick 6).
@@ -47,10 +47,11 @@ pub struct FigArgs {
     /// Output directory (default results/, quick: results/quick).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// tuning (default: the seeds the defaults were chosen on, as every committed
-    /// figure) or evaluation (10 seeds never used for a choice; docs/REPRODUCTION.md).
-    #[arg(long, default_value = "tuning")]
-    pub seed_set: String,
+    /// evaluation (default: 10 seeds never used for a choice, as `results/full`) or
+    /// tuning (the seeds the defaults were chosen on; the default with --quick);
+    /// docs/REPRODUCTION.md.
+    #[arg(long)]
+    pub seed_set: Option<String>,
 }
 
 /// Arguments of `uavmec reproduce`.
@@ -102,7 +103,9 @@ impl FigArgs {
             s.window = v;
         }
         s.sweep_train = self.sweep_train;
-        s.seed_set = SeedSet::parse(&self.seed_set).map_err(CliError::usage)?;
+        if let Some(set) = &self.seed_set {
+            s.seed_set = SeedSet::parse(set).map_err(CliError::usage)?;
+        }
         if s.seed_set == SeedSet::Evaluation
             && s.seeds.max(s.headline_seeds) as u64 > NUM_EVAL_SEEDS
         {

@@ -31,10 +31,10 @@ use serde_json::Value;
 pub struct Scale {
     /// Training episodes per run (paper: 900).
     pub episodes: usize,
-    /// Seeds of every figure except the headline curves (issue: ≥ 3).
+    /// Seeds of every figure except the headline curves (issue 20: ≥ 5).
     pub seeds: usize,
     /// Seeds of the headline learning curves, Fig. 6–8, and of the GAT 2×2; the
-    /// sweeps of the headline models evaluate them all (default 5; issue 20 asks 10).
+    /// sweeps of the headline models evaluate them all (default 10, as issue 20 asks).
     pub headline_seeds: usize,
     /// Test episodes per evaluation point and seed (paper: 400).
     pub eval_episodes: usize,
@@ -46,22 +46,24 @@ pub struct Scale {
     /// True for `--quick` (the tables say QUICK; the point keys differ by size anyway).
     pub quick: bool,
     /// The seeds (`--seed-set`, [`seeds::SeedSet`]): tuning, on which every
-    /// committed figure was made, or evaluation, never used for a choice.
+    /// default was chosen (and the quick figures run), or evaluation, never used
+    /// for a choice, on which `results/full` is made.
     pub seed_set: seeds::SeedSet,
 }
 
 impl Scale {
-    /// The paper's sizes: 900 episodes, 3 seeds (5 for the headline), 400 test episodes.
+    /// The paper's sizes: 900 episodes, 5 seeds (10 for the headline), 400 test
+    /// episodes, on the evaluation seeds (issue 20: what `results/full` holds).
     pub fn full() -> Scale {
         Scale {
             episodes: 900,
-            seeds: 3,
-            headline_seeds: 5,
+            seeds: 5,
+            headline_seeds: 10,
             eval_episodes: 400,
             window: 20,
             sweep_train: false,
             quick: false,
-            seed_set: seeds::SeedSet::Tuning,
+            seed_set: seeds::SeedSet::Evaluation,
         }
     }
 
