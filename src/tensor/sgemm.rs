@@ -136,7 +136,7 @@ pub unsafe fn small_sgemm(
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{SparseRows, KC, SPARSE_NC, SPARSE_RG, SPARSE_SB};
+    use super::{sparse_group_any, SparseRows, KC, SPARSE_NC};
     use std::arch::x86_64::*;
 
     /// [`super::sparse_rows_fma`] for a group of rows and a full chunk of 64
@@ -144,8 +144,7 @@ mod x86 {
     /// terms of a sub-block stream past.
     ///
     /// # Safety
-    /// AVX2 and FMA available; every row's terms in order and `< k`;
-    /// `j0 + 64 ≤ n`; `w [k, n]`, `out [rows, n]`.
+    /// AVX2 and FMA available.
     #[allow(clippy::too_many_arguments)]
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn sparse_group(
@@ -158,42 +157,8 @@ mod x86 {
         j0: usize,
         out: &mut [f32],
     ) {
-        let mut acc = [[0f32; SPARSE_NC]; SPARSE_RG];
-        let mut cur: [usize; SPARSE_RG] = std::array::from_fn(|r| rows.offsets[g0 + r.min(g - 1)]);
-        let (terms, wp) = (&rows.terms, w.as_ptr());
-        for b0 in (0..k).step_by(KC) {
-            let b1 = (b0 + KC).min(k);
-            for s1 in (b0 + SPARSE_SB..b1 + SPARSE_SB).step_by(SPARSE_SB) {
-                let s1 = s1.min(b1);
-                for r in 0..g {
-                    let end = rows.offsets[g0 + r + 1];
-                    let mut a = acc[r];
-                    let mut c = cur[r];
-                    while c < end {
-                        let (p, x) = terms[c];
-                        if p as usize >= s1 {
-                            break;
-                        }
-                        // SAFETY: p < k (checked by the caller), j0 + 64 ≤ n.
-                        let row =
-                            unsafe { &*(wp.add(p as usize * n + j0) as *const [f32; SPARSE_NC]) };
-                        for j in 0..SPARSE_NC {
-                            a[j] = x.mul_add(row[j], a[j]);
-                        }
-                        c += 1;
-                    }
-                    acc[r] = a;
-                    cur[r] = c;
-                }
-            }
-            for (r, a) in acc.iter_mut().enumerate().take(g) {
-                let o = &mut out[(g0 + r) * n + j0..(g0 + r) * n + j0 + SPARSE_NC];
-                for (o, a) in o.iter_mut().zip(a.iter_mut()) {
-                    *o += *a;
-                    *a = 0.0;
-                }
-            }
-        }
+        // Inlined with the chunk width a constant, so the accumulators stay in registers.
+        sparse_group_any(rows, g0, g, k, w, n, j0, SPARSE_NC, out);
     }
 
     /// Rows of C per tile (6 × 16 accumulators: 12 of the 16 ymm registers).
@@ -442,7 +407,7 @@ pub fn sparse_rows_fma(rows: &SparseRows, k: usize, w: &[f32], out: &mut [f32]) 
             let nc = SPARSE_NC.min(n - j0);
             #[cfg(target_arch = "x86_64")]
             if full {
-                // SAFETY: AVX2 and FMA were detected; the terms were checked.
+                // SAFETY: AVX2 and FMA were detected.
                 unsafe { x86::sparse_group(rows, g0, g, k, w, n, j0, out) };
                 continue;
             }
@@ -451,7 +416,9 @@ pub fn sparse_rows_fma(rows: &SparseRows, k: usize, w: &[f32], out: &mut [f32]) 
     }
 }
 
-/// The group of rows `g0..g0 + g`, output columns `j0..j0 + nc`.
+/// The group of rows `g0..g0 + g`, output columns `j0..j0 + nc` (`nc ≤ 64`):
+/// per KC block, per 64-input sub-block, each row's terms of the sub-block
+/// into its accumulators, then each block's sums added to `out`.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn sparse_group_any(
@@ -473,15 +440,19 @@ fn sparse_group_any(
             let s1 = s1.min(b1);
             for r in 0..g {
                 let end = rows.offsets[g0 + r + 1];
-                let a = &mut acc[r][..nc];
-                while cur[r] < end && (rows.terms[cur[r]].0 as usize) < s1 {
-                    let (p, x) = rows.terms[cur[r]];
-                    let row = &w[p as usize * n + j0..p as usize * n + j0 + nc];
-                    for (a, &wv) in a.iter_mut().zip(row) {
+                let (mut a, mut c) = (acc[r], cur[r]);
+                while c < end {
+                    let (p, x) = rows.terms[c];
+                    if p as usize >= s1 {
+                        break;
+                    }
+                    let row = &w[p as usize * n + j0..][..nc];
+                    for (a, &wv) in a[..nc].iter_mut().zip(row) {
                         *a = x.mul_add(wv, *a);
                     }
-                    cur[r] += 1;
+                    c += 1;
                 }
+                (acc[r], cur[r]) = (a, c);
             }
         }
         for (r, a) in acc.iter_mut().enumerate().take(g) {
