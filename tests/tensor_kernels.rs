@@ -264,6 +264,10 @@ fn the_small_sgemm_kernel_is_bitwise_matrixmultiply() {
         (16, 72, 1600),
         (16, 1600, 72),
         (400, 64, 64),
+        (100, 64, 512),
+        (100, 300, 64),
+        (40, 513, 20),
+        (32, 9, 31),
         (1, 1, 1),
         (7, 5, 3),
         (13, 257, 17),
@@ -320,11 +324,12 @@ fn the_small_sgemm_kernel_is_bitwise_matrixmultiply() {
                 }
                 call!(matrixmultiply::sgemm, c_ref.as_mut_ptr());
                 let used = call!(small_sgemm, c_new.as_mut_ptr());
-                // Taken for B row-contiguous and ≥ 16 columns once C is row-major.
-                let (b_cs, cols) = if csc == 1 { (csb, n) } else { (rsa, m) };
+                // Taken for ≥ 16 columns once C is row-major, and B's rows
+                // contiguous or at least 32 rows (B copied per block).
+                let (b_cs, rows, cols) = if csc == 1 { (csb, m, n) } else { (rsa, n, m) };
                 assert_eq!(
                     used,
-                    on && b_cs == 1 && cols >= 16,
+                    on && cols >= 16 && (b_cs == 1 || rows >= 32),
                     "{m}x{k}x{n} layout {layout}"
                 );
                 if !used {

@@ -140,3 +140,70 @@ fn train_then_eval_with_overrides() {
     assert!(!base.join("m").exists(), "a refused run writes nothing");
     let _ = fs::remove_dir_all(&base);
 }
+
+/// `--compute-bound`: the run's counted FLOPs, the peak probe and the ratio of
+/// the wall to their quotient, all printed and consistent with each other.
+#[test]
+fn train_prints_its_counted_flops_and_compute_bound() {
+    let base = std::env::temp_dir().join(format!("uavmec-cli-bound-{}", std::process::id()));
+    let _ = fs::remove_dir_all(&base);
+    fs::create_dir_all(&base).unwrap();
+    let cfg = base.join("tiny.json");
+    fs::write(
+        &cfg,
+        r#"{"env": {"num_uavs": 3, "num_users": 8, "num_slots": 8, "area_m": 120},
+            "train": {"threads": 1}}"#,
+    )
+    .unwrap();
+    let run = base.join("run");
+    let (c, out, err) = uavmec(&[
+        "train",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--episodes",
+        "2",
+        "--compute-bound",
+        "--quiet",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert_eq!(c, 0, "{out}{err}");
+    let num = |line: &str, after: &str| -> f64 {
+        let rest = &line[line
+            .find(after)
+            .unwrap_or_else(|| panic!("{after} in {line}"))
+            + after.len()..];
+        let end = rest
+            .find(|ch: char| !(ch.is_ascii_digit() || ch == '.'))
+            .unwrap_or(rest.len());
+        rest[..end]
+            .parse()
+            .unwrap_or_else(|e| panic!("{e}: {line}"))
+    };
+    let products = out
+        .lines()
+        .find(|l| l.starts_with("products: "))
+        .expect(&out);
+    let counted = num(products, "products: ");
+    // 2 episodes × 8 slots × 3 UAVs of rollout plus the updates: well above 0.1 GFLOP.
+    assert!(counted > 0.1, "{products}");
+    let bound = out
+        .lines()
+        .find(|l| l.starts_with("compute bound: "))
+        .expect(&out);
+    assert_eq!(num(bound, "compute bound: "), counted, "{bound}");
+    let (peak, secs) = (num(bound, "counted / "), num(bound, "threads) = "));
+    let (wall, ratio) = (num(bound, "; wall "), num(bound, " s = "));
+    assert!(peak > 0.0 && secs > 1e-3, "{bound}");
+    // Each printed number is off by at most half its last digit (peak: 0.05,
+    // seconds 5e-5, wall 5e-4, ratio 0.005, counted 5e-4 GFLOP).
+    let (lo, hi) = (
+        (counted - 5e-4) / (peak + 0.05),
+        (counted + 5e-4) / (peak - 0.05),
+    );
+    assert!(secs >= lo - 5e-5 && secs <= hi + 5e-5, "{bound}");
+    let (lo, hi) = ((wall - 5e-4) / (secs + 5e-5), (wall + 5e-4) / (secs - 5e-5));
+    assert!(ratio >= lo - 0.005 && ratio <= hi + 0.005, "{bound}");
+    assert!(ratio >= 1.0, "no run beats its own bound: {bound}");
+    let _ = fs::remove_dir_all(&base);
+}

@@ -225,6 +225,9 @@ pub struct TrainSummary {
     pub profile: Vec<(String, f64)>,
     /// Update threads.
     pub threads: usize,
+    /// GFLOP of the products this invocation did ([`crate::tensor::flops`]:
+    /// gemm, gemv, sparse rows, GAT attention sums; rollout, update and all).
+    pub counted_gflop: f64,
     /// Means over the last 20 logged episodes.
     pub last20_processed_pct: f64,
     pub last20_collisions: f64,
@@ -419,6 +422,7 @@ pub fn train(
         }
     };
     let t_start = Instant::now();
+    let flops0 = crate::tensor::flops::counted();
     let mut sum = TrainSummary {
         start_episode: first,
         episodes_done: first,
@@ -485,6 +489,7 @@ pub fn train(
     }
     drop(csv);
     sum.wall_s = t_start.elapsed().as_secs_f64();
+    sum.counted_gflop = (crate::tensor::flops::counted() - flops0) as f64 / 1e9;
     sum.profile = learner
         .profile()
         .into_iter()

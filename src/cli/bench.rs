@@ -10,12 +10,13 @@ use uavmec::tensor::bench_gemm;
 /// Arguments of `uavmec bench`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Comma list of sections: peak,params,network,rollout,ppo,episode,gemm,env
+    /// Comma list of sections: peak,params,network,rollout,ppo,episode,products,gemm,env
     /// (`peak` = this machine's f32 FMA peak on 1 and --threads threads;
-    /// `network` = fwd+bwd per sample at batch 10 and 100).
+    /// `network` = fwd+bwd per sample at batch 10 and 100; `products` = one
+    /// update's counted FLOPs and its gemm shapes timed alone).
     #[arg(
         long,
-        default_value = "peak,params,network,rollout,ppo,episode,gemm,env"
+        default_value = "peak,params,network,rollout,ppo,episode,products,gemm,env"
     )]
     pub sections: String,
     /// Only the simulator benchmark (same as `--sections env`).
@@ -32,8 +33,8 @@ pub struct Args {
     pub seed: u64,
 }
 
-const SECTIONS: [&str; 8] = [
-    "peak", "params", "network", "rollout", "ppo", "episode", "gemm", "env",
+const SECTIONS: [&str; 9] = [
+    "peak", "params", "network", "rollout", "ppo", "episode", "products", "gemm", "env",
 ];
 
 fn emit<T: serde::Serialize>(v: &T) {
@@ -123,6 +124,13 @@ pub fn run(args: Args) -> Result<(), CliError> {
             slot_s,
             ten.ms_per_10_updates * 1e-3,
         ));
+    }
+    if has("products") {
+        let (rows, summary) = net_bench::update_products(&opts);
+        for r in &rows {
+            emit(r);
+        }
+        emit(&summary);
     }
     if has("gemm") {
         for r in bench_gemm(&[64, 128, 256, 512, 1024], 0.3) {

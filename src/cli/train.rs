@@ -37,6 +37,10 @@ pub struct Args {
     /// No progress output.
     #[arg(long)]
     pub quiet: bool,
+    /// After the run, probe this machine's FMA peak on the run's threads and print
+    /// the compute bound (counted FLOPs ÷ peak) next to the wall.
+    #[arg(long)]
+    pub compute_bound: bool,
 }
 
 fn run_err(e: RunError) -> CliError {
@@ -157,6 +161,21 @@ pub fn run(args: Args) -> Result<(), CliError> {
         );
     }
     print_summary(&dir, &sum);
+    if args.compute_bound && sum.episodes_done > sum.start_episode {
+        let peak = uavmec::tensor::fma_peak(sum.threads, 0.5);
+        let bound = sum.counted_gflop / peak.gflops;
+        println!(
+            "compute bound: {:.3} GFLOP counted / {:.1} GFLOP/s peak ({}, {} threads) = {:.4} s; \
+             wall {:.3} s = {:.2}× the bound",
+            sum.counted_gflop,
+            peak.gflops,
+            peak.impl_name,
+            peak.threads,
+            bound,
+            sum.wall_s,
+            sum.wall_s / bound
+        );
+    }
     Ok(())
 }
 
@@ -181,6 +200,11 @@ fn print_summary(dir: &std::path::Path, s: &TrainSummary) {
     if !prof.is_empty() {
         println!("learner phases (s): {}", prof.join(", "));
     }
+    println!(
+        "products: {:.3} GFLOP counted, {:.1} GFLOP/s over the wall",
+        s.counted_gflop,
+        s.counted_gflop / s.wall_s.max(1e-9)
+    );
     println!(
         "last 20 episodes: processed {:.2}%, collisions {:.2}, return {:.3}",
         s.last20_processed_pct, s.last20_collisions, s.last20_return_sum

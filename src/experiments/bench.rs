@@ -712,6 +712,158 @@ pub fn network_fwd_bwd(batch: usize, factored: bool, opts: &BenchOptions) -> Fwd
     }
 }
 
+/// One product shape of the PPO update, timed alone through the same gemm.
+#[derive(Clone, Debug, Serialize)]
+pub struct ProductRow {
+    /// Always `"update_product"`.
+    pub bench: &'static str,
+    /// `[m, k]·[k, n]`; `a`, `b`: `"row"`-major or `"col"`-major (a transposed view).
+    pub m: usize,
+    pub k: usize,
+    pub n: usize,
+    pub a: &'static str,
+    pub b: &'static str,
+    /// Calls of this shape in one update, and their GFLOP.
+    pub calls: u64,
+    pub gflop: f64,
+    /// Best time of one call alone (µs), its rate and its fraction of the 1-thread peak.
+    pub us_per_call: f64,
+    pub gflops: f64,
+    pub fraction_of_peak: f64,
+}
+
+/// What one agent's 400-sample update does and costs, counted ([`crate::tensor::flops`])
+/// rather than estimated, next to its products timed alone: the products' time is a
+/// floor for the update as long as they run on this gemm.
+#[derive(Clone, Debug, Serialize)]
+pub struct ProductsSummary {
+    /// Always `"update_products"`.
+    pub bench: &'static str,
+    pub threads: usize,
+    pub samples: usize,
+    /// Counted GFLOP of one update: all of it, and the tape's gemms alone.
+    pub counted_gflop: f64,
+    pub gemm_gflop: f64,
+    /// The update's median wall (ms) and its counted rate against the 1-thread peak.
+    pub update_ms: f64,
+    pub update_gflops: f64,
+    pub update_fraction_of_peak: f64,
+    /// Σ calls × best time alone of every gemm shape (ms), and that rate.
+    pub gemm_alone_ms: f64,
+    pub gemm_alone_gflops: f64,
+    pub gemm_alone_fraction_of_peak: f64,
+    /// `gemm_alone_ms / update_ms`.
+    pub gemm_share_of_update: f64,
+    pub peak_gflops: f64,
+}
+
+/// Records every gemm shape of one 400-sample update (one thread), times each
+/// alone (best of 3 runs of ≥ 10 ms), and sums them.
+pub fn update_products(opts: &BenchOptions) -> (Vec<ProductRow>, ProductsSummary) {
+    use crate::tensor::flops;
+    let cfg = PpoConfig::default();
+    let net = ActorCritic::layout(ActorCriticConfig::default());
+    let mut agent = AgentLearner::synthetic(&net, &cfg, opts.seed + 7);
+    agent.update(&net, &cfg);
+    let f0 = flops::counted();
+    flops::start_recording();
+    agent.update(&net, &cfg);
+    let shapes = flops::stop_recording();
+    let counted = (flops::counted() - f0) as f64 / 1e9;
+    let (update_s, _, _) = time_call(|| agent.update(&net, &cfg), 0, opts.ppo_repeats, 1);
+    let peak = fma_peak(1, 0.2).gflops;
+    let mut rng = SmallRng::seed_from_u64(opts.seed + 11);
+    let mut rows = Vec::with_capacity(shapes.len());
+    for (sh, calls) in shapes {
+        let (m, k, n) = (sh.m, sh.k, sh.n);
+        let a: Vec<f32> = (0..m * k).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let b: Vec<f32> = (0..k * n).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let mut c = vec![0f32; m * n];
+        // Row-major [r, q]: strides (q, 1); column-major: (1, r).
+        let st = |col: bool, r: usize, q: usize| {
+            if col {
+                (1, r as isize)
+            } else {
+                (q as isize, 1)
+            }
+        };
+        let ((rsa, csa), (rsb, csb)) = (st(sh.a_col_major, m, k), st(sh.b_col_major, k, n));
+        let mut call = || {
+            // SAFETY: a [m·k], b [k·n], c [m·n] hold the matrices these strides
+            // describe, and c is a distinct buffer.
+            unsafe {
+                crate::tensor::sgemm::sgemm(
+                    m,
+                    k,
+                    n,
+                    1.0,
+                    a.as_ptr(),
+                    rsa,
+                    csa,
+                    b.as_ptr(),
+                    rsb,
+                    csb,
+                    0.0,
+                    c.as_mut_ptr(),
+                    n as isize,
+                    1,
+                );
+            }
+            std::hint::black_box(&mut c);
+        };
+        call();
+        let best = (0..3)
+            .map(|_| {
+                let t = Instant::now();
+                let mut iters = 0u32;
+                while iters < 3 || t.elapsed().as_secs_f64() < 0.01 {
+                    call();
+                    iters += 1;
+                }
+                t.elapsed().as_secs_f64() / iters as f64
+            })
+            .fold(f64::INFINITY, f64::min);
+        let flop = 2.0 * (m * k * n) as f64;
+        rows.push(ProductRow {
+            bench: "update_product",
+            m,
+            k,
+            n,
+            a: if sh.a_col_major { "col" } else { "row" },
+            b: if sh.b_col_major { "col" } else { "row" },
+            calls,
+            gflop: round(flop * calls as f64 / 1e9, 5),
+            us_per_call: round(best * 1e6, 3),
+            gflops: round(flop / best / 1e9, 2),
+            fraction_of_peak: round(flop / best / 1e9 / peak, 3),
+        });
+    }
+    let gemm_gflop: f64 = rows
+        .iter()
+        .map(|r| 2.0 * (r.m * r.k * r.n) as f64 * r.calls as f64 / 1e9)
+        .sum();
+    let alone_s: f64 = rows
+        .iter()
+        .map(|r| r.us_per_call * 1e-6 * r.calls as f64)
+        .sum();
+    let summary = ProductsSummary {
+        bench: "update_products",
+        threads: 1,
+        samples: BUF,
+        counted_gflop: round(counted, 4),
+        gemm_gflop: round(gemm_gflop, 4),
+        update_ms: round(update_s * 1e3, 2),
+        update_gflops: round(counted / update_s, 2),
+        update_fraction_of_peak: round(counted / update_s / peak, 3),
+        gemm_alone_ms: round(alone_s * 1e3, 2),
+        gemm_alone_gflops: round(gemm_gflop / alone_s, 2),
+        gemm_alone_fraction_of_peak: round(gemm_gflop / alone_s / peak, 3),
+        gemm_share_of_update: round(alone_s / update_s, 3),
+        peak_gflops: round(peak, 1),
+    };
+    (rows, summary)
+}
+
 /// Everything, in print order, as JSON values (one line each for `uavmec bench`).
 pub fn run_all(opts: &BenchOptions) -> Vec<serde_json::Value> {
     let mut out = Vec::new();

@@ -208,6 +208,14 @@ impl GatLayer {
         let w = store.slice(self.w);
         let slope = F::from_f64(GAT_LEAKY_SLOPE);
         let alpha = &mut s.alpha[..n * h];
+        // Per kept node and head: the score's dot and the aggregation's axpy
+        // (their products through `gemv_acc` count themselves).
+        let kept_nodes = (0..n).filter(|&j| kept(j)).count();
+        let len = match form {
+            GatForm::Factored => d,
+            GatForm::Direct => c,
+        };
+        crate::tensor::flops::add(4 * (kept_nodes * h * len) as u64);
         // scores ζ_jk
         match form {
             GatForm::Factored => {

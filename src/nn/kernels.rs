@@ -26,6 +26,7 @@ pub fn gemv_acc<F: Scalar>(x: &[F], w: &[F], rs: usize, off: usize, out: &mut [F
         (x.len() - 1) * rs + off + n <= w.len(),
         "gemv_acc: matrix too small"
     );
+    crate::tensor::flops::add_product(1, x.len(), n);
     let mut j = 0;
     while j + 32 <= n {
         gemv_block::<F, 32>(x, w, rs, off + j, &mut out[j..j + 32]);

@@ -125,6 +125,9 @@ impl<F: Scalar> Tape<F> {
         let mut out = vec![F::zero(); b * h * d];
         let mut e = vec![F::zero(); n * h];
         let nodes = Nodes { xs, xn, ml, kn, d };
+        // Per kept node and head: the score's dot and the weighted sum's axpy.
+        let kept_nodes = (b + ml.iter().filter(|&&m| m).count()) as u64;
+        super::flops::add(4 * kept_nodes * (h * d) as u64);
         for bi in 0..b {
             let node = |j: usize| nodes.node(bi, j);
             let kept = |j: usize| nodes.kept(bi, j);
@@ -212,6 +215,13 @@ pub(crate) fn gat_attend_backward<F: Scalar>(
     let mut dwat = vec![F::zero(); if want_w { h * d } else { 0 }];
     let mut de = vec![F::zero(); n * h];
     let nodes = Nodes { xs, xn, ml, kn, d };
+    // Per kept node and head: dα's dot, two axpys into a wanted dx, one into dwa.
+    let (kept_self, kept_nb) = (b as u64, ml.iter().filter(|&&m| m).count() as u64);
+    let macs = kept_self
+        + kept_nb
+        + 2 * (kept_self * want_s as u64 + kept_nb * want_n as u64)
+        + (kept_self + kept_nb) * want_w as u64;
+    super::flops::add(2 * macs * (h * d) as u64);
     for bi in 0..b {
         let node = |j: usize| nodes.node(bi, j);
         let kept = |j: usize| nodes.kept(bi, j);

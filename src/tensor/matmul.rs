@@ -34,6 +34,7 @@ pub fn gemm<F: Scalar>(
     let (sa, sb, sc) = (a.strides(), b.strides(), c.strides());
     let (rsa, csa, rsb, csb, rsc, csc) = (sa[0], sa[1], sb[0], sb[1], sc[0], sc[1]);
     let cp = c.as_mut_ptr();
+    super::flops::add_gemm(m, k, n, csa, csb);
     // SAFETY: the views are valid for their shapes and strides, and `c` is a
     // unique mutable borrow, so it cannot alias `a` or `b`.
     unsafe {
@@ -72,6 +73,7 @@ pub(crate) fn product_new<F: Scalar, D: ndarray::Dimension>(
     let mut out = ndarray::Array::<F, D>::uninit(shape);
     let (sa, sb) = (a.strides(), b.strides());
     let cp = out.as_mut_ptr() as *mut F;
+    super::flops::add_gemm(m, k, n, sa[1], sb[1]);
     // SAFETY: `out` is a fresh standard-layout buffer of m·n elements, seen as
     // an [m, n] row-major matrix; with beta = 0 gemm writes every element
     // without reading it, so `assume_init` is sound afterwards.

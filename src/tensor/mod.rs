@@ -8,15 +8,17 @@
 //! - [`kernels`]: the same forward kernels without a tape (rollouts);
 //! - [`gradcheck`]: finite-difference gradient checks (used by tests);
 //! - [`bench_gemm`]: gemm throughput through the tape vs raw `matrixmultiply`;
-//! - [`fma_peak`]: the machine's own f32 FMA peak, the bound benchmarks report against.
-//! - [`sgemm`]: an opt-in small-matrix f32 gemm, and a gemm over rows' non-zero terms,
-//!   both bitwise `matrixmultiply::sgemm`'s.
+//! - [`fma_peak`]: the machine's own f32 FMA peak, the bound benchmarks report against;
+//! - [`flops`]: the running count of the products' FLOPs, the work that bound is taken of.
+//! - [`sgemm`]: the small-matrix f32 gemm every f32 product goes through where it
+//!   applies, and a gemm over rows' non-zero terms, both bitwise `matrixmultiply::sgemm`'s.
 
 mod attention;
 mod bench;
 mod broadcast;
 mod conv;
 mod elementwise;
+pub mod flops;
 pub mod gradcheck;
 mod index;
 pub mod kernels;

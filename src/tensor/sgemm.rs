@@ -1,5 +1,6 @@
-//! Small-matrix f32 gemm for the 16–256-wide layers of the update: no
-//! allocation, no packing of `B` (row-contiguous `B` only), `A` copied per
+//! Small-matrix f32 gemm for the 16–512-wide layers of the update: no
+//! allocation, no packing of a row-contiguous `B` (a strided `B` is copied
+//! row-major once per k-block into a reused per-thread buffer), `A` copied per
 //! 6-row block into a stack panel; 6 × 16 tiles of FMA accumulators.
 //!
 //! Bitwise identical to `matrixmultiply::sgemm`'s FMA kernels (AVX2 + FMA and
@@ -7,13 +8,14 @@
 //! sum an FMA chain over `p` in order, started from 0, restarted per block of
 //! [`KC`] = 256 and added to `C` after each block. This kernel does the same
 //! arithmetic per element, so it runs only where those kernels would (AVX2 +
-//! FMA detected at run time), for `α = 1` and `β ∈ {0, 1}`, `B` row-contiguous
-//! and ≥ 16 columns; every other case goes to `matrixmultiply`. Checked
-//! bitwise against it in `tests/tensor_kernels.rs`.
+//! FMA detected at run time), for `α = 1` and `β ∈ {0, 1}`, ≥ 16 columns, and
+//! a strided `B` only under ≥ 32 rows of `A`; every other case goes to
+//! `matrixmultiply`. Checked bitwise against it in `tests/tensor_kernels.rs`.
 //!
-//! Opt-in ([`enabled`]): on this project's 2-core Zen 3 the PPO update spent
-//! ≈ 5 % more CPU time with it than with `matrixmultiply` (issue 18,
-//! docs/PERFORMANCE.md), so the default path is unchanged.
+//! On by default ([`enabled`]): on an idle 2-core Zen 3 the update's products
+//! alone take ≈ 14 % less time than through `matrixmultiply`, and a 400-sample
+//! PPO update ≈ 5 % less (`uavmec bench --sections products,ppo`, issue 18,
+//! docs/PERFORMANCE.md).
 //!
 //! [`sparse_rows_fma`] is the same arithmetic for rows given by their non-zero
 //! terms (MADDPG's target actors on the bit-packed replay maps): zeros cost
@@ -31,18 +33,17 @@ pub fn cpu_has_fma() -> bool {
     }
 }
 
-/// Whether [`sgemm`] tries the kernel: opt-in, with the environment variable
-/// `UAVMEC_GEMM=small` (read once). Off by default because it measured ≈ 5 %
-/// more CPU time per PPO update than `matrixmultiply` on a 2-core Zen 3
-/// (docs/PERFORMANCE.md, issue 18); the bits are the same either way.
+/// Whether [`sgemm`] tries the kernel: yes, unless the environment variable
+/// `UAVMEC_GEMM=matrixmultiply` (read once) sends every product to
+/// `matrixmultiply`, for A/B timing. The bits are the same either way.
 pub fn enabled() -> bool {
     static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *ON.get_or_init(|| opts_in(std::env::var("UAVMEC_GEMM").ok().as_deref()))
+    *ON.get_or_init(|| !opts_out(std::env::var("UAVMEC_GEMM").ok().as_deref()))
 }
 
-/// `UAVMEC_GEMM`'s value opts in exactly when it is `small`.
-fn opts_in(value: Option<&str>) -> bool {
-    value == Some("small")
+/// `UAVMEC_GEMM`'s value opts out exactly when it is `matrixmultiply`.
+fn opts_out(value: Option<&str>) -> bool {
+    value == Some("matrixmultiply")
 }
 
 /// `matrixmultiply`'s k-block for f32 (`S_KC`): sums restart every `KC` terms.
@@ -84,7 +85,8 @@ pub unsafe fn sgemm(
 /// The small-matrix kernel alone: computes `C` and returns `true`, or returns
 /// `false` without touching `C` when it does not apply (no [`cpu_has_fma`],
 /// `α ≠ 1`, `β ∉ {0, 1}`, `C` with neither unit stride, or empty), or where it
-/// is no faster: after orienting C row-major, `B` with strided rows or `n < 16`.
+/// is no faster: after orienting C row-major, `n < 16`, or `B` with strided
+/// rows and `m < 32`.
 ///
 /// # Safety
 /// As [`sgemm`].
@@ -118,13 +120,14 @@ pub unsafe fn small_sgemm(
         } else {
             return false;
         };
-        // Where it measured no faster (module docs): B's rows strided (it
-        // would need packing) or fewer than 16 columns (masked tails).
-        if csb != 1 || n < 16 || !cpu_has_fma() {
+        // Where it measured no faster (module docs): fewer than 16 columns
+        // (masked tails), or B's rows strided (copied per block) with fewer
+        // than 32 rows of A to spread the copy over.
+        if n < 16 || (csb != 1 && m < 32) || !cpu_has_fma() {
             return false;
         }
         // SAFETY: forwarded contract; AVX2 and FMA were detected above.
-        unsafe { x86::gemm(m, k, n, a, rsa, csa, b, rsb, beta == 0.0, c, rsc) };
+        unsafe { x86::gemm(m, k, n, a, rsa, csa, b, rsb, csb, beta == 0.0, c, rsc) };
         true
     }
     #[cfg(not(target_arch = "x86_64"))]
@@ -181,20 +184,41 @@ mod x86 {
         csa: isize,
         b: *const f32,
         rsb: isize,
+        csb: isize,
         overwrite: bool,
         c: *mut f32,
         rsc: isize,
     ) {
-        let mut k0 = 0;
-        while k0 < k {
-            let kc = KC.min(k - k0);
-            // After the first block the sums accumulate into C (β = 1).
-            let first = k0 == 0 && overwrite;
-            // SAFETY: offsets stay inside A and B for p < k.
-            let (ab, bb) = unsafe { (a.offset(k0 as isize * csa), b.offset(k0 as isize * rsb)) };
-            unsafe { blocks(m, kc, n, ab, rsa, csa, bb, rsb, first, c, rsc) };
-            k0 += kc;
+        thread_local! {
+            /// Row-major copy of one k-block of a strided `B` (reused, grown once).
+            static B_ROWS: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
         }
+        B_ROWS.with_borrow_mut(|rows| {
+            let mut k0 = 0;
+            while k0 < k {
+                let kc = KC.min(k - k0);
+                // After the first block the sums accumulate into C (β = 1).
+                let first = k0 == 0 && overwrite;
+                // SAFETY: offsets stay inside A and B for p < k.
+                let (ab, mut bb) =
+                    unsafe { (a.offset(k0 as isize * csa), b.offset(k0 as isize * rsb)) };
+                let mut ldb = rsb;
+                if csb != 1 {
+                    // Strided rows: copy the block's kc × n values, same values
+                    // in the same order of use, so the same bits.
+                    rows.resize(kc * n, 0.0);
+                    for p in 0..kc {
+                        for (j, v) in rows[p * n..(p + 1) * n].iter_mut().enumerate() {
+                            // SAFETY: p < kc and j < n index inside this block of B.
+                            *v = unsafe { *bb.offset(p as isize * rsb + j as isize * csb) };
+                        }
+                    }
+                    (bb, ldb) = (rows.as_ptr(), n as isize);
+                }
+                unsafe { blocks(m, kc, n, ab, rsa, csa, bb, ldb, first, c, rsc) };
+                k0 += kc;
+            }
+        });
     }
 
     /// One k-block: every tile of C, rows outer. Each `R × kc` block of A is
@@ -399,6 +423,7 @@ pub fn sparse_rows_fma(rows: &SparseRows, k: usize, w: &[f32], out: &mut [f32]) 
             "sparse_rows_fma: row {r}'s terms are out of order or range"
         );
     }
+    super::flops::add(2 * rows.offsets[r_all] as u64 * n as u64);
     #[cfg(target_arch = "x86_64")]
     let full = n.is_multiple_of(SPARSE_NC) && cpu_has_fma();
     for g0 in (0..r_all).step_by(SPARSE_RG) {
@@ -467,19 +492,19 @@ fn sparse_group_any(
 
 #[cfg(test)]
 mod tests {
-    use super::opts_in;
+    use super::opts_out;
 
     #[test]
-    fn only_uavmec_gemm_small_opts_in() {
-        assert!(opts_in(Some("small")));
+    fn only_uavmec_gemm_matrixmultiply_opts_out() {
+        assert!(opts_out(Some("matrixmultiply")));
         for v in [
             None,
             Some(""),
-            Some("Small"),
-            Some("small "),
-            Some("matrixmultiply"),
+            Some("small"),
+            Some("Matrixmultiply"),
+            Some("matrixmultiply "),
         ] {
-            assert!(!opts_in(v), "{v:?}");
+            assert!(!opts_out(v), "{v:?}");
         }
     }
 }
