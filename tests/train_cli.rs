@@ -6,20 +6,28 @@ use std::fs;
 mod common;
 use common::uavmec;
 
-#[test]
-fn train_then_eval_with_overrides() {
-    let base = std::env::temp_dir().join(format!("uavmec-cli-{}", std::process::id()));
+/// A fresh scratch directory `uavmec-cli-<tag>-<pid>` holding `tiny.json` =
+/// 3 UAVs, 8 users, 8 slots and one thread, plus the fields `extra` adds.
+fn scratch(tag: &str, extra: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    let base = std::env::temp_dir().join(format!("uavmec-cli-{tag}-{}", std::process::id()));
     let _ = fs::remove_dir_all(&base);
     fs::create_dir_all(&base).unwrap();
     let cfg = base.join("tiny.json");
-    fs::write(
-        &cfg,
-        r#"{"env": {"num_uavs": 3, "num_users": 8, "num_slots": 8, "area_m": 120},
-            "algo": {"eps": {"net": {"conv1": 2, "conv2": 2, "cnn_out": 6, "mlp": 6,
-                "gat_heads": 2, "gat_width": 6, "hidden": 6}}},
-            "train": {"threads": 1}}"#,
-    )
-    .unwrap();
+    let config = format!(
+        r#"{{"env": {{"num_uavs": 3, "num_users": 8, "num_slots": 8, "area_m": 120}},
+            {extra}"train": {{"threads": 1}}}}"#
+    );
+    fs::write(&cfg, config).unwrap();
+    (base, cfg)
+}
+
+#[test]
+fn train_then_eval_with_overrides() {
+    let (base, cfg) = scratch(
+        "eval",
+        r#""algo": {"eps": {"net": {"conv1": 2, "conv2": 2, "cnn_out": 6, "mlp": 6,
+                "gat_heads": 2, "gat_width": 6, "hidden": 6}}},"#,
+    );
     let run = base.join("run");
     let (c, out, err) = uavmec(&[
         "train",
@@ -145,16 +153,7 @@ fn train_then_eval_with_overrides() {
 /// the wall to their quotient, all printed and consistent with each other.
 #[test]
 fn train_prints_its_counted_flops_and_compute_bound() {
-    let base = std::env::temp_dir().join(format!("uavmec-cli-bound-{}", std::process::id()));
-    let _ = fs::remove_dir_all(&base);
-    fs::create_dir_all(&base).unwrap();
-    let cfg = base.join("tiny.json");
-    fs::write(
-        &cfg,
-        r#"{"env": {"num_uavs": 3, "num_users": 8, "num_slots": 8, "area_m": 120},
-            "train": {"threads": 1}}"#,
-    )
-    .unwrap();
+    let (base, cfg) = scratch("bound", "");
     let run = base.join("run");
     let (c, out, err) = uavmec(&[
         "train",

@@ -778,37 +778,19 @@ pub fn update_products(opts: &BenchOptions) -> (Vec<ProductRow>, ProductsSummary
         let (m, k, n) = (sh.m, sh.k, sh.n);
         let a: Vec<f32> = (0..m * k).map(|_| rng.random_range(-1.0..1.0)).collect();
         let b: Vec<f32> = (0..k * n).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let mut c = vec![0f32; m * n];
-        // Row-major [r, q]: strides (q, 1); column-major: (1, r).
-        let st = |col: bool, r: usize, q: usize| {
-            if col {
-                (1, r as isize)
-            } else {
-                (q as isize, 1)
-            }
-        };
-        let ((rsa, csa), (rsb, csb)) = (st(sh.a_col_major, m, k), st(sh.b_col_major, k, n));
+        let mut c = ndarray::Array2::<f32>::zeros((m, n));
+        /// `[r, q]` over `v`: row-major, strides (q, 1), or column-major, (1, r).
+        fn view(v: &[f32], col: bool, r: usize, q: usize) -> ndarray::ArrayView2<'_, f32> {
+            use ndarray::ShapeBuilder;
+            let st = if col { (1, r) } else { (q, 1) };
+            ndarray::ArrayView2::from_shape((r, q).strides(st), v).expect("r·q values")
+        }
+        let (av, bv) = (
+            view(&a, sh.a_col_major, m, k),
+            view(&b, sh.b_col_major, k, n),
+        );
         let mut call = || {
-            // SAFETY: a [m·k], b [k·n], c [m·n] hold the matrices these strides
-            // describe, and c is a distinct buffer.
-            unsafe {
-                crate::tensor::sgemm::sgemm(
-                    m,
-                    k,
-                    n,
-                    1.0,
-                    a.as_ptr(),
-                    rsa,
-                    csa,
-                    b.as_ptr(),
-                    rsb,
-                    csb,
-                    0.0,
-                    c.as_mut_ptr(),
-                    n as isize,
-                    1,
-                );
-            }
+            crate::tensor::kernels::gemm(1.0, av, bv, 0.0, c.view_mut());
             std::hint::black_box(&mut c);
         };
         call();
