@@ -5,7 +5,8 @@
 //! terms of the absent neighbours.
 //!
 //! The counter is one process-wide number, so every test here holds `LOCK` and
-//! reads the difference across its own calls (this binary runs nothing else).
+//! reads the difference across its own calls (this binary runs nothing else);
+//! a failed test leaves the lock poisoned, which the others ignore.
 
 use ndarray::{ArrayD, IxDyn};
 use rand::{rngs::SmallRng, Rng, SeedableRng};
@@ -29,7 +30,7 @@ fn values(r: &mut SmallRng, shape: &[usize]) -> Array<f64> {
 
 #[test]
 fn a_tape_product_counts_two_flops_per_multiply_add_forward_and_backward() {
-    let _g = LOCK.lock().unwrap();
+    let _g = LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
     let mut r = SmallRng::seed_from_u64(1);
     let (m, k, n) = (7, 5, 3);
     let mut t = Tape::<f64>::new();
@@ -52,7 +53,7 @@ fn a_tape_product_counts_two_flops_per_multiply_add_forward_and_backward() {
 
 #[test]
 fn the_rollout_gemv_and_the_sparse_rows_kernel_count_what_they_multiply() {
-    let _g = LOCK.lock().unwrap();
+    let _g = LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
     let (x, w) = (vec![0.5f32; 6], vec![0.25f32; 6 * 10]);
     let mut out = vec![0f32; 4];
     // Columns 3..7 of a [6, 10] matrix: 6 × 4 multiply-adds.
@@ -83,7 +84,7 @@ fn the_rollout_gemv_and_the_sparse_rows_kernel_count_what_they_multiply() {
 
 #[test]
 fn gat_attention_counts_its_dots_and_sums_over_the_kept_nodes_only() {
-    let _g = LOCK.lock().unwrap();
+    let _g = LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
     let mut r = SmallRng::seed_from_u64(2);
     let (b, kn, d, h) = (3, 4, 5, 2);
     // 1 + 0 + 3 kept neighbours, plus every sample's self node: 7 kept nodes.
@@ -121,7 +122,7 @@ fn gat_attention_counts_its_dots_and_sums_over_the_kept_nodes_only() {
 /// score and sum in both GAT layers), times 2 FLOP.
 #[test]
 fn a_network_forward_counts_the_peers_multiply_adds_less_the_absent_neighbours() {
-    let _g = LOCK.lock().unwrap();
+    let _g = LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
     let cfg = ActorCriticConfig::default();
     let (net, store) = ActorCritic::new::<f32>(cfg.clone(), 5);
     let mut rng = SmallRng::seed_from_u64(6);
