@@ -176,3 +176,39 @@ fn a_network_forward_counts_the_peers_multiply_adds_less_the_absent_neighbours()
         2.0 * (forward_macs(&cfg, true) - absent * per_absent)
     );
 }
+
+/// The shape log behind `uavmec bench --sections products`: every tape gemm
+/// between start and stop, distinct shapes sorted with their call counts, a
+/// transposed operand marked column-major, nothing kept after the stop.
+#[test]
+fn the_shape_log_records_each_gemm_between_start_and_stop() {
+    let _g = LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+    let mut r = SmallRng::seed_from_u64(3);
+    let mut t = Tape::<f64>::new();
+    let a = t.leaf(values(&mut r, &[4, 3]));
+    let b = t.leaf(values(&mut r, &[3, 2]));
+    t.matmul(a, b); // before the start: not recorded
+    flops::start_recording();
+    let c = t.matmul(a, b);
+    t.matmul(a, b);
+    let loss = t.sum_all(c);
+    drop(t.backward(loss)); // dA = G·Bᵀ [4,2]·[2,3], dB = Aᵀ·G [3,4]·[4,2]
+    let log = flops::stop_recording();
+    t.matmul(a, b); // after the stop: not recorded
+    let shape = |m, k, n, a_col_major, b_col_major| flops::ProductShape {
+        m,
+        k,
+        n,
+        a_col_major,
+        b_col_major,
+    };
+    assert_eq!(
+        log,
+        vec![
+            (shape(3, 4, 2, true, false), 1),
+            (shape(4, 2, 3, false, true), 1),
+            (shape(4, 3, 2, false, false), 2),
+        ]
+    );
+    assert!(flops::stop_recording().is_empty());
+}
