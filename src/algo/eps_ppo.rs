@@ -39,13 +39,14 @@ use super::ppo::{
     update_with_loss, LossKind, PpoBuffer, PpoConfig, PpoLossParts, PpoStats, SampleRef,
     TeacherActions,
 };
+use super::slot_pool::SlotPool;
 use crate::env::heuristics::Policy;
 use crate::env::physics::derive_seed;
 use crate::env::{Action, Env, EnvConfig, StepOutcome};
 use crate::nn::tensor_file::{load_safetensors, save_safetensors, store_like};
 use crate::nn::{
-    ActorCritic, ActorCriticConfig, Adam, InferPre, InferWorkspace, ParamStore, PolicyInputs,
-    PolicyOutputs,
+    ActOut, ActorCritic, ActorCriticConfig, Adam, InferPre, InferWorkspace, ParamStore,
+    PolicyInputs, PolicyOutputs,
 };
 use crate::tensor::{Array, Scalar, Tape, Var};
 use ndarray::IxDyn;
@@ -163,6 +164,8 @@ pub struct EpsPpo {
     agents: Vec<Agent>,
     trajs: Vec<Trajectory>,
     ws: InferWorkspace<f32>,
+    /// The rollout's threads (steps 1–4 of a slot split over the fleet).
+    slots: SlotPool,
     g: Vec<f32>,
     h1: Vec<f32>,
     h2: Vec<f32>,
@@ -170,10 +173,10 @@ pub struct EpsPpo {
     msg2: Vec<f32>,
     nbm: Vec<bool>,
     zeros: Vec<f32>,
-    mv: Vec<f32>,
     mu: Vec<f32>,
     logits: Vec<f32>,
-    rngs: Vec<SmallRng>,
+    /// Step 4 of the slot, per UAV (sampling RNG and head outputs).
+    heads: Vec<UavHeads>,
     stored: Vec<bool>,
     episode_seed: u64,
     update_index: u64,
@@ -260,6 +263,7 @@ impl EpsPpo {
             ppo: ppo.clone(),
             threads: threads.max(1),
             ws: net.workspace(),
+            slots: SlotPool::new(threads.clamp(1, m.max(1)), || net.workspace()),
             g: vec![0.0; m * d.d_g],
             h1: vec![0.0; m * d.gw],
             h2: vec![0.0; m * d.gw],
@@ -267,10 +271,21 @@ impl EpsPpo {
             msg2: vec![0.0; m * d.k * d.gw],
             nbm: vec![false; m * d.k],
             zeros: vec![0.0; d.gw],
-            mv: vec![0.0; m * d.n_move],
             mu: vec![0.0; d.n_move],
             logits: vec![0.0; d.n_cat],
-            rngs: (0..m).map(|i| SmallRng::seed_from_u64(i as u64)).collect(),
+            heads: (0..m)
+                .map(|i| UavHeads {
+                    rng: SmallRng::seed_from_u64(i as u64),
+                    mv: vec![0.0; d.n_move],
+                    mu: vec![0.0; d.n_move],
+                    logits: vec![0.0; d.n_cat],
+                    out: ActOut {
+                        choice: 0,
+                        logp: 0.0,
+                        value: 0.0,
+                    },
+                })
+                .collect(),
             stored: vec![false; m],
             episode_seed: 0,
             update_index: 0,
@@ -369,41 +384,22 @@ impl EpsPpo {
         Some(c.init_log_std + (v - c.init_log_std) * frac)
     }
 
-    /// Slices of UAV m's observation row.
-    fn obs_row<'a>(&self, env: &'a Env, m: usize) -> (&'a [f32], &'a [f32], &'a [bool]) {
-        let o = env.observations();
-        let d = self.d;
-        let maps = o.maps.as_slice().expect("standard layout");
-        let feats = o.feats.as_slice().expect("standard layout");
-        let mask = o.action_mask.as_slice().expect("standard layout");
-        (
-            &maps[m * d.map_len..(m + 1) * d.map_len],
-            &feats[m * d.n_feat..(m + 1) * d.n_feat],
-            &mask[m * d.n_cat..(m + 1) * d.n_cat],
-        )
-    }
-
     /// Steps 1–3 of a slot for every active UAV: `g`, and (with GAT) the two
     /// rounds of messages and `h1`, `h2`. UAV m reads only its own observation
-    /// row and what its graph neighbours send.
+    /// row and what its graph neighbours send. Each step splits the fleet over
+    /// the rollout's threads ([`SlotPool`]).
     fn message_passing(&mut self, env: &Env) {
         let d = self.d;
         let active = env.active();
         let graph = env.graph();
         let t0 = Instant::now();
-        for m in 0..self.agents.len() {
-            if !active[m] {
-                continue;
+        let (net, agents, slots) = (&self.net, &self.agents, &self.slots);
+        slots.rows(&mut self.g, d.d_g, |m, ws, g| {
+            if active[m] {
+                let (map, feats, _) = obs_row(d, env, m);
+                net.encode_infer(&agents[m].store, ws, map, feats, g);
             }
-            let (map, feats, _) = self.obs_row(env, m);
-            self.net.encode_infer(
-                &self.agents[m].store,
-                &mut self.ws,
-                map,
-                feats,
-                &mut self.g[m * d.d_g..(m + 1) * d.d_g],
-            );
-        }
+        });
         let t1 = Instant::now();
         self.profile.encode_s += (t1 - t0).as_secs_f64();
         if !self.cfg.gat {
@@ -436,37 +432,165 @@ impl EpsPpo {
                     }
                 }
             }
-            for m in 0..self.agents.len() {
+            let (x, inbox, out) = if layer == 1 {
+                (&self.g, &self.msg1, &mut self.h1)
+            } else {
+                (&self.h1, &self.msg2, &mut self.h2)
+            };
+            let nbm = &self.nbm;
+            slots.rows(out, d.gw, |m, ws, out_m| {
                 if !active[m] {
-                    continue;
+                    return;
                 }
-                let (x_self, inbox, out) = if layer == 1 {
-                    (
-                        &self.g[m * d.d_g..(m + 1) * d.d_g],
-                        &self.msg1[m * d.k * d.d_g..(m + 1) * d.k * d.d_g],
-                        &mut self.h1[m * d.gw..(m + 1) * d.gw],
-                    )
-                } else {
-                    (
-                        &self.h1[m * d.gw..(m + 1) * d.gw],
-                        &self.msg2[m * d.k * d.gw..(m + 1) * d.k * d.gw],
-                        &mut self.h2[m * d.gw..(m + 1) * d.gw],
-                    )
-                };
-                let a = &self.agents[m];
-                self.net.gat_infer(
+                let a = &agents[m];
+                net.gat_infer(
                     layer,
                     &a.store,
                     Some(&a.pre),
-                    &mut self.ws,
-                    x_self,
-                    inbox,
-                    &self.nbm[m * d.k..(m + 1) * d.k],
-                    out,
+                    ws,
+                    &x[m * w..(m + 1) * w],
+                    &inbox[m * d.k * w..(m + 1) * d.k * w],
+                    &nbm[m * d.k..(m + 1) * d.k],
+                    out_m,
                 );
-            }
+            });
         }
         self.profile.message_passing_s += t1.elapsed().as_secs_f64();
+    }
+
+    /// [`Learner::act`]: Algorithm 1 lines 6–10, steps 1–4 split over the rollout's threads.
+    fn act_slot(&mut self, env: &Env, actions: &mut [Action], explore: bool) {
+        let d = self.d;
+        let m_all = self.agents.len();
+        assert_eq!(actions.len(), m_all, "one action per UAV");
+        assert_eq!(env.num_uavs(), m_all, "env has a different number of UAVs");
+        self.message_passing(env);
+        let t0 = Instant::now();
+        let active = env.active();
+        self.explored |= explore;
+        let warm = explore && self.warming();
+        let anchor = explore && !warm && self.cfg.anchor_coef > 0.0;
+        if warm || anchor {
+            self.teacher_policy.act(env, &mut self.teacher);
+        }
+        // DAgger: the student flies its deterministic action, the teacher labels.
+        let student = warm && distill::student_flies(self.episodes_done, self.cfg.dagger_start);
+        // Step 4 for every active UAV, over the rollout's threads: a sample of the
+        // policy when exploring, else the heads' mean move and logits.
+        let sample = explore && !warm;
+        let (net, agents, gat) = (&self.net, &self.agents, self.cfg.gat);
+        let (g_all, h2_all, zeros) = (&self.g, &self.h2, &self.zeros);
+        self.slots.items(&mut self.heads, |m, ws, h| {
+            if !active[m] {
+                return;
+            }
+            let (_, _, cat_mask) = obs_row(d, env, m);
+            let g = &g_all[m * d.d_g..(m + 1) * d.d_g];
+            let h2 = if gat {
+                &h2_all[m * d.gw..(m + 1) * d.gw]
+            } else {
+                &zeros[..]
+            };
+            let store = &agents[m].store;
+            if sample {
+                h.out = net.act_infer(store, ws, g, h2, cat_mask, &mut h.rng, &mut h.mv);
+            } else {
+                h.out.value = net.heads_infer(store, ws, g, h2, &mut h.mu, &mut h.logits);
+            }
+        });
+        for m in 0..m_all {
+            self.stored[m] = false;
+            if !active[m] {
+                actions[m] = Action::default();
+                continue;
+            }
+            let (map, feats, cat_mask) = obs_row(d, env, m);
+            let g = &self.g[m * d.d_g..(m + 1) * d.d_g];
+            let h2 = if self.cfg.gat {
+                &self.h2[m * d.gw..(m + 1) * d.gw]
+            } else {
+                &self.zeros[..]
+            };
+            let store = &self.agents[m].store;
+            let h = &mut self.heads[m];
+            let value = h.out.value;
+            let (choice, logp) = if sample {
+                (h.out.choice, h.out.logp)
+            } else if warm {
+                // The sample keeps the teacher's action and our log-prob of it (the
+                // teacher flies it, or with DAgger only labels the student's state).
+                let a = self.teacher[m];
+                h.mv.copy_from_slice(&a.mv);
+                let lp = &mut self.teacher_lp;
+                crate::nn::dist::masked_log_softmax(&h.logits, cat_mask, lp);
+                let log_std = store.slice(self.net.log_std);
+                let logp = crate::nn::dist::gaussian_log_prob(&h.mv, &h.mu, log_std) + lp[a.serve];
+                (a.serve, logp)
+            } else {
+                h.mv.copy_from_slice(&h.mu);
+                (distill::masked_argmax(&h.logits, cat_mask), 0.0)
+            };
+            let mv = &h.mv;
+            // The buffer keeps the Gaussian sample u; the env gets a(u) (`eps.move_dist`).
+            let sq = if warm {
+                MoveDist::Clipped
+            } else {
+                self.cfg.move_dist
+            };
+            actions[m] = if student {
+                Action {
+                    mv: [sq.action(h.mu[0]), sq.action(h.mu[1])],
+                    serve: distill::masked_argmax(&h.logits, cat_mask),
+                }
+            } else {
+                Action {
+                    mv: [sq.action(mv[0]), sq.action(mv[1])],
+                    serve: choice,
+                }
+            };
+            if explore {
+                let t = &mut self.trajs[m];
+                t.samples.push(&SampleRef {
+                    map,
+                    feats,
+                    cat_mask,
+                    msg1: &self.msg1[m * d.k * d.d_g..(m + 1) * d.k * d.d_g],
+                    msg2: &self.msg2[m * d.k * d.gw..(m + 1) * d.k * d.gw],
+                    nb_mask: &self.nbm[m * d.k..(m + 1) * d.k],
+                    a_move: mv,
+                    a_cat: choice,
+                    logp_old: logp,
+                    adv: 0.0,
+                    ret: 0.0,
+                });
+                t.values.push(value);
+                if anchor {
+                    let a = self.teacher[m];
+                    t.teacher.push(&a.mv, a.serve);
+                }
+                if self.cfg.store == StoreMode::Z {
+                    t.z.extend_from_slice(g);
+                    t.z.extend_from_slice(h2);
+                }
+                self.stored[m] = true;
+            }
+        }
+        if explore && self.cfg.share_experience {
+            let graph = env.graph();
+            for m in 0..m_all {
+                if !self.stored[m] {
+                    continue;
+                }
+                for s in 0..d.k {
+                    let j = graph.neighbours[[m, s]];
+                    if graph.mask[[m, s]] && j != m && self.stored[j] {
+                        let i = self.trajs[j].len() - 1;
+                        self.trajs[j].receivers.push((i, m));
+                    }
+                }
+            }
+        }
+        self.profile.heads_s += t0.elapsed().as_secs_f64();
     }
 
     /// `h2_m`, or zeros without GAT.
@@ -564,15 +688,14 @@ impl EpsPpo {
                     .enumerate()
                     .collect();
                 queue.sort_by_key(|(m, _)| (std::cmp::Reverse(sizes[*m]), *m));
+                // On the rollout's threads: they stay busy (so warm) from the slots into
+                // the update and back.
+                debug_assert_eq!(self.slots.threads(), threads);
                 let queue = std::sync::Mutex::new(queue.into_iter());
-                std::thread::scope(|sc| {
-                    for _ in 0..threads {
-                        sc.spawn(|| loop {
-                            let next = queue.lock().expect("no panic holds the queue").next();
-                            let Some((m, (a, r))) = next else { break };
-                            *r = one(m, a);
-                        });
-                    }
+                self.slots.run(&|_| loop {
+                    let next = queue.lock().expect("no panic holds the queue").next();
+                    let Some((m, (a, r))) = next else { break };
+                    *r = one(m, a);
                 });
             }
         }
@@ -626,6 +749,33 @@ impl EpsPpo {
         self.update_index += 1;
         Ok(())
     }
+}
+
+/// Slices of UAV m's observation row: map `[map_len]`, features `[n_feat]`, serve mask `[n_cat]`.
+fn obs_row(d: Dims, env: &Env, m: usize) -> (&[f32], &[f32], &[bool]) {
+    let o = env.observations();
+    let maps = o.maps.as_slice().expect("standard layout");
+    let feats = o.feats.as_slice().expect("standard layout");
+    let mask = o.action_mask.as_slice().expect("standard layout");
+    (
+        &maps[m * d.map_len..(m + 1) * d.map_len],
+        &feats[m * d.n_feat..(m + 1) * d.n_feat],
+        &mask[m * d.n_cat..(m + 1) * d.n_cat],
+    )
+}
+
+/// Step 4 of a slot for one UAV, computed on any rollout thread and read in UAV order.
+struct UavHeads {
+    /// UAV m's sampling RNG (from the episode seed and m).
+    rng: SmallRng,
+    /// `[n_move]` the move sample u (or the teacher's / the mean move).
+    mv: Vec<f32>,
+    /// `[n_move]` Gaussian mean (deterministic heads only).
+    mu: Vec<f32>,
+    /// `[n_cat]` serve logits (deterministic heads only).
+    logits: Vec<f32>,
+    /// Choice, log-prob (sampled heads) and critic value.
+    out: ActOut<f32>,
 }
 
 /// `|D_m|` of every UAV m (Algorithm 1 line 13): its own samples plus, with
@@ -859,8 +1009,8 @@ impl Learner for EpsPpo {
             }
         }
         let base = derive_seed(seed, STREAM_ACT);
-        for (m, r) in self.rngs.iter_mut().enumerate() {
-            *r = SmallRng::seed_from_u64(derive_seed(base, m as u64));
+        for (m, h) in self.heads.iter_mut().enumerate() {
+            h.rng = SmallRng::seed_from_u64(derive_seed(base, m as u64));
         }
         for t in &mut self.trajs {
             t.clear();
@@ -872,126 +1022,7 @@ impl Learner for EpsPpo {
     }
 
     fn act(&mut self, env: &Env, actions: &mut [Action], explore: bool) {
-        let d = self.d;
-        let m_all = self.agents.len();
-        assert_eq!(actions.len(), m_all, "one action per UAV");
-        assert_eq!(env.num_uavs(), m_all, "env has a different number of UAVs");
-        self.message_passing(env);
-        let t0 = Instant::now();
-        let active = env.active();
-        self.explored |= explore;
-        let warm = explore && self.warming();
-        let anchor = explore && !warm && self.cfg.anchor_coef > 0.0;
-        if warm || anchor {
-            self.teacher_policy.act(env, &mut self.teacher);
-        }
-        // DAgger: the student flies its deterministic action, the teacher labels.
-        let student = warm && distill::student_flies(self.episodes_done, self.cfg.dagger_start);
-        for m in 0..m_all {
-            self.stored[m] = false;
-            if !active[m] {
-                actions[m] = Action::default();
-                continue;
-            }
-            let (map, feats, cat_mask) = self.obs_row(env, m);
-            let g = &self.g[m * d.d_g..(m + 1) * d.d_g];
-            let h2 = if self.cfg.gat {
-                &self.h2[m * d.gw..(m + 1) * d.gw]
-            } else {
-                &self.zeros[..]
-            };
-            let store = &self.agents[m].store;
-            let mv = &mut self.mv[m * d.n_move..(m + 1) * d.n_move];
-            let (choice, logp, value) = if explore && !warm {
-                let o =
-                    self.net
-                        .act_infer(store, &mut self.ws, g, h2, cat_mask, &mut self.rngs[m], mv);
-                (o.choice, o.logp, o.value)
-            } else {
-                let v = self.net.heads_infer(
-                    store,
-                    &mut self.ws,
-                    g,
-                    h2,
-                    &mut self.mu,
-                    &mut self.logits,
-                );
-                if warm {
-                    // The sample keeps the teacher's action and our log-prob of it (the
-                    // teacher flies it, or with DAgger only labels the student's state).
-                    let a = self.teacher[m];
-                    mv.copy_from_slice(&a.mv);
-                    let lp = &mut self.teacher_lp;
-                    crate::nn::dist::masked_log_softmax(&self.logits, cat_mask, lp);
-                    let log_std = store.slice(self.net.log_std);
-                    let logp =
-                        crate::nn::dist::gaussian_log_prob(mv, &self.mu, log_std) + lp[a.serve];
-                    (a.serve, logp, v)
-                } else {
-                    mv.copy_from_slice(&self.mu);
-                    (distill::masked_argmax(&self.logits, cat_mask), 0.0, v)
-                }
-            };
-            // The buffer keeps the Gaussian sample u; the env gets a(u) (`eps.move_dist`).
-            let sq = if warm {
-                MoveDist::Clipped
-            } else {
-                self.cfg.move_dist
-            };
-            actions[m] = if student {
-                Action {
-                    mv: [sq.action(self.mu[0]), sq.action(self.mu[1])],
-                    serve: distill::masked_argmax(&self.logits, cat_mask),
-                }
-            } else {
-                Action {
-                    mv: [sq.action(mv[0]), sq.action(mv[1])],
-                    serve: choice,
-                }
-            };
-            if explore {
-                let t = &mut self.trajs[m];
-                t.samples.push(&SampleRef {
-                    map,
-                    feats,
-                    cat_mask,
-                    msg1: &self.msg1[m * d.k * d.d_g..(m + 1) * d.k * d.d_g],
-                    msg2: &self.msg2[m * d.k * d.gw..(m + 1) * d.k * d.gw],
-                    nb_mask: &self.nbm[m * d.k..(m + 1) * d.k],
-                    a_move: mv,
-                    a_cat: choice,
-                    logp_old: logp,
-                    adv: 0.0,
-                    ret: 0.0,
-                });
-                t.values.push(value);
-                if anchor {
-                    let a = self.teacher[m];
-                    t.teacher.push(&a.mv, a.serve);
-                }
-                if self.cfg.store == StoreMode::Z {
-                    t.z.extend_from_slice(g);
-                    t.z.extend_from_slice(h2);
-                }
-                self.stored[m] = true;
-            }
-        }
-        if explore && self.cfg.share_experience {
-            let graph = env.graph();
-            for m in 0..m_all {
-                if !self.stored[m] {
-                    continue;
-                }
-                for s in 0..d.k {
-                    let j = graph.neighbours[[m, s]];
-                    if graph.mask[[m, s]] && j != m && self.stored[j] {
-                        let i = self.trajs[j].len() - 1;
-                        self.trajs[j].receivers.push((i, m));
-                    }
-                }
-            }
-        }
-        self.profile.heads_s += t0.elapsed().as_secs_f64();
+        self.act_slot(env, actions, explore);
     }
 
     fn record(&mut self, env: &Env, outcome: StepOutcome) {

@@ -27,4 +27,5 @@ pub mod maddpg;
 pub mod mappo;
 pub mod ppo;
 pub mod replay;
+pub mod slot_pool;
 pub mod train;
