@@ -72,6 +72,16 @@ fn same_seed_same_metrics_whatever_the_threads_and_resume_equals_uninterrupted()
         )
         .unwrap();
         assert_eq!(metrics(&a), metrics(&b), "{algo:?}: 1 vs 2 threads");
+        // 3 threads for 3 UAVs: one UAV per rollout thread
+        let b3 = tmp(&format!("b3-{}", algo.as_str()));
+        train(
+            &tiny(algo, 6, 3),
+            &b3,
+            Start::Fresh { force: false },
+            &mut quiet(),
+        )
+        .unwrap();
+        assert_eq!(metrics(&a), metrics(&b3), "{algo:?}: 1 vs 3 threads");
         assert_eq!(metrics(&a).lines().count(), 7);
         // interrupted: the same 6-episode run (same lr schedule) crashes after its 5th
         // episode was logged but not checkpointed (checkpoints after 2 and 4), and a

@@ -91,7 +91,7 @@ impl SlotPool {
     where
         F: Fn(usize, &mut InferWorkspace<f32>, &mut [f32]) + Sync,
     {
-        assert!(width > 0 && out.len() % width == 0, "out is [M, width]");
+        assert!(width > 0 && out.len().is_multiple_of(width), "out is [M, width]");
         let n = out.len() / width;
         let rows = Disjoint::new(out);
         self.shares(n, &|m, ws| {
@@ -140,6 +140,8 @@ impl SlotPool {
         });
         let finish = Finish(self);
         for h in &self.helpers {
+            // (a helper's panic in a round whose caller panicked too was not re-raised)
+            h.mail.panicked.store(false, Ordering::SeqCst);
             *lock(&h.mail.job) = Some(erased);
             h.mail.posted.fetch_add(1, Ordering::SeqCst);
             if let Some(handle) = &h.handle {
@@ -208,7 +210,7 @@ fn helper_loop(mail: &Mailbox, t: usize) {
                 break;
             }
             spins = spins.wrapping_add(1);
-            if spins % 256 == 0 && idle_since.elapsed() > SPIN_WINDOW {
+            if spins.is_multiple_of(256) && idle_since.elapsed() > SPIN_WINDOW {
                 // `unpark` after `posted` is raised, so a round posted now is not missed.
                 std::thread::park();
             } else {
@@ -254,5 +256,110 @@ impl<'a, T> Disjoint<'a, T> {
     unsafe fn range(&self, start: usize, len: usize) -> &'a mut [T] {
         assert!(start + len <= self.len, "range inside the slice");
         std::slice::from_raw_parts_mut(self.ptr.add(start), len)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::{ActorCritic, ActorCriticConfig};
+
+    fn workspace() -> impl Fn() -> InferWorkspace<f32> {
+        let net = ActorCritic::layout(ActorCriticConfig {
+            grid: 8,
+            conv1: 2,
+            conv2: 2,
+            cnn_out: 4,
+            n_feat: 10,
+            mlp: 4,
+            gat_width: 4,
+            hidden: 4,
+            ..Default::default()
+        });
+        move || net.workspace()
+    }
+
+    /// The thread running this: 0 for the caller, t for helper `uavmec-slot-t`.
+    fn who() -> f32 {
+        std::thread::current()
+            .name()
+            .and_then(|n| n.strip_prefix("uavmec-slot-"))
+            .map_or(0.0, |t| t.parse::<f32>().unwrap())
+    }
+
+    #[test]
+    fn every_uav_once_with_its_own_row_on_its_share_s_thread() {
+        for threads in 1..=4 {
+            let pool = SlotPool::new(threads, workspace());
+            assert_eq!(pool.threads(), threads);
+            for n in [0usize, 1, 3, 10] {
+                let share = n.div_ceil(threads).max(1);
+                let mut out = vec![f32::NAN; n * 3];
+                pool.rows(&mut out, 3, |m, _, row| {
+                    assert!(row.iter().all(|x| x.is_nan()), "row {m} visited twice");
+                    row.copy_from_slice(&[m as f32, who(), 7.0]);
+                });
+                let mut items = vec![(usize::MAX, f32::NAN); n];
+                pool.items(&mut items, |m, _, it| {
+                    assert_eq!(it.0, usize::MAX, "item {m} visited twice");
+                    *it = (m, who());
+                });
+                for m in 0..n {
+                    let t = (m / share) as f32;
+                    assert_eq!(
+                        out[3 * m..3 * m + 3],
+                        [m as f32, t, 7.0],
+                        "{threads} threads, n {n}"
+                    );
+                    assert_eq!(items[m], (m, t), "{threads} threads, n {n}");
+                }
+                // an idle helper parks; the next round wakes it
+                std::thread::sleep(2 * SPIN_WINDOW);
+            }
+        }
+    }
+
+    #[test]
+    fn each_thread_keeps_its_own_workspace() {
+        let pool = SlotPool::new(3, workspace());
+        let mut seen = vec![0usize; 9];
+        for _ in 0..2 {
+            pool.items(&mut seen, |m, ws, s| {
+                let addr = ws as *const InferWorkspace<f32> as usize;
+                assert!(*s == 0 || *s == addr, "UAV {m} got another workspace");
+                *s = addr;
+            });
+        }
+        let mut distinct = seen.clone();
+        distinct.dedup();
+        assert_eq!(distinct.len(), 3, "one workspace per share: {seen:?}");
+    }
+
+    #[test]
+    fn a_panic_on_any_thread_reaches_the_caller_after_every_share_is_done() {
+        let pool = SlotPool::new(2, workspace());
+        let mut v = vec![0usize; 4];
+        let helper = catch_unwind(AssertUnwindSafe(|| {
+            pool.items(&mut v, |m, _, x| {
+                assert_ne!(m, 3, "boom on the helper");
+                *x = m + 1;
+            })
+        }));
+        assert!(helper.is_err(), "the helper's panic was lost");
+        assert_eq!(v[..3], [1, 2, 3]);
+        let caller = catch_unwind(AssertUnwindSafe(|| {
+            pool.items(&mut v, |m, _, x| {
+                assert_ne!(m, 0, "boom on the caller");
+                *x = m + 10;
+            })
+        }));
+        assert!(caller.is_err(), "the caller's panic was lost");
+        assert_eq!(
+            v[2..],
+            [12, 13],
+            "the helper's share finished before the unwind"
+        );
+        pool.items(&mut v, |m, _, x| *x = m);
+        assert_eq!(v, [0, 1, 2, 3], "the pool works after the panics");
     }
 }
