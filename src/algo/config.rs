@@ -357,7 +357,8 @@ pub struct TrainConfig {
     pub episodes: usize,
     /// Master seed: episode k plays env seed `episode_seed(seed, k)`.
     pub seed: u64,
-    /// Worker threads for the per-agent updates; 0 = available cores.
+    /// Worker threads for the per-agent updates (and, EPS-PPO family, each slot's
+    /// per-UAV inference); 0 = available cores. Results do not depend on it.
     pub threads: usize,
     /// Checkpoint every this many episodes (and at the end).
     pub checkpoint_every: usize,

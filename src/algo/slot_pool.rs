@@ -91,7 +91,10 @@ impl SlotPool {
     where
         F: Fn(usize, &mut InferWorkspace<f32>, &mut [f32]) + Sync,
     {
-        assert!(width > 0 && out.len().is_multiple_of(width), "out is [M, width]");
+        assert!(
+            width > 0 && out.len().is_multiple_of(width),
+            "out is [M, width]"
+        );
         let n = out.len() / width;
         let rows = Disjoint::new(out);
         self.shares(n, &|m, ws| {
