@@ -116,44 +116,26 @@ fn for_each_patch_row(g: &Geom, mut f: impl FnMut(usize, Option<usize>, usize, u
 }
 
 /// Writes `cols[K, N]` of standard-layout `x` into `dst` (every element, zero padding).
-/// Reads a zero-padded copy of `x`, so every patch row is one strided copy with no
-/// bounds to test (the geometry guarantees `(H'−1)·stride + kh ≤ H + 2·pad`).
 fn im2col_into<F: Scalar>(x: &[F], g: &Geom, dst: &mut [F]) {
     debug_assert_eq!(dst.len(), g.k() * g.n());
-    let (hp, wp) = (g.h + 2 * g.pad, g.w + 2 * g.pad);
-    let padded;
-    let xp: &[F] = if g.pad == 0 {
-        x
-    } else {
-        let mut v = vec![F::zero(); g.b * g.c * hp * wp];
-        for (plane, src) in x.chunks_exact(g.h * g.w).enumerate() {
-            for (iy, row) in src.chunks_exact(g.w).enumerate() {
-                let at = (plane * hp + iy + g.pad) * wp + g.pad;
-                v[at..at + g.w].copy_from_slice(row);
-            }
-        }
-        padded = v;
-        &padded
-    };
-    let (n, s, ho, wo) = (g.n(), g.stride, g.ho, g.wo);
-    let span = (wo - 1) * s + 1;
-    for ci in 0..g.c {
-        for ki in 0..g.kh {
-            for kj in 0..g.kw {
-                let row = &mut dst[((ci * g.kh + ki) * g.kw + kj) * n..][..n];
-                for bi in 0..g.b {
-                    let plane = &xp[(bi * g.c + ci) * hp * wp..][..hp * wp];
-                    let out = &mut row[bi * ho * wo..][..ho * wo];
-                    for (oy, d) in out.chunks_exact_mut(wo).enumerate() {
-                        let at = (oy * s + ki) * wp + kj;
-                        for (v, &xv) in d.iter_mut().zip(plane[at..at + span].iter().step_by(s)) {
-                            *v = xv;
-                        }
+    let (s, wo) = (g.stride, g.wo);
+    for_each_patch_row(g, |base, xs, lo, hi| {
+        let d = &mut dst[base..base + wo];
+        match xs {
+            None => d.fill(F::zero()),
+            Some(x0) => {
+                d[..lo].fill(F::zero());
+                if s == 1 {
+                    d[lo..hi].copy_from_slice(&x[x0..x0 + (hi - lo)]);
+                } else {
+                    for (i, v) in d[lo..hi].iter_mut().enumerate() {
+                        *v = x[x0 + i * s];
                     }
                 }
+                d[hi..].fill(F::zero());
             }
         }
-    }
+    });
 }
 
 /// `cols[K, N]` of standard-layout `x` (zero padding).
