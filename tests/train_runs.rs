@@ -55,7 +55,6 @@ fn run(
 fn same_seed_same_metrics_whatever_the_threads_and_resume_equals_uninterrupted() {
     for algo in [AlgoName::GatEpsPpo, AlgoName::Ippo] {
         let a = tmp(&format!("a-{}", algo.as_str()));
-        let b = tmp(&format!("b-{}", algo.as_str()));
         let c = tmp(&format!("c-{}", algo.as_str()));
         train(
             &tiny(algo, 6, 1),
@@ -64,24 +63,19 @@ fn same_seed_same_metrics_whatever_the_threads_and_resume_equals_uninterrupted()
             &mut quiet(),
         )
         .unwrap();
-        train(
-            &tiny(algo, 6, 2),
-            &b,
-            Start::Fresh { force: false },
-            &mut quiet(),
-        )
-        .unwrap();
-        assert_eq!(metrics(&a), metrics(&b), "{algo:?}: 1 vs 2 threads");
-        // 3 threads for 3 UAVs: one UAV per rollout thread
-        let b3 = tmp(&format!("b3-{}", algo.as_str()));
-        train(
-            &tiny(algo, 6, 3),
-            &b3,
-            Start::Fresh { force: false },
-            &mut quiet(),
-        )
-        .unwrap();
-        assert_eq!(metrics(&a), metrics(&b3), "{algo:?}: 1 vs 3 threads");
+        // 2 threads; 3 threads for 3 UAVs (one UAV per rollout thread)
+        for threads in [2, 3] {
+            let b = tmp(&format!("b{threads}-{}", algo.as_str()));
+            train(
+                &tiny(algo, 6, threads),
+                &b,
+                Start::Fresh { force: false },
+                &mut quiet(),
+            )
+            .unwrap();
+            assert_eq!(metrics(&a), metrics(&b), "{algo:?}: 1 vs {threads} threads");
+            let _ = fs::remove_dir_all(&b);
+        }
         assert_eq!(metrics(&a).lines().count(), 7);
         // interrupted: the same 6-episode run (same lr schedule) crashes after its 5th
         // episode was logged but not checkpointed (checkpoints after 2 and 4), and a
@@ -119,7 +113,7 @@ fn same_seed_same_metrics_whatever_the_threads_and_resume_equals_uninterrupted()
         assert_eq!(m["config"]["algo"]["name"], algo.as_str());
         assert_eq!(m["config"]["env"]["num_uavs"], 3);
         assert!(m["git_revision"].is_string() && m["threads"].as_u64().unwrap() >= 1);
-        for d in [a, b, c] {
+        for d in [a, c] {
             let _ = fs::remove_dir_all(d);
         }
     }
