@@ -158,13 +158,12 @@ pub struct EpsPpo {
     name: AlgoName,
     cfg: EpsConfig,
     ppo: PpoConfig,
-    threads: usize,
     net: ActorCritic,
     d: Dims,
     agents: Vec<Agent>,
     trajs: Vec<Trajectory>,
     ws: InferWorkspace<f32>,
-    /// The rollout's threads (steps 1–4 of a slot split over the fleet).
+    /// The rollout's and the update's threads (steps 1–4 of a slot share the fleet out).
     slots: SlotPool,
     g: Vec<f32>,
     h1: Vec<f32>,
@@ -261,7 +260,6 @@ impl EpsPpo {
             name,
             cfg: cfg.clone(),
             ppo: ppo.clone(),
-            threads: threads.max(1),
             ws: net.workspace(),
             slots: SlotPool::new(threads.clamp(1, m.max(1)), || net.workspace()),
             g: vec![0.0; m * d.d_g],
@@ -673,8 +671,7 @@ impl EpsPpo {
                 assert_eq!(a.buf.len(), sizes[m], "|D_{m}| is not the size scheduled");
                 stats
             };
-            let threads = self.threads.clamp(1, m_all.max(1));
-            if threads == 1 {
+            if self.slots.threads() == 1 {
                 for (m, (a, r)) in self.agents.iter_mut().zip(&mut results).enumerate() {
                     *r = one(m, a);
                 }
@@ -690,7 +687,6 @@ impl EpsPpo {
                 queue.sort_by_key(|(m, _)| (std::cmp::Reverse(sizes[*m]), *m));
                 // On the rollout's threads: they stay busy (so warm) from the slots into
                 // the update and back.
-                debug_assert_eq!(self.slots.threads(), threads);
                 let queue = std::sync::Mutex::new(queue.into_iter());
                 self.slots.run(&|_| loop {
                     let next = queue.lock().expect("no panic holds the queue").next();
